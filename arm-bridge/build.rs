@@ -1,18 +1,14 @@
 //! Lets the binaries find libmujoco.so where scripts/setup.sh installed it, with no
 //! LD_LIBRARY_PATH: an rpath to that folder (mujoco-rs links against it through
-//! MUJOCO_DYNAMIC_LINK_DIR, which scripts/env.sh sets).
+//! MUJOCO_DYNAMIC_LINK_DIR, which .cargo/config.toml sets to the set-up's link).
 fn main() {
-    let dir = std::env::var("MUJOCO_DYNAMIC_LINK_DIR").ok().or_else(|| {
-        let home = std::env::var("RGBD_TELEOP_HOME").ok().or_else(|| {
-            std::env::var("HOME")
-                .ok()
-                .map(|h| format!("{h}/.cache/rgbd-teleop"))
-        })?;
-        Some(format!("{home}/mujoco-3.17.0"))
-    });
-    if let Some(dir) = dir {
-        println!("cargo:rustc-link-arg=-Wl,-rpath,{dir}");
-    }
     println!("cargo:rerun-if-env-changed=MUJOCO_DYNAMIC_LINK_DIR");
-    println!("cargo:rerun-if-env-changed=RGBD_TELEOP_HOME");
+    let Ok(dir) = std::env::var("MUJOCO_DYNAMIC_LINK_DIR") else {
+        println!("cargo:warning=MUJOCO_DYNAMIC_LINK_DIR is not set (.cargo/config.toml sets it): run cargo from the checkout");
+        return;
+    };
+    if !std::path::Path::new(&dir).join("libmujoco.so").exists() {
+        println!("cargo:warning=libmujoco.so not found in {dir}: run scripts/setup.sh (it installs MuJoCo and links it there)");
+    }
+    println!("cargo:rustc-link-arg=-Wl,-rpath,{dir}");
 }

@@ -240,6 +240,14 @@ install_tools() {
   "$venv/bin/pip" install -q --disable-pip-version-check mcap==1.6.0 || die "could not install mcap==1.6.0"
 }
 
+# Plain cargo (no sourcing): .cargo/config.toml points mujoco-rs at .rgbd-teleop/mujoco.
+link_for_cargo() {
+  local repo; repo=$(cd "$here/.." && pwd)
+  mkdir -p "$repo/.rgbd-teleop"
+  ln -sfn "$home/mujoco-$MUJOCO_VERSION" "$repo/.rgbd-teleop/mujoco"
+  log "cargo: .rgbd-teleop/mujoco -> $home/mujoco-$MUJOCO_VERSION (plain cargo build/test work)"
+}
+
 main() {
   work=$(mktemp -d)
   trap 'rm -rf "$work"' EXIT
@@ -262,6 +270,7 @@ main() {
   install_reference
   install_realsense_bag
   install_tools
+  link_for_cargo
   log "done: everything is under $home"
 }
 

@@ -1,53 +1,65 @@
-//! What a real arm must provide to be driven by the bridge. The simulation implements it; the
-//! xArm's TCP protocol (servo-cartesian mode, register 30, report port 30003) is the first real
-//! backend to write and is not written yet.
+//! What the bridge needs of an arm: take a checked setpoint and a gripper command, run one
+//! control period, report the arm's state. The simulated arm ([`crate::sim::SimArm`]) and a
+//! real arm's driver implement it; the command handling in front of it ([`crate::gate`]) is the
+//! same for both.
 
-use crate::bridge::SimArm;
-use crate::controller::CommandError;
-use shared_types::arm::ArmState;
-use shared_types::command::ArmCommand;
+use crate::gate::{Setpoint, Target};
+use shared_types::arm::{ObjectPose, MAX_JOINTS};
+
+/// One arm's state as the backend knows it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BackendState {
+    /// End-effector pose in the base frame.
+    pub ee: Target,
+    /// Joint positions (arm joints, then the gripper's drive joint), radians or metres.
+    pub joints: [f64; MAX_JOINTS],
+    /// Valid entries in `joints`.
+    pub joint_count: usize,
+    /// Gripper opening, 0 open .. 1 closed.
+    pub gripper: f64,
+    /// The backend could not reach the setpoint (beyond the arm's reach).
+    pub unreachable: bool,
+    /// Distance from the end effector to its target, metres.
+    pub tracking_error_m: f64,
+    /// A real arm's controller error code (0 = none); non-zero means a fault.
+    pub error_code: u16,
+    /// A real arm's controller warning code (0 = none).
+    pub warning_code: u16,
+}
+
+/// A backend failed in a way the bridge cannot recover from by holding.
+#[derive(Debug, thiserror::Error)]
+#[error("{backend}: {message}")]
+pub struct BackendError {
+    /// Which backend.
+    pub backend: &'static str,
+    /// What went wrong, and what to do.
+    pub message: String,
+}
 
 /// An arm (or two) the bridge can drive.
 pub trait ArmBackend {
+    /// The backend's name in the status ("sim", "xarm").
+    fn name(&self) -> &'static str;
     /// Number of arms.
     fn arm_count(&self) -> usize;
-    /// Gives an arm its latest command.
-    fn command(&mut self, arm: usize, cmd: &ArmCommand, sequence: u64) -> Result<(), CommandError>;
+    /// Gives an arm its setpoint (checked by the gate) and its gripper command (0..1).
+    fn set(&mut self, arm: usize, setpoint: Setpoint, gripper: f64);
     /// Runs one control period (the simulation steps; a real arm's driver sends the setpoint).
-    fn step(&mut self);
-    /// The arm's state after the last period.
-    fn state(&self, arm: usize) -> ArmState;
+    fn step(&mut self) -> Result<(), BackendError>;
+    /// An arm's state after the last period.
+    fn state(&self, arm: usize) -> BackendState;
     /// Controller time, seconds.
     fn time(&self) -> f64;
     /// Control period, seconds.
     fn period(&self) -> f64;
-    /// The task object's position in arm 0's base frame, when the backend knows it.
-    fn object(&self) -> Option<[f64; 3]> {
-        None
+    /// The task's objects in arm 0's base frame, when the backend knows them (simulation).
+    fn objects(&self) -> Vec<ObjectPose> {
+        Vec::new()
     }
-}
-
-impl ArmBackend for SimArm {
-    fn arm_count(&self) -> usize {
-        self.controllers.len()
-    }
-    fn command(&mut self, arm: usize, cmd: &ArmCommand, sequence: u64) -> Result<(), CommandError> {
-        SimArm::command(self, arm, cmd, sequence)
-    }
-    fn step(&mut self) {
-        SimArm::step(self)
-    }
-    fn state(&self, arm: usize) -> ArmState {
-        SimArm::state(self, arm)
-    }
-    fn time(&self) -> f64 {
-        SimArm::time(self)
-    }
-    fn period(&self) -> f64 {
-        SimArm::period(self)
-    }
-    fn object(&self) -> Option<[f64; 3]> {
-        let base = nalgebra::Vector3::from(self.sim.arms[0].placement.base);
-        self.sim.cube().map(|c| (c - base).into())
+    /// Whether the backend must be paced by the wall clock (a simulation; a real arm's driver
+    /// paces itself on its socket).
+    fn paced(&self) -> bool {
+        true
     }
 }

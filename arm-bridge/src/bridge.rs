@@ -1,94 +1,153 @@
-//! The simulated arm as one object: the MuJoCo scene and a controller per arm, stepped one
-//! control period at a time.
+//! An arm backend behind its command gates: what the streaming node, the headless runs and the
+//! tests drive. A command goes through the arm's [`CommandGate`] (refusal, hold, workspace,
+//! speed limit) and only then to the backend; a refused command makes the arm hold.
 
-use crate::controller::{ArmController, CommandError, ControllerConfig};
-use crate::scene::SceneKind;
-use crate::sim::{Sim, SimError, DOF};
-use shared_types::arm::{ArmState, ArmStatus, MAX_JOINTS};
-use shared_types::command::ArmCommand;
+use crate::backend::{ArmBackend, BackendError};
+use crate::gate::{CommandError, CommandGate, GateConfig, Setpoint, Target};
+use shared_types::arm::{ArmState, ArmStates, ArmStatus, CommandCounts, MAX_OBJECTS};
+use shared_types::command::{ArmCommand, MAX_ARMS};
+use shared_types::text::Text;
+use shared_types::MessageHeader;
 
-/// The simulation with its controllers.
-pub struct SimArm {
-    /// The physics.
-    pub sim: Sim,
-    /// One controller per arm.
-    pub controllers: Vec<ArmController>,
-    steps_per_control: usize,
+/// A backend with one gate per arm.
+pub struct Bridge<B> {
+    /// The arm(s).
+    pub backend: B,
+    gates: Vec<CommandGate>,
+    last_rejection: Option<CommandError>,
 }
 
-impl SimArm {
-    /// Loads `kind` with controllers holding the ready pose.
-    pub fn new(kind: SceneKind, config: ControllerConfig) -> Result<Self, SimError> {
-        let sim = Sim::new(kind)?;
-        let controllers = (0..sim.arms.len())
-            .map(|a| ArmController::new(config, &sim, a))
+impl<B: ArmBackend> Bridge<B> {
+    /// `backend` behind gates with `config`.
+    pub fn new(backend: B, config: GateConfig) -> Self {
+        let gates = (0..backend.arm_count())
+            .map(|_| CommandGate::new(config))
             .collect();
-        let steps = ((1.0 / config.control_hz) / sim.timestep()).round().max(1.0) as usize;
-        Ok(Self {
-            sim,
-            controllers,
-            steps_per_control: steps,
+        Self {
+            backend,
+            gates,
+            last_rejection: None,
+        }
+    }
+
+    /// Gives arm `arm` a command (from frame `sequence`); a refused command holds the arm.
+    pub fn command(&mut self, arm: usize, cmd: &ArmCommand, sequence: u64) -> Result<(), CommandError> {
+        let now = self.backend.time();
+        let measured = self.backend.state(arm).ee;
+        match self.gates[arm].take(cmd, sequence, now, &measured) {
+            Ok(setpoint) => {
+                let gripper = self.gates[arm].gripper();
+                self.backend.set(arm, setpoint, gripper);
+                Ok(())
+            }
+            Err(e) => {
+                let gripper = self.gates[arm].gripper();
+                self.backend.set(arm, Setpoint::Hold, gripper);
+                self.last_rejection = Some(e.clone());
+                Err(e)
+            }
+        }
+    }
+
+    /// One control period: stale commands make their arm hold, then the backend steps.
+    pub fn step(&mut self) -> Result<(), BackendError> {
+        let now = self.backend.time();
+        for (arm, gate) in self.gates.iter_mut().enumerate() {
+            if let Some(hold) = gate.tick(now) {
+                tracing::warn!(
+                    arm,
+                    "no fresh command for {:.2} s: holding",
+                    gate.config().stale_after_s
+                );
+                self.backend.set(arm, hold, gate.gripper());
+            }
+        }
+        self.backend.step()
+    }
+
+    /// What arm `arm` is doing: the gate's view, unless the backend cannot reach the target or
+    /// reports a fault.
+    pub fn status(&self, arm: usize) -> ArmStatus {
+        let s = self.backend.state(arm);
+        if s.error_code != 0 {
+            return ArmStatus::Fault;
+        }
+        match self.gates[arm].status() {
+            ArmStatus::Tracking | ArmStatus::Clamped if s.unreachable => ArmStatus::Unreachable,
+            other => other,
+        }
+    }
+
+    /// Where arm `arm`'s end effector is.
+    pub fn ee(&self, arm: usize) -> Target {
+        self.backend.state(arm).ee
+    }
+
+    /// The commands applied, held and rejected, all arms together.
+    pub fn counts(&self) -> CommandCounts {
+        self.gates.iter().fold(CommandCounts::default(), |acc, g| {
+            let c = g.counts();
+            CommandCounts {
+                applied: acc.applied + c.applied,
+                held: acc.held + c.held,
+                rejected: acc.rejected + c.rejected,
+            }
         })
     }
 
-    /// Simulated time.
-    pub fn time(&self) -> f64 {
-        self.sim.time()
+    /// Counts a command message refused before it reached a gate (it failed validation).
+    pub fn reject_message(&mut self, why: &str) {
+        self.last_rejection = Some(CommandError::Invalid(why.to_owned()));
     }
 
-    /// Control period, seconds.
-    pub fn period(&self) -> f64 {
-        self.steps_per_control as f64 * self.sim.timestep()
-    }
-
-    /// Gives arm `arm` a command.
-    pub fn command(&mut self, arm: usize, cmd: &ArmCommand, sequence: u64) -> Result<(), CommandError> {
-        let now = self.sim.time();
-        self.controllers[arm].command(cmd, sequence, now)
-    }
-
-    /// Advances one control period.
-    pub fn step(&mut self) {
-        let now = self.sim.time();
-        for (a, c) in self.controllers.iter_mut().enumerate() {
-            c.control(&mut self.sim, a, now);
-        }
-        for _ in 0..self.steps_per_control {
-            let torques: Vec<[f64; DOF]> = self
-                .controllers
-                .iter()
-                .enumerate()
-                .map(|(a, c)| c.torques(&self.sim, a))
-                .collect();
-            let grip: Vec<f64> = self.controllers.iter().map(|c| c.gripper).collect();
-            self.sim.step(&torques, &grip);
-        }
-    }
-
-    /// Arm `arm`'s state.
-    pub fn state(&self, arm: usize) -> ArmState {
-        let (p, r) = self.sim.ee_pose(arm);
-        let q = self.sim.q(arm);
-        let mut joints = [0.0; MAX_JOINTS];
-        joints[..DOF].copy_from_slice(&q);
-        joints[DOF] = self.sim.gripper(arm) * 0.85;
-        let c = &self.controllers[arm];
-        let rq = r.into_inner();
+    /// Arm `arm`'s state as the stream carries it.
+    pub fn arm_state(&self, arm: usize) -> ArmState {
+        let s = self.backend.state(arm);
+        let gate = &self.gates[arm];
+        let q = s.ee.rotation.into_inner();
         ArmState {
-            status: c.status as u8,
-            joint_count: (DOF + 1) as u8,
-            reserved: [0; 6],
-            joint_pos_rad: joints,
-            ee_pos_m: p.into(),
-            ee_quat_wxyz: [rq.w, rq.i, rq.j, rq.k],
-            gripper: self.sim.gripper(arm) as f32,
-            tracking_error_m: c.tracking_error_m as f32,
-            applied_frame_sequence: c.applied_sequence,
+            status: self.status(arm) as u8,
+            joint_count: s.joint_count as u8,
+            reserved: [0; 2],
+            error_code: s.error_code,
+            warning_code: s.warning_code,
+            joint_pos_rad: s.joints,
+            ee_pos_m: s.ee.position.into(),
+            ee_quat_wxyz: [q.w, q.i, q.j, q.k],
+            gripper: s.gripper as f32,
+            tracking_error_m: s.tracking_error_m as f32,
+            clamped_m: gate.clamped_m() as f32,
+            reserved2: 0,
+            applied_frame_sequence: gate.applied_sequence(),
         }
     }
 
-    /// Whether arm `arm` is holding, tracking, etc.
-    pub fn status(&self, arm: usize) -> ArmStatus {
-        self.controllers[arm].status
+    /// The state of every arm as one message, under `header` (the applied command's).
+    pub fn states_message(&self, header: MessageHeader, extra_rejected: u64) -> ArmStates {
+        let mut msg = ArmStates {
+            header,
+            controller_time_ns: (self.backend.time() * 1e9) as u64,
+            arm_count: self.backend.arm_count().min(MAX_ARMS) as u32,
+            ..Default::default()
+        };
+        for i in 0..self.backend.arm_count().min(MAX_ARMS) {
+            msg.arms[i] = self.arm_state(i);
+        }
+        let objects = self.backend.objects();
+        msg.object_count = objects.len().min(MAX_OBJECTS) as u32;
+        for (slot, o) in msg.objects.iter_mut().zip(objects) {
+            *slot = o;
+        }
+        msg.counts = self.counts();
+        msg.counts.rejected += extra_rejected;
+        msg.last_rejection = Text::new(
+            &self
+                .last_rejection
+                .as_ref()
+                .map(|e| e.to_string())
+                .unwrap_or_default(),
+        );
+        msg.backend = Text::new(self.backend.name());
+        msg
     }
 }

@@ -1,8 +1,12 @@
 //! Headless runs of the simulated arm: go to a pose, a scripted pick-and-place, a benchmark.
 
-use crate::bridge::SimArm;
-use crate::controller::ControllerConfig;
-use crate::scene::SceneKind;
+use crate::backend::ArmBackend;
+use crate::bridge::Bridge;
+use crate::gate::GateConfig;
+use crate::joint_controller::ControllerConfig;
+use crate::sim::model::SimError;
+use crate::sim::scene::SceneKind;
+use crate::sim::SimArm;
 use nalgebra::{UnitQuaternion, Vector3};
 use serde::Serialize;
 use shared_types::arm::ArmStatus;
@@ -40,24 +44,33 @@ pub struct GotoResult {
     pub status: ArmStatus,
 }
 
+/// The simulated arm behind its gates, as the node drives it.
+pub fn sim_bridge(
+    kind: SceneKind,
+    config: ControllerConfig,
+    gate: GateConfig,
+) -> Result<Bridge<SimArm>, SimError> {
+    Ok(Bridge::new(SimArm::new(kind, config)?, gate))
+}
+
 /// Drives arm 0 of `arm` to (`p`, `r`) with a command every control period (as a 100 Hz
 /// streaming client would) until it has stayed within 5 mm for 0.1 s, or `timeout_s`.
 pub fn goto(
-    arm: &mut SimArm,
+    arm: &mut Bridge<SimArm>,
     p: Vector3<f64>,
     r: UnitQuaternion<f64>,
     gripper: f64,
     timeout_s: f64,
 ) -> GotoResult {
-    let start = arm.time();
+    let start = arm.backend.time();
     let mut settled_since = None;
     let cmd = track(p, r, gripper);
     loop {
         let _ = arm.command(0, &cmd, 1);
-        arm.step();
-        let (ee, _) = arm.sim.ee_pose(0);
+        let _ = arm.step();
+        let ee = arm.ee(0).position;
         let err = (ee - p).norm();
-        let now = arm.time();
+        let now = arm.backend.time();
         if err < 0.005 {
             let since = *settled_since.get_or_insert(now);
             if now - since >= 0.1 {
@@ -97,38 +110,38 @@ pub struct PickResult {
 
 /// A scripted pick: above the cube, down, close, lift 12 cm, hold 2.5 s. Only contact physics
 /// holds the cube.
-pub fn pick_demo(config: ControllerConfig) -> Result<PickResult, crate::sim::SimError> {
-    let mut arm = SimArm::new(SceneKind::Single, config)?;
-    let base = Vector3::from(arm.sim.arms[0].placement.base);
+pub fn pick_demo(config: ControllerConfig) -> Result<PickResult, SimError> {
+    let mut arm = sim_bridge(SceneKind::Single, config, GateConfig::default())?;
+    let base = Vector3::from(arm.backend.sim.arms[0].placement.base);
     // Let the cube settle on the table first.
-    let (ee, er) = arm.sim.ee_pose(0);
-    let t = arm.time();
-    while arm.time() - t < 0.3 {
-        let _ = arm.command(0, &track(ee, er, 0.0), 1);
-        arm.step();
+    let here = arm.ee(0);
+    let t = arm.backend.time();
+    while arm.backend.time() - t < 0.3 {
+        let _ = arm.command(0, &track(here.position, here.rotation, 0.0), 1);
+        let _ = arm.step();
     }
-    let cube0 = arm.sim.cube().expect("single scene has a cube");
+    let cube0 = arm.backend.sim.cube().expect("single scene has a cube");
     let cube = cube0 - base;
     let above = cube + Vector3::new(0.0, 0.0, 0.12);
     let grasp = cube + Vector3::new(0.0, 0.0, -0.01); // finger pads straddle the cube's middle
     let r = down();
     goto(&mut arm, above, r, 0.0, 3.0);
     goto(&mut arm, grasp, r, 0.0, 3.0);
-    let t = arm.time();
-    while arm.time() - t < 0.8 {
+    let t = arm.backend.time();
+    while arm.backend.time() - t < 0.8 {
         let _ = arm.command(0, &track(grasp, r, 1.0), 1);
-        arm.step();
+        let _ = arm.step();
     }
     goto(&mut arm, cube + Vector3::new(0.0, 0.0, 0.12), r, 1.0, 3.0);
     let (mut lifted, mut held) = (0.0f64, 0.0);
-    let t = arm.time();
-    while arm.time() - t < 2.5 {
+    let t = arm.backend.time();
+    while arm.backend.time() - t < 2.5 {
         let _ = arm.command(0, &track(cube + Vector3::new(0.0, 0.0, 0.12), r, 1.0), 1);
-        arm.step();
-        let z = arm.sim.cube().expect("cube").z - cube0.z;
+        let _ = arm.step();
+        let z = arm.backend.sim.cube().expect("cube").z - cube0.z;
         lifted = lifted.max(z);
         if z >= 0.05 {
-            held += arm.period();
+            held += arm.backend.period();
         }
     }
     Ok(PickResult {

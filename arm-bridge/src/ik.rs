@@ -1,7 +1,7 @@
-//! Inverse kinematics: damped least squares on the grasp site's Jacobian, joint limits enforced,
-//! from a starting configuration (the current command, so solutions stay continuous).
+//! Inverse kinematics: damped least squares on the end effector's Jacobian, joint limits
+//! enforced, from a starting configuration (the current command, so solutions stay continuous).
 
-use crate::sim::{Sim, DOF};
+use crate::kinematics::{Kinematics, DOF};
 use nalgebra::{SMatrix, SVector, UnitQuaternion, Vector3};
 
 /// The result of one solve.
@@ -15,10 +15,9 @@ pub struct IkSolution {
     pub rotation_error_rad: f64,
 }
 
-/// Solves for the grasp site at (`p`, `r`) in the arm's base frame.
+/// Solves for the end effector at (`p`, `r`) in the arm's base frame.
 pub fn solve(
-    sim: &mut Sim,
-    arm: usize,
+    kin: &mut dyn Kinematics,
     start: &[f64; DOF],
     p: &Vector3<f64>,
     r: &UnitQuaternion<f64>,
@@ -27,7 +26,7 @@ pub fn solve(
     const LAMBDA: f64 = 0.05;
     const ROTATION_WEIGHT: f64 = 0.3;
     const MAX_STEP: f64 = 0.25;
-    let range = sim.arms[arm].range;
+    let range = kin.joint_limits();
     let mut q = *start;
     let mut best = IkSolution {
         q,
@@ -35,7 +34,7 @@ pub fn solve(
         rotation_error_rad: f64::INFINITY,
     };
     for _ in 0..iterations.max(1) {
-        let (cp, cr, jac) = sim.kinematics(arm, &q);
+        let (cp, cr, jac) = kin.forward(&q);
         let ep = p - cp;
         let er = (r * cr.inverse()).scaled_axis();
         let score = ep.norm() + ROTATION_WEIGHT * er.norm();
@@ -66,7 +65,7 @@ pub fn solve(
             q[c] = (q[c] + dq[c] * scale).clamp(range[c][0], range[c][1]);
         }
     }
-    let (cp, cr, _) = sim.kinematics(arm, &q);
+    let (cp, cr, _) = kin.forward(&q);
     let last = IkSolution {
         q,
         position_error_m: (p - cp).norm(),

@@ -1,14 +1,20 @@
-//! arm-bridge: drives the arm. The default backend is a MuJoCo simulation of an xArm7 with its
-//! gripper ([`scene`], [`sim`]), driven the way the vendor's controller does it ([`controller`]:
-//! interpolated Cartesian targets, inverse kinematics ([`ik`]), joint limits, PD with gravity
-//! compensation). Real arms plug in behind [`backend::ArmBackend`].
+//! arm-bridge: drives the arm. Every command passes the arm's [`gate`] (refusals, holds, the
+//! workspace box, a speed limit on targets), the same for every backend; then a backend moves
+//! the arm ([`backend::ArmBackend`]). The default backend is a MuJoCo simulation of an xArm7
+//! with its gripper ([`sim`]) driven the way the vendor's controller does it
+//! ([`joint_controller`]: interpolated Cartesian setpoints, inverse kinematics ([`ik`]) on any
+//! [`kinematics::Kinematics`], joint limits, PD with gravity compensation). [`node`] wires a
+//! [`bridge::Bridge`] to the streams.
 #![warn(missing_docs)]
 
 pub mod backend;
+pub mod bench;
 pub mod bridge;
-pub mod controller;
+pub mod cli;
 pub mod demos;
+pub mod gate;
 pub mod ik;
+pub mod joint_controller;
+pub mod kinematics;
 pub mod node;
-pub mod scene;
 pub mod sim;

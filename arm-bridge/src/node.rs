@@ -1,84 +1,108 @@
-//! The streaming bridge: commands in (latest wins), the arm stepped in real time at the control
-//! rate, arm state out at the same rate.
+//! The streaming bridge: commands in (latest wins, taken the moment they arrive), the arm
+//! stepped at its control rate, arm state out at the same rate with the counts of applied, held
+//! and rejected commands.
 
 use crate::backend::ArmBackend;
+use crate::bridge::Bridge;
 use shared_types::arm::ArmStates;
-use shared_types::command::{ArmCommands, MAX_ARMS};
+use shared_types::command::ArmCommands;
 use shared_types::time::monotonic_ns;
 use shared_types::transport::{StreamPublisher, StreamSubscriber, TeleopNode, TransportError};
 use shared_types::{MessageHeader, Stage};
 use std::time::{Duration, Instant};
 
+/// Why the bridge stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum NodeError {
+    /// The transport failed.
+    #[error(transparent)]
+    Transport(#[from] TransportError),
+    /// The backend failed.
+    #[error(transparent)]
+    Backend(#[from] crate::backend::BackendError),
+}
+
 /// Runs until SIGINT/SIGTERM, or for `max_s` seconds when given.
-pub fn run(node: &TeleopNode, arm: &mut dyn ArmBackend, max_s: Option<f64>) -> Result<(), TransportError> {
+pub fn run<B: ArmBackend>(
+    node: &TeleopNode,
+    bridge: &mut Bridge<B>,
+    max_s: Option<f64>,
+) -> Result<(), NodeError> {
     let commands = StreamSubscriber::<ArmCommands>::new(node)?;
     let states = StreamPublisher::<ArmStates>::new(node)?;
-    let period = Duration::from_secs_f64(arm.period());
+    let period = Duration::from_secs_f64(bridge.backend.period());
     let start = Instant::now();
-    let mut header = MessageHeader::new(0, 0, Default::default());
-    let (mut rejected, mut applied) = (0u64, 0u64);
+    let mut header = MessageHeader::unframed();
     let mut ticks = 0u64;
+    let mut reported_rejections = 0u64;
     tracing::info!(
-        arms = arm.arm_count(),
+        backend = bridge.backend.name(),
+        arms = bridge.backend.arm_count(),
         period_ms = period.as_secs_f64() * 1e3,
         "arm-bridge running"
     );
     loop {
-        match commands.latest() {
-            Ok(Some(msg)) => {
-                for (i, cmd) in msg.active().iter().enumerate().take(arm.arm_count()) {
-                    if let Err(e) = arm.command(i, cmd, msg.header.frame_sequence) {
-                        rejected += 1;
-                        if rejected.is_power_of_two() {
-                            tracing::warn!(arm = i, error = %e, rejected, "command rejected");
+        // Until the next control tick, take every command the moment it arrives.
+        let next_tick = start + period.mul_f64((ticks + 1) as f64);
+        loop {
+            let left = next_tick.saturating_duration_since(Instant::now());
+            let wait = if bridge.backend.paced() {
+                left
+            } else {
+                Duration::ZERO
+            };
+            match commands.wait_latest(wait) {
+                Ok(Some(msg)) => {
+                    for (i, cmd) in msg.active().iter().enumerate().take(bridge.backend.arm_count()) {
+                        if let Err(e) = bridge.command(i, cmd, msg.header.frame_sequence) {
+                            let n = bridge.counts().rejected;
+                            if n.is_power_of_two() {
+                                tracing::warn!(arm = i, error = %e, rejected = n, "command rejected");
+                            }
                         }
                     }
+                    header = msg.header;
+                    header.stamps.set(Stage::Arm, monotonic_ns());
                 }
-                header = msg.header;
-                header.stamps.set(Stage::Arm, monotonic_ns());
-                applied += 1;
+                Ok(None) => {}
+                Err(e) if e.is_rejection() => {}
+                Err(e) => return Err(e.into()),
             }
-            Ok(None) => {}
-            Err(e) => {
-                rejected += 1;
-                if rejected.is_power_of_two() {
-                    tracing::warn!(error = %format!("{e:#}"), rejected, "rejected a command message");
+            if commands.rejected() > reported_rejections {
+                reported_rejections = commands.rejected();
+                let why = commands
+                    .last_rejection()
+                    .map(|e| e.to_string())
+                    .unwrap_or_default();
+                bridge.reject_message(&why);
+                if reported_rejections.is_power_of_two() {
+                    tracing::warn!(rejected = reported_rejections, error = %why, "rejected a command message");
                 }
+            }
+            if Instant::now() >= next_tick || !bridge.backend.paced() {
+                break;
             }
         }
-        arm.step();
+        if node.raw().wait(Duration::ZERO).is_err() {
+            tracing::info!("arm-bridge stopped");
+            return Ok(());
+        }
+        bridge.step()?;
         ticks += 1;
-        let mut msg = ArmStates {
-            header,
-            controller_time_ns: (arm.time() * 1e9) as u64,
-            arm_count: arm.arm_count().min(MAX_ARMS) as u32,
-            ..Default::default()
-        };
-        for i in 0..arm.arm_count().min(MAX_ARMS) {
-            msg.arms[i] = arm.state(i);
-        }
-        if let Some(p) = arm.object() {
-            msg.object_valid = 1;
-            msg.object_pos_m = p;
-        }
-        states.publish(&msg)?;
-        if ticks % 500 == 0 {
+        states.publish(&bridge.states_message(header, commands.rejected()))?;
+        if ticks.is_multiple_of(500) {
             node.cleanup_dead_nodes();
             let wall = start.elapsed().as_secs_f64();
+            let c = bridge.counts();
             tracing::info!(
-                applied,
-                rejected,
-                realtime_factor = format!("{:.2}", arm.time() / wall),
+                applied = c.applied,
+                held = c.held,
+                rejected = c.rejected + commands.rejected(),
+                realtime_factor = format!("{:.2}", bridge.backend.time() / wall),
                 "arm-bridge"
             );
         }
         if max_s.is_some_and(|m| start.elapsed().as_secs_f64() >= m) {
-            return Ok(());
-        }
-        let next = start + period.mul_f64(ticks as f64);
-        let wait = next.saturating_duration_since(Instant::now());
-        if !node.sleep(wait) {
-            tracing::info!("arm-bridge stopped");
             return Ok(());
         }
     }

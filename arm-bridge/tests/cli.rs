@@ -57,8 +57,14 @@ fn the_streaming_bridge_follows_commands_and_holds_when_they_stop() {
             arm_count: 1,
             ..Default::default()
         };
-        msg.header =
-            shared_types::MessageHeader::new(seq, shared_types::time::monotonic_ns(), Default::default());
+        msg.header = shared_types::MessageHeader::new(
+            shared_types::FrameId {
+                epoch: 1,
+                sequence: seq,
+            },
+            shared_types::time::monotonic_ns(),
+            Default::default(),
+        );
         msg.arms[0] = cmd;
         commands.publish(&msg).unwrap();
         std::thread::sleep(Duration::from_millis(33));

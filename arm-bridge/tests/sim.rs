@@ -1,26 +1,30 @@
 //! The simulated xArm7 under its controller: reaching, grasping through contact physics, and
 //! behaving safely on bad or missing commands.
 
-use arm_bridge::bridge::SimArm;
-use arm_bridge::controller::{CommandError, ControllerConfig};
-use arm_bridge::demos::{down, goto, pick_demo, track};
-use arm_bridge::scene::SceneKind;
+use arm_bridge::backend::ArmBackend;
+use arm_bridge::bridge::Bridge;
+use arm_bridge::demos::{down, goto, pick_demo, sim_bridge, track};
+use arm_bridge::gate::{CommandError, GateConfig};
+use arm_bridge::joint_controller::ControllerConfig;
+use arm_bridge::sim::scene::SceneKind;
+use arm_bridge::sim::SimArm;
 use nalgebra::Vector3;
+use rand::{Rng, SeedableRng};
 use shared_types::arm::ArmStatus;
 
-fn arm() -> SimArm {
-    SimArm::new(SceneKind::Single, ControllerConfig::default()).expect("scene loads (run scripts/setup.sh)")
+fn arm() -> Bridge<SimArm> {
+    sim_bridge(
+        SceneKind::Single,
+        ControllerConfig::default(),
+        GateConfig::default(),
+    )
+    .expect("scene loads (run scripts/setup.sh)")
 }
 
 #[test]
 fn goto_reaches_twenty_random_reachable_targets_within_5_mm_in_2_s() {
-    let mut rng = 0x2545F4914F6CDD1Du64;
-    let mut uniform = |lo: f64, hi: f64| {
-        rng ^= rng << 13;
-        rng ^= rng >> 7;
-        rng ^= rng << 17;
-        lo + (hi - lo) * ((rng >> 11) as f64 / (1u64 << 53) as f64)
-    };
+    let mut rng = rand::rngs::StdRng::seed_from_u64(0x2545F4914F6CDD1D);
+    let mut uniform = |lo: f64, hi: f64| rng.random_range(lo..hi);
     for i in 0..20 {
         // In front of the arm, over the table, gripper down.
         let p = Vector3::new(uniform(0.25, 0.55), uniform(-0.25, 0.25), uniform(-0.05, 0.30));
@@ -41,28 +45,28 @@ fn the_scripted_pick_lifts_the_cube_5_cm_and_holds_it_2_s() {
 fn a_stale_command_stream_makes_the_arm_hold() {
     let mut a = arm();
     let target = Vector3::new(0.45, 0.1, 0.2);
-    let start = a.time();
+    let start = a.backend.time();
     // a target moving away at 10 cm/s, commanded at ~30 Hz, then the commands stop
     let mut k = 0;
-    while a.time() - start < 1.0 {
+    while a.backend.time() - start < 1.0 {
         if k % 3 == 0 {
-            let p = target + Vector3::new(0.1 * (a.time() - start), 0.0, 0.0);
+            let p = target + Vector3::new(0.1 * (a.backend.time() - start), 0.0, 0.0);
             a.command(0, &track(p, down(), 0.0), k).unwrap();
         }
-        a.step();
+        a.step().unwrap();
         k += 1;
     }
     assert_eq!(a.status(0), ArmStatus::Tracking);
-    let stale_after = a.controllers[0].config().stale_after_s;
-    while a.time() - start < 1.0 + stale_after + 0.3 {
-        a.step();
+    let stale_after = GateConfig::default().stale_after_s;
+    while a.backend.time() - start < 1.0 + stale_after + 0.3 {
+        a.step().unwrap();
     }
     assert_eq!(a.status(0), ArmStatus::Holding);
-    let (held, _) = a.sim.ee_pose(0);
+    let held = a.ee(0).position;
     for _ in 0..100 {
-        a.step();
+        a.step().unwrap();
     }
-    let (after, _) = a.sim.ee_pose(0);
+    let after = a.ee(0).position;
     assert!(
         (after - held).norm() < 0.002,
         "the arm drifted {:.1} mm while holding",
@@ -73,15 +77,15 @@ fn a_stale_command_stream_makes_the_arm_hold() {
 #[test]
 fn a_nan_target_is_rejected_and_the_arm_holds() {
     let mut a = arm();
-    let (before, _) = a.sim.ee_pose(0);
+    let before = a.ee(0).position;
     let mut cmd = track(Vector3::new(0.4, 0.0, 0.2), down(), 0.0);
     cmd.target_pos_m[1] = f64::NAN;
     assert_eq!(a.command(0, &cmd, 1), Err(CommandError::NotFinite));
     assert_eq!(a.status(0), ArmStatus::Rejected);
     for _ in 0..100 {
-        a.step();
+        a.step().unwrap();
     }
-    let (after, _) = a.sim.ee_pose(0);
+    let after = a.ee(0).position;
     assert!((after - before).norm() < 0.003);
     let mut bad_q = track(Vector3::new(0.4, 0.0, 0.2), down(), 0.0);
     bad_q.target_quat_wxyz = [2.0, 0.0, 0.0, 0.0];
@@ -98,30 +102,89 @@ fn an_unreachable_target_is_reported_with_its_error_and_the_arm_does_not_flail()
     let r = goto(&mut a, Vector3::new(0.74, 0.55, 0.55), down(), 0.0, 1.5);
     assert!(!r.reached);
     assert_eq!(r.status, ArmStatus::Unreachable, "{r:?}");
-    let err = a.controllers[0].tracking_error_m;
+    let err = a.backend.controllers[0].tracking_error_m();
     assert!(err > 0.01, "the reported error is the distance left: {err}");
-    let qd = a.sim.qd(0);
+    let qd = a.backend.sim.qd(0);
     assert!(qd.iter().all(|v| v.abs() < 0.5), "joints still racing: {qd:?}");
 }
 
 #[test]
 fn the_dual_arm_scene_loads_and_each_arm_follows_its_own_commands() {
-    let mut a = SimArm::new(SceneKind::Dual, ControllerConfig::default()).unwrap();
-    assert_eq!(a.sim.arms.len(), 2);
+    let mut a = sim_bridge(
+        SceneKind::Dual,
+        ControllerConfig::default(),
+        GateConfig::default(),
+    )
+    .unwrap();
+    assert_eq!(a.backend.arm_count(), 2);
     let targets = [Vector3::new(0.40, 0.15, 0.10), Vector3::new(0.35, -0.15, 0.20)];
-    let start = a.time();
-    while a.time() - start < 2.0 {
+    let start = a.backend.time();
+    while a.backend.time() - start < 2.0 {
         for (i, p) in targets.iter().enumerate() {
             a.command(i, &track(*p, down(), i as f64), 1).unwrap();
         }
-        a.step();
+        a.step().unwrap();
     }
     for (i, p) in targets.iter().enumerate() {
-        let (ee, _) = a.sim.ee_pose(i);
+        let ee = a.ee(i).position;
         assert!((ee - p).norm() < 0.005, "arm {i} at {ee:?}, wanted {p:?}");
     }
     assert!(
-        a.sim.gripper(1) > 0.5 && a.sim.gripper(0) < 0.5,
+        a.backend.sim.gripper(1) > 0.5 && a.backend.sim.gripper(0) < 0.5,
         "each gripper follows its own command"
     );
+}
+
+#[test]
+fn targets_outside_the_workspace_are_reported_clamped_with_the_distance() {
+    let mut a = arm();
+    // under the table: z = -0.5 is 0.3 m below the box's floor
+    a.command(0, &track(Vector3::new(0.4, 0.0, -0.5), down(), 0.0), 1)
+        .unwrap();
+    assert_eq!(a.status(0), ArmStatus::Clamped);
+    let s = a.arm_state(0);
+    assert!((s.clamped_m - 0.3).abs() < 1e-6, "{}", s.clamped_m);
+    let err = a
+        .command(0, &track(Vector3::new(1e300, 0.0, 0.0), down(), 0.0), 2)
+        .unwrap_err();
+    assert!(err.to_string().contains("beyond any reach"), "{err}");
+    assert_eq!(a.status(0), ArmStatus::Rejected);
+    let counts = a.counts();
+    assert_eq!((counts.applied, counts.rejected), (1, 1));
+}
+
+#[test]
+fn a_restored_simulation_continues_from_the_published_state() {
+    let mut a = arm();
+    let p = Vector3::new(0.35, 0.12, 0.05);
+    let r = goto(&mut a, p, down(), 1.0, 3.0);
+    assert!(r.reached, "{r:?}");
+    let published = a.states_message(shared_types::MessageHeader::unframed(), 0);
+    let mut b = arm();
+    assert!(
+        (b.ee(0).position - p).norm() > 0.05,
+        "a new simulation starts elsewhere"
+    );
+    b.backend.restore(&published);
+    assert!(
+        (b.ee(0).position - p).norm() < 0.003,
+        "restored at {:?}",
+        b.ee(0).position
+    );
+    for _ in 0..50 {
+        b.step().unwrap();
+    }
+    assert!(
+        (b.ee(0).position - p).norm() < 0.005,
+        "and holds there: {:?}",
+        b.ee(0).position
+    );
+    assert!(b.backend.sim.gripper(0) > 0.5, "the gripper stays closed");
+    let cube_before = published.objects()[0].pos_m;
+    let cube_after = b.backend.objects()[0].pos_m;
+    let moved = (0..3)
+        .map(|i| (cube_before[i] - cube_after[i]).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    assert!(moved < 0.01, "the cube is where it was: {moved}");
 }

@@ -257,9 +257,11 @@ impl RealSenseBag {
             cx: k[2],
             cy: k[5],
         };
-        intrinsics.validate().map_err(|e| corrupt(e.to_string()))?;
         FrameFormat::rgb(width, height)
             .validate()
+            .map_err(|e| corrupt(e.to_string()))?;
+        intrinsics
+            .validate_for(width, height)
             .map_err(|e| corrupt(e.to_string()))?;
         let rate_hz = match (first, last) {
             (Some(a), Some(b)) if b > a && color_frames > 1 => (color_frames - 1) as f64 / (b - a),
@@ -269,7 +271,11 @@ impl RealSenseBag {
             width,
             height,
             intrinsics,
-            depth_scale_m: units.unwrap_or(0.001),
+            depth_scale_m: match units {
+                Some(u) if u.is_finite() && u > 0.0 && u < 1.0 => u,
+                Some(u) => return Err(corrupt(format!("depth units {u} m are not a depth scale"))),
+                None => 0.001,
+            },
             has_depth: depth_seen,
             color_frames,
             rate_hz,
@@ -403,7 +409,7 @@ impl FrameSource for RealSenseBag {
                     let t0 = *self.first_stamp.get_or_insert(img.stamp_s);
                     return Ok(Some(FrameInfo {
                         source_time_s: img.stamp_s - t0,
-                        ground_truth: None,
+                        operator: None,
                     }));
                 }
                 _ => {}

@@ -105,7 +105,7 @@ impl FrameSource for Webcam {
         color.copy_from_slice(rgb.data_bytes()?);
         Ok(Some(FrameInfo {
             source_time_s: self.start.elapsed().as_secs_f64(),
-            ground_truth: None,
+            operator: None,
         }))
     }
 

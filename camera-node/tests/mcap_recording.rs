@@ -1,9 +1,14 @@
-//! The project's MCAP recordings: what is recorded replays identically; truncated and corrupt
-//! files are refused cleanly.
+//! The project's MCAP recordings: what is recorded replays identically, one frame at a time; a
+//! recording cut short (a killed recorder) replays what its complete chunks hold and says how
+//! much was lost; corrupt files are refused cleanly.
 
-use camera_node::recording::McapSource;
+use camera_node::mcap_replay::McapSource;
 use camera_node::source::{FrameSource, SourceError};
+use camera_node::synthetic::script::Script;
 use camera_node::synthetic::SyntheticSource;
+use recording::ReadError;
+use shared_types::config::Performance;
+use std::path::Path;
 use std::process::Command;
 
 fn record(frames: u64, name: &str) -> std::path::PathBuf {
@@ -23,12 +28,26 @@ fn record(frames: u64, name: &str) -> std::path::PathBuf {
     path
 }
 
+/// Every frame of a recording (or the error that stopped the replay).
+fn replay_all(path: &Path) -> Result<usize, SourceError> {
+    let mut replay = McapSource::open(path)?;
+    let f = replay.format();
+    let (mut c, mut d) = (vec![0u8; f.color_bytes()], vec![0u16; f.pixels()]);
+    let mut n = 0;
+    while replay
+        .next_frame(&mut c, f.has_depth.then_some(&mut d[..]))?
+        .is_some()
+    {
+        n += 1;
+    }
+    Ok(n)
+}
+
 #[test]
 fn a_recording_replays_the_frames_that_were_recorded() {
     let path = record(12, "camera_node_replay.mcap");
     let mut replay = McapSource::open(&path).unwrap();
-    let mut live = SyntheticSource::new().unwrap();
-    assert_eq!(replay.frames(), 12);
+    let mut live = SyntheticSource::new(Script::new(), Performance::Fixed).unwrap();
     assert_eq!(replay.format(), live.format());
     assert_eq!(replay.intrinsics(), live.intrinsics());
     assert_eq!(replay.depth_scale_m(), live.depth_scale_m());
@@ -47,10 +66,41 @@ fn a_recording_replays_the_frames_that_were_recorded() {
         assert!((a.source_time_s - b.source_time_s).abs() < 1e-6);
     }
     assert!(replay.next_frame(&mut c2, Some(&mut d2)).unwrap().is_none());
+    assert_eq!(replay.frames_read(), 12);
 }
 
 #[test]
-fn truncated_and_corrupt_recordings_are_refused_cleanly() {
+fn a_recording_cut_short_replays_what_its_complete_chunks_hold() {
+    let path = record(6, "camera_node_cut_me.mcap");
+    let bytes = std::fs::read(&path).unwrap();
+    let dir = std::env::temp_dir().join("camera_node_cut_mcaps");
+    std::fs::create_dir_all(&dir).unwrap();
+    // what a killed recorder leaves: the index at the end missing
+    let tail = dir.join("tail.mcap");
+    std::fs::write(&tail, &bytes[..bytes.len() - 100]).unwrap();
+    assert_eq!(replay_all(&tail).unwrap(), 6, "every frame is before the index");
+    let mut reader = recording::RecordingReader::open(&tail).unwrap();
+    while reader.next_message().unwrap().is_some() {}
+    let cut = reader.truncation().expect("the cut is reported").clone();
+    assert!(cut.summary_only, "{cut}");
+    assert!(
+        cut.to_string().contains("all") && cut.to_string().contains("recovered"),
+        "{cut}"
+    );
+    // cut in the middle of the frames: the complete chunks before the cut replay
+    let half = dir.join("half.mcap");
+    std::fs::write(&half, &bytes[..bytes.len() / 2]).unwrap();
+    let n = replay_all(&half).unwrap();
+    assert!((1..6).contains(&n), "{n} frames recovered from half a file");
+    let mut reader = recording::RecordingReader::open(&half).unwrap();
+    while reader.next_message().unwrap().is_some() {}
+    let cut = reader.truncation().expect("the cut is reported").clone();
+    assert!(!cut.summary_only && cut.bytes_used < cut.file_bytes, "{cut:?}");
+    assert!(cut.to_string().contains("were lost"), "{cut}");
+}
+
+#[test]
+fn corrupt_recordings_are_refused_cleanly() {
     let path = record(4, "camera_node_damage_me.mcap");
     let bytes = std::fs::read(&path).unwrap();
     let dir = std::env::temp_dir().join("camera_node_bad_mcaps");
@@ -58,26 +108,31 @@ fn truncated_and_corrupt_recordings_are_refused_cleanly() {
     let mut flipped = bytes.clone();
     let mid = flipped.len() / 2;
     flipped[mid..mid + 256].iter_mut().for_each(|b| *b ^= 0x5A);
-    let cases: Vec<(&str, Vec<u8>)> = vec![
-        ("empty.mcap", Vec::new()),
-        ("garbage.mcap", b"definitely not an mcap file".to_vec()),
-        ("magic_only.mcap", bytes[..8].to_vec()),
-        ("half.mcap", bytes[..bytes.len() / 2].to_vec()),
-        ("flipped.mcap", flipped),
+    let cases: Vec<(&str, Vec<u8>, &str)> = vec![
+        ("empty.mcap", Vec::new(), "no /camera/calibration"),
+        (
+            "garbage.mcap",
+            b"definitely not an mcap file".to_vec(),
+            "not a valid MCAP",
+        ),
+        ("magic_only.mcap", bytes[..8].to_vec(), "no /camera/calibration"),
+        ("flipped.mcap", flipped, "not a valid MCAP"),
     ];
-    for (name, data) in cases {
+    for (name, data, needle) in cases {
         let p = dir.join(name);
         std::fs::write(&p, &data).unwrap();
-        let result = std::panic::catch_unwind(|| McapSource::open(&p).map(|_| ()));
+        let result = std::panic::catch_unwind(|| replay_all(&p));
         match result {
-            Ok(Err(SourceError::Corrupt { reason, .. })) => assert!(!reason.is_empty()),
+            Ok(Err(e @ SourceError::Recording(ReadError::Corrupt { .. } | ReadError::Unusable { .. }))) => {
+                assert!(e.to_string().contains(needle), "{name}: {e}")
+            }
             Ok(Err(other)) => panic!("{name}: unexpected error kind: {other}"),
-            Ok(Ok(())) => panic!("{name}: a damaged recording was accepted"),
+            Ok(Ok(n)) => panic!("{name}: a damaged recording was accepted ({n} frames)"),
             Err(_) => panic!("{name}: the reader panicked"),
         }
     }
     assert!(matches!(
         McapSource::open(&dir.join("missing.mcap")),
-        Err(SourceError::Open { .. })
+        Err(SourceError::Recording(ReadError::Io { .. }))
     ));
 }

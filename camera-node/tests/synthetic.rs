@@ -134,3 +134,23 @@ fn dumps_are_reproducible_and_complete() {
         "the wall is at 1.8 m: {wall}"
     );
 }
+
+#[test]
+fn the_cached_sprites_are_the_sprites_the_photos_give() {
+    use camera_node::synthetic::{build_sprites, cache, reference};
+    let (_, reference) = reference().unwrap();
+    let (right, left) = build_sprites(&reference).unwrap();
+    let path = std::env::temp_dir().join(format!("sprite_cache_test_{}.bin", std::process::id()));
+    cache::store(&path, &[&right, &left]).unwrap();
+    let sets = cache::load(&path).unwrap();
+    assert!(
+        sets.len() == 2 && sets[0] == right && sets[1] == left,
+        "the cache round-trips exactly"
+    );
+    // a damaged cache is refused, never half-read
+    let mut bytes = std::fs::read(&path).unwrap();
+    bytes.truncate(bytes.len() / 2);
+    std::fs::write(&path, &bytes).unwrap();
+    assert!(cache::load(&path).is_err());
+    std::fs::remove_file(&path).unwrap();
+}

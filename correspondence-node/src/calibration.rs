@@ -5,7 +5,10 @@
 //! closest to the three lines, in the least-squares sense, is the frame's origin.
 
 use nalgebra::{Matrix3, Vector3};
+use rand::{Rng, SeedableRng};
 use serde::{Deserialize, Serialize};
+use shared_types::calibration::{check_axes, fingerprint};
+pub use shared_types::calibration::{from_rows, rows, Calibration, CalibrationProblem, LineFit};
 
 /// Limits a stroke must meet.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -82,6 +85,14 @@ pub enum CalibrationError {
         /// Length needed.
         needed_m: f64,
     },
+    /// The three strokes cannot form a usable frame (coplanar, or one made backwards).
+    #[error("the strokes cannot define the operator frame: {problem}; redo {redo}")]
+    Unusable {
+        /// What is wrong.
+        problem: CalibrationProblem,
+        /// What to redo.
+        redo: &'static str,
+    },
     /// Two strokes are nearly parallel.
     #[error(
         "the {a} and {b} strokes are only {angle_deg:.0} degrees apart (at least {needed_deg:.0} needed): redo the {b} stroke along its own axis"
@@ -96,40 +107,6 @@ pub enum CalibrationError {
         /// Angle needed.
         needed_deg: f64,
     },
-}
-
-/// A fitted stroke.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct LineFit {
-    /// A point on the line (the inliers' centroid), camera frame, metres.
-    pub point: [f64; 3],
-    /// Unit direction, oriented from the stroke's start to its end.
-    pub direction: [f64; 3],
-    /// Fraction of samples that are inliers.
-    pub inlier_ratio: f64,
-    /// RMS distance of the inliers from the line, metres.
-    pub rms_m: f64,
-    /// Extent of the inliers along the line, metres.
-    pub length_m: f64,
-    /// Number of samples.
-    pub samples: usize,
-}
-
-/// A small deterministic generator, so a calibration from the same samples is always the same.
-struct SplitMix(u64);
-
-impl SplitMix {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    fn below(&mut self, n: usize) -> usize {
-        (self.next() % n as u64) as usize
-    }
 }
 
 fn distance_to_line(p: &Vector3<f64>, c: &Vector3<f64>, d: &Vector3<f64>) -> f64 {
@@ -154,10 +131,11 @@ pub fn fit_stroke(
         return Err(CalibrationError::NonFinite { axis, index });
     }
     let pts: Vec<Vector3<f64>> = samples.iter().map(|p| Vector3::from(*p)).collect();
-    let mut rng = SplitMix(0x5EED ^ samples.len() as u64);
+    // Seeded by the stroke: a calibration from the same samples is always the same.
+    let mut rng = rand::rngs::StdRng::seed_from_u64(0x5EED ^ samples.len() as u64);
     let mut best: Vec<usize> = Vec::new();
     for _ in 0..limits.ransac_iterations.max(1) {
-        let (i, j) = (rng.below(pts.len()), rng.below(pts.len()));
+        let (i, j) = (rng.random_range(0..pts.len()), rng.random_range(0..pts.len()));
         let Some(d) = (pts[j] - pts[i]).try_normalize(1e-6) else {
             continue;
         };
@@ -247,63 +225,6 @@ pub fn closest_point(lines: &[(Vector3<f64>, Vector3<f64>)]) -> Option<Vector3<f
     a.try_inverse().map(|inv| inv * b)
 }
 
-/// A complete operator-frame calibration, as saved in CAL.json.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Calibration {
-    /// Identifier carried in every command (a hash of the fitted frame).
-    pub id: u64,
-    /// p: the point closest to the three fitted lines, camera frame, metres.
-    pub origin_cam: [f64; 3],
-    /// R, row-major: its columns are the Cartesian operator frame's axes in the camera frame.
-    pub rotation_cam_cf: [[f64; 3]; 3],
-    /// Row-major: its columns are the fitted unit directions for x, y, z in the camera frame
-    /// (the oblique frame's axes).
-    pub axes_cam: [[f64; 3]; 3],
-    /// Inlier ratio of the x, y and z strokes.
-    pub inlier_ratio: [f64; 3],
-    /// The line fits.
-    pub strokes: [LineFit; 3],
-    /// Angles between the fitted axes (xy, xz, yz), degrees: how far from orthogonal the
-    /// operator's strokes were.
-    pub axis_angles_deg: [f64; 3],
-    /// RMS distance from p to the three lines, metres.
-    pub origin_rms_m: f64,
-}
-
-/// Row-major array of a matrix.
-pub fn rows(m: &Matrix3<f64>) -> [[f64; 3]; 3] {
-    [
-        [m[(0, 0)], m[(0, 1)], m[(0, 2)]],
-        [m[(1, 0)], m[(1, 1)], m[(1, 2)]],
-        [m[(2, 0)], m[(2, 1)], m[(2, 2)]],
-    ]
-}
-
-/// Matrix from a row-major array.
-pub fn from_rows(r: &[[f64; 3]; 3]) -> Matrix3<f64> {
-    Matrix3::new(
-        r[0][0], r[0][1], r[0][2], r[1][0], r[1][1], r[1][2], r[2][0], r[2][1], r[2][2],
-    )
-}
-
-impl Calibration {
-    /// R: camera <- Cartesian operator frame.
-    pub fn rotation(&self) -> Matrix3<f64> {
-        from_rows(&self.rotation_cam_cf)
-    }
-
-    /// The fitted directions as columns.
-    pub fn axes(&self) -> Matrix3<f64> {
-        from_rows(&self.axes_cam)
-    }
-
-    /// p.
-    pub fn origin(&self) -> Vector3<f64> {
-        Vector3::from(self.origin_cam)
-    }
-}
-
 /// Calibrates from the three strokes (camera-frame wrist positions, in time order).
 pub fn calibrate(strokes: [&[[f64; 3]]; 3], limits: &StrokeLimits) -> Result<Calibration, CalibrationError> {
     let names = ['x', 'y', 'z'];
@@ -327,42 +248,43 @@ pub fn calibrate(strokes: [&[[f64; 3]]; 3], limits: &StrokeLimits) -> Result<Cal
         angles[k] = dirs[a].dot(&dirs[b]).clamp(-1.0, 1.0).acos().to_degrees();
     }
     let n = Matrix3::from_columns(&[dirs[0], dirs[1], dirs[2]]);
+    check_axes(&n).map_err(|problem| CalibrationError::Unusable {
+        redo: match problem {
+            CalibrationProblem::LeftHanded => {
+                "the stroke that went against its axis's direction (each along +x, +y, +z)"
+            }
+            _ => "the strokes, each along its own axis, well apart from the other two",
+        },
+        problem,
+    })?;
     let r = closest_rotation(&n);
     let lines: Vec<(Vector3<f64>, Vector3<f64>)> = fits
         .iter()
         .map(|f| (Vector3::from(f.point), Vector3::from(f.direction)))
         .collect();
-    let p = closest_point(&lines).expect("non-parallel lines have a closest point");
+    let p = closest_point(&lines).ok_or(CalibrationError::Unusable {
+        problem: CalibrationProblem::NearlySingular {
+            condition: f64::INFINITY,
+        },
+        redo: "the strokes, each along its own axis",
+    })?;
     let origin_rms = (lines
         .iter()
         .map(|(c, d)| distance_to_line(&p, c, d).powi(2))
         .sum::<f64>()
         / 3.0)
         .sqrt();
-    let mut cal = Calibration {
-        id: 0,
-        origin_cam: p.into(),
+    let origin_cam: [f64; 3] = p.into();
+    let axes_cam = rows(&n);
+    let cal = Calibration {
+        id: fingerprint(&origin_cam, &axes_cam),
+        origin_cam,
         rotation_cam_cf: rows(&r),
-        axes_cam: rows(&n),
+        axes_cam,
         inlier_ratio: [fx.inlier_ratio, fy.inlier_ratio, fz.inlier_ratio],
         strokes: fits,
         axis_angles_deg: angles,
         origin_rms_m: origin_rms,
     };
-    cal.id = fingerprint(&cal);
     Ok(cal)
-}
-
-/// FNV-1a over the frame's numbers: the same calibration always has the same id.
-fn fingerprint(cal: &Calibration) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    let mut eat = |v: f64| {
-        for b in v.to_le_bytes() {
-            h ^= u64::from(b);
-            h = h.wrapping_mul(0x0100_0000_01b3);
-        }
-    };
-    cal.origin_cam.iter().for_each(|v| eat(*v));
-    cal.axes_cam.iter().flatten().for_each(|v| eat(*v));
-    h.max(1)
 }

@@ -2,6 +2,7 @@
 
 use crate::calibration::StrokeLimits;
 use crate::filter::OneEuroConfig;
+use crate::wizard::WizardTiming;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 use serde::{Deserialize, Serialize};
 use shared_types::command::FrameKind;
@@ -175,6 +176,8 @@ pub struct Config {
     pub dual_arm: DualArmConfig,
     /// Calibration stroke limits.
     pub strokes: StrokeLimits,
+    /// The calibration wizard's countdown and recording lengths.
+    pub wizard: WizardTiming,
     /// Seconds without hand poses after which the command says Hold.
     pub stale_after_s: f64,
 }
@@ -192,15 +195,176 @@ impl Default for Config {
             rotation_filter: OneEuroConfig::default(),
             dual_arm: DualArmConfig::default(),
             strokes: StrokeLimits::default(),
+            wizard: WizardTiming::default(),
             stale_after_s: 0.3,
         }
     }
+}
+
+/// A setting holds a value that cannot work.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("`{key}` = {value} is invalid: {expected}")]
+pub struct ConfigError {
+    /// The key, as in the TOML file.
+    pub key: &'static str,
+    /// The value found.
+    pub value: String,
+    /// What it must be.
+    pub expected: &'static str,
+}
+
+fn check(
+    ok: bool,
+    key: &'static str,
+    value: impl std::fmt::Debug,
+    expected: &'static str,
+) -> Result<(), ConfigError> {
+    if ok {
+        Ok(())
+    } else {
+        Err(ConfigError {
+            key,
+            value: format!("{value:?}"),
+            expected,
+        })
+    }
+}
+
+fn in_range(v: f64, lo: f64, hi: f64) -> bool {
+    v.is_finite() && v >= lo && v <= hi
 }
 
 impl Config {
     /// Parses a TOML document; unknown keys are errors.
     pub fn from_toml(text: &str) -> Result<Self, toml::de::Error> {
         toml::from_str(text)
+    }
+
+    /// Checks every number: finite, in range, thresholds in order, a workspace box that is one.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check(
+            in_range(self.stale_after_s, 0.01, 10.0),
+            "stale_after_s",
+            self.stale_after_s,
+            "0.01..10 seconds",
+        )?;
+        let s = &self.scaling;
+        for (key, v) in [
+            ("scaling.alpha_coarse", s.alpha_coarse),
+            ("scaling.alpha_fine", s.alpha_fine),
+            ("scaling.alpha_without_left_hand", s.alpha_without_left_hand),
+            ("dual_arm.alpha", self.dual_arm.alpha),
+        ] {
+            check(in_range(v, 0.0, 10.0), key, v, "an alpha in 0..10")?;
+        }
+        check(
+            in_range(s.low_y_m, -2.0, 2.0),
+            "scaling.low_y_m",
+            s.low_y_m,
+            "a camera-frame height in -2..2 m",
+        )?;
+        check(
+            in_range(s.low_band_m, 0.0, 1.0),
+            "scaling.low_band_m",
+            s.low_band_m,
+            "0..1 m",
+        )?;
+        check(
+            in_range(s.clutch_on_below, 0.0, 5.0) && in_range(s.clutch_off_above, s.clutch_on_below, 5.0),
+            "scaling.clutch_on_below/clutch_off_above",
+            (s.clutch_on_below, s.clutch_off_above),
+            "hand-size ratios with on_below <= off_above",
+        )?;
+        let g = &self.gripper;
+        check(
+            in_range(g.close_below, 0.0, 5.0) && in_range(g.open_above, g.close_below, 5.0),
+            "gripper.close_below/open_above",
+            (g.close_below, g.open_above),
+            "hand-size ratios with close_below <= open_above",
+        )?;
+        let f = &self.safety;
+        let boxed = (0..3).all(|i| {
+            f.workspace_min_m[i].is_finite()
+                && f.workspace_max_m[i].is_finite()
+                && f.workspace_min_m[i] < f.workspace_max_m[i]
+        });
+        check(
+            boxed,
+            "safety.workspace_min_m/workspace_max_m",
+            (f.workspace_min_m, f.workspace_max_m),
+            "finite corners with min < max on every axis",
+        )?;
+        check(
+            in_range(f.max_step_m, 1e-4, 0.5),
+            "safety.max_step_m",
+            f.max_step_m,
+            "0.0001..0.5 m",
+        )?;
+        check(
+            in_range(f.max_wrist_jump_m, 0.01, 2.0),
+            "safety.max_wrist_jump_m",
+            f.max_wrist_jump_m,
+            "0.01..2 m",
+        )?;
+        for (key, c) in [
+            ("position_filter", &self.position_filter),
+            ("rotation_filter", &self.rotation_filter),
+        ] {
+            let ok = in_range(c.min_cutoff_hz, 1e-3, 1e3)
+                && in_range(c.beta, 0.0, 1e3)
+                && in_range(c.d_cutoff_hz, 1e-3, 1e3);
+            check(ok, key, c, "cut-offs in 0.001..1000 Hz and beta in 0..1000")?;
+        }
+        let k = &self.strokes;
+        check(
+            k.min_samples >= 2,
+            "strokes.min_samples",
+            k.min_samples,
+            "at least 2",
+        )?;
+        check(
+            in_range(k.min_length_m, 0.0, 2.0),
+            "strokes.min_length_m",
+            k.min_length_m,
+            "0..2 m",
+        )?;
+        check(
+            in_range(k.min_inlier_ratio, 0.0, 1.0),
+            "strokes.min_inlier_ratio",
+            k.min_inlier_ratio,
+            "0..1",
+        )?;
+        check(
+            in_range(k.inlier_tolerance_m, 1e-4, 0.5),
+            "strokes.inlier_tolerance_m",
+            k.inlier_tolerance_m,
+            "0.0001..0.5 m",
+        )?;
+        check(
+            in_range(k.min_axis_angle_deg, 0.0, 89.0),
+            "strokes.min_axis_angle_deg",
+            k.min_axis_angle_deg,
+            "0..89 degrees",
+        )?;
+        check(
+            (1..=100_000).contains(&k.ransac_iterations),
+            "strokes.ransac_iterations",
+            k.ransac_iterations,
+            "1..100000",
+        )?;
+        check(
+            in_range(self.wizard.countdown_s, 0.0, 30.0),
+            "wizard.countdown_s",
+            self.wizard.countdown_s,
+            "0..30 s",
+        )?;
+        check(
+            in_range(self.wizard.stroke_s, 0.5, 30.0),
+            "wizard.stroke_s",
+            self.wizard.stroke_s,
+            "0.5..30 s",
+        )?;
+        Ok(())
     }
 }
 
@@ -215,6 +379,32 @@ mod tests {
         let end = start + readme[start..].find("```").unwrap();
         let parsed = Config::from_toml(&readme[start..end]).unwrap();
         assert_eq!(parsed, Config::default(), "the README documents the defaults");
+    }
+
+    #[test]
+    fn numbers_that_cannot_work_are_refused_with_their_key() {
+        Config::default().validate().unwrap();
+        for (toml, key) in [
+            ("stale_after_s = -1.0", "stale_after_s"),
+            ("[scaling]\nalpha_fine = nan", "scaling.alpha_fine"),
+            (
+                "[scaling]\nclutch_on_below = 0.9\nclutch_off_above = 0.5",
+                "scaling.clutch_on_below",
+            ),
+            (
+                "[safety]\nworkspace_min_m = [1.0, 0.0, 0.0]\nworkspace_max_m = [0.5, 1.0, 1.0]",
+                "safety.workspace",
+            ),
+            ("[strokes]\nmin_samples = 0", "strokes.min_samples"),
+            ("[wizard]\nstroke_s = 0.0", "wizard.stroke_s"),
+        ] {
+            let err = Config::from_toml(toml)
+                .unwrap()
+                .validate()
+                .unwrap_err()
+                .to_string();
+            assert!(err.contains(key), "{toml}: {err}");
+        }
     }
 
     #[test]

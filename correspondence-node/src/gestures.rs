@@ -4,30 +4,12 @@
 
 use shared_types::hands::HandPose;
 
-/// MediaPipe keypoints used here.
-pub mod kp {
-    /// Wrist.
-    pub const WRIST: usize = 0;
-    /// Thumb tip.
-    pub const THUMB_TIP: usize = 4;
-    /// Index finger tip.
-    pub const INDEX_TIP: usize = 8;
-    /// Middle finger MCP.
-    pub const MIDDLE_MCP: usize = 9;
-    /// Pinky tip.
-    pub const PINKY_TIP: usize = 20;
-}
-
-fn dist(a: [f32; 2], b: [f32; 2]) -> f64 {
-    f64::from(((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt())
-}
+pub use shared_types::hands::kp;
 
 /// The image distance between two keypoints divided by the hand's size (wrist to middle MCP),
-/// `None` for a degenerate hand.
+/// `None` for an absent or degenerate hand.
 pub fn pinch_ratio(hand: &HandPose, a: usize, b: usize) -> Option<f64> {
-    let size = dist(hand.keypoints_px[kp::WRIST], hand.keypoints_px[kp::MIDDLE_MCP]);
-    let d = dist(hand.keypoints_px[a], hand.keypoints_px[b]);
-    (size > 1.0 && d.is_finite()).then(|| d / size)
+    hand.pinch(a, b)
 }
 
 /// A two-state switch with hysteresis: it turns on when the value goes below `on_below` and

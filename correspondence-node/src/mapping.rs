@@ -1,11 +1,11 @@
 //! The paper's position mapping (its six equations), from a camera-frame wrist position to the
 //! end-effector position in the wrist-camera frame {wcf}, and from there to the robot base.
 //!
-//! 1. cf_p = cfT_c * c_p (in the Cartesian operator frame)
-//! 2-4. measure numbers in the oblique frame {of}: m_x = <cf_p, n_yz> / <of_x, n_yz>, ... with
-//!    n_yz = of_y x of_z etc. and of_i the fitted directions expressed in {cf}
-//! 5. wcf_p_e = alpha * [m_x, m_y, m_z] (oblique) or alpha * cf_p (Cartesian)
-//! 6. w_p_e = wT_wcf * wcf_p_e
+//! - (1) cf_p = cfT_c * c_p (in the Cartesian operator frame)
+//! - (2-4) measure numbers in the oblique frame {of}: m_x = <cf_p, n_yz> / <of_x, n_yz>, ...
+//!   with n_yz = of_y x of_z etc. and of_i the fitted directions expressed in {cf}
+//! - (5) wcf_p_e = alpha * [m_x, m_y, m_z] (oblique) or alpha * cf_p (Cartesian)
+//! - (6) w_p_e = wT_wcf * wcf_p_e
 
 use crate::calibration::Calibration;
 use nalgebra::{Isometry3, Matrix3, Point3, Vector3};

@@ -19,6 +19,7 @@ use crate::gestures::{kp, pinch_ratio, Hysteresis};
 use crate::mapping::OperatorFrame;
 use nalgebra::{Isometry3, Matrix3, Rotation3, UnitQuaternion, Vector3};
 use serde::Serialize;
+use shared_types::arm::ArmStates;
 use shared_types::command::{ArmCommand, CommandMode, FrameKind};
 use shared_types::hands::{HandPose, HandPoses};
 
@@ -81,6 +82,8 @@ struct ArmTrack {
     gripper: Hysteresis,
     resets: u32,
     alpha: f64,
+    /// Where the arm really is (from its state stream), base frame.
+    measured: Option<(Vector3<f64>, UnitQuaternion<f64>)>,
 }
 
 impl ArmTrack {
@@ -103,6 +106,7 @@ impl ArmTrack {
             gripper: Hysteresis::new(config.gripper.close_below, config.gripper.open_above),
             resets: 0,
             alpha: f64::NAN,
+            measured: None,
         }
     }
 
@@ -168,6 +172,8 @@ pub struct Teleop {
     low: Hysteresis,
     alpha: f64,
     events: Vec<Event>,
+    last_t: Option<f64>,
+    last_epoch: u64,
 }
 
 /// The commands of one step.
@@ -202,7 +208,49 @@ impl Teleop {
             frame,
             arms,
             events: Vec::new(),
+            last_t: None,
+            last_epoch: 0,
         }
+    }
+
+    /// Tells the correspondence where the arms really are (their state stream). From then on
+    /// every origin reset continues from the arm's measured pose, not from the last target, so
+    /// a gap, a restart or a lagging arm never turns into a jump.
+    pub fn observe_arms(&mut self, states: &ArmStates) {
+        for (track, state) in self.arms.iter_mut().zip(states.active()) {
+            let p = Vector3::from(state.ee_pos_m);
+            let [w, x, y, z] = state.ee_quat_wxyz;
+            let q = nalgebra::Quaternion::new(w, x, y, z);
+            if p.iter().all(|v| v.is_finite()) && (q.norm() - 1.0).abs() < 0.05 {
+                track.measured = Some((p, UnitQuaternion::from_quaternion(q)));
+            }
+        }
+    }
+
+    /// Whether the arms' measured poses are known (see [`Teleop::observe_arms`]).
+    pub fn knows_arms(&self) -> bool {
+        self.arms.iter().all(|a| a.measured.is_some())
+    }
+
+    /// Forgets every arm's origin: the next pose resets it (after a gap, during calibration).
+    pub fn lose_all(&mut self) {
+        for arm in &mut self.arms {
+            arm.lose();
+        }
+    }
+
+    /// Hold commands for every arm (no calibration yet, calibrating, no fresh poses).
+    pub fn hold(&self) -> Vec<ArmCommand> {
+        let id = self.frame.as_ref().map_or(0, |f| f.id);
+        self.arms
+            .iter()
+            .map(|a| a.command(CommandMode::Hold, self.config.frame, false, false, id))
+            .collect()
+    }
+
+    /// The calibration in use (0 = none).
+    pub fn calibration_id(&self) -> u64 {
+        self.frame.as_ref().map_or(0, |f| f.id)
     }
 
     /// Installs a (new) calibration; every arm resets its origin on its next frame.
@@ -265,8 +313,18 @@ impl Teleop {
         (alpha, alpha == 0.0 && left.is_present())
     }
 
-    /// One frame's hand poses at time `t` (seconds) to commands.
+    /// One frame's hand poses at time `t` (seconds) to commands. A gap since the last poses
+    /// longer than `stale_after_s`, or a new camera session, resets every origin first.
     pub fn step(&mut self, poses: &HandPoses, t: f64) -> Step {
+        let gap = self
+            .last_t
+            .is_some_and(|last| t - last > self.config.stale_after_s);
+        let new_epoch = self.last_epoch != 0 && poses.header.camera_epoch != self.last_epoch;
+        if gap || new_epoch {
+            self.lose_all();
+        }
+        self.last_t = Some(t);
+        self.last_epoch = poses.header.camera_epoch;
         let (alpha0, clutch) = self.update_alpha(&poses.left, t);
         let frame_kind = self.config.frame;
         let n = self.arms.len();
@@ -344,6 +402,11 @@ impl Teleop {
             None
         };
         if let Some(reason) = reason {
+            if let Some((p, q)) = arm.measured {
+                // continue from where the arm is
+                arm.target = p;
+                arm.target_rotation = q;
+            }
             arm.origin_cam = Some(w);
             arm.target_at_reset = arm.target;
             arm.rotation_at_reset = arm.target_rotation;

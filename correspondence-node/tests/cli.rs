@@ -33,7 +33,7 @@ fn cli(args: &[&str], stdin: Option<&str>) -> std::process::Output {
 }
 
 fn samples(dirs: [Vector3<f64>; 3], p: Vector3<f64>, seed: u64) -> String {
-    let mut rng = Rng(seed);
+    let mut rng = Rng::new(seed);
     let s: Vec<Vec<[f64; 3]>> = dirs
         .iter()
         .map(|d| stroke(p, *d, 0.3, 50, 0.002, 0.05, &mut rng))
@@ -72,14 +72,14 @@ fn calibrate_writes_the_frame_and_map_applies_the_papers_equations() {
         .collect();
     assert!((Vector3::new(origin[0], origin[1], origin[2]) - p).norm() < 0.005);
     let m = |key: &str, r: usize, c: usize| cal[key][r][c].as_f64().unwrap();
-    for axis in 0..3 {
+    for (axis, dir) in dirs.iter().enumerate() {
         let fitted = Vector3::new(
             m("axes_cam", 0, axis),
             m("axes_cam", 1, axis),
             m("axes_cam", 2, axis),
         );
         assert!(
-            fitted.dot(&dirs[axis]) > 0.999,
+            fitted.dot(dir) > 0.999,
             "axes_cam columns are the fitted directions"
         );
     }
@@ -253,7 +253,7 @@ fn bad_input_gives_a_clear_message_and_a_non_zero_exit() {
         ],
         Some(""),
     );
-    assert!(String::from_utf8_lossy(&out.stderr).contains("cannot read calibration"));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("cannot read the calibration"));
 }
 
 #[test]
@@ -288,7 +288,16 @@ fn the_streaming_node_turns_hand_poses_into_commands_and_holds_when_they_stop() 
         .unwrap();
     let node = TeleopNode::in_domain("test-pose", domain).unwrap();
     let publisher = StreamPublisher::<HandPoses>::new(&node).unwrap();
+    let arm = StreamPublisher::<shared_types::arm::ArmStates>::new(&node).unwrap();
     let commands = StreamSubscriber::<ArmCommands>::with_buffer(&node, 16).unwrap();
+    // The arm says where it is: the correspondence continues from there.
+    let mut state = shared_types::arm::ArmStates {
+        header: shared_types::MessageHeader::unframed(),
+        arm_count: 1,
+        ..Default::default()
+    };
+    state.arms[0].ee_pos_m = [0.4, 0.0, 0.25];
+    state.arms[0].ee_quat_wxyz = [0.0, 1.0, 0.0, 0.0];
     let mut right = HandPose::ABSENT;
     right.present = 1;
     right.depth_source = DepthSource::Depth as u8;
@@ -303,8 +312,15 @@ fn the_streaming_node_turns_hand_poses_into_commands_and_holds_when_they_stop() 
             right,
             ..Default::default()
         };
-        msg.header =
-            shared_types::MessageHeader::new(i, shared_types::time::monotonic_ns(), Default::default());
+        msg.header = shared_types::MessageHeader::new(
+            shared_types::FrameId {
+                epoch: 7,
+                sequence: i,
+            },
+            shared_types::time::monotonic_ns(),
+            Default::default(),
+        );
+        arm.publish(&state).unwrap();
         publisher.publish(&msg).unwrap();
         std::thread::sleep(Duration::from_millis(30));
         while let Some(c) = commands.next().unwrap() {
@@ -364,12 +380,8 @@ fn live_calibration_prompts_each_stroke_and_fits_what_the_hand_stream_shows() {
     let (tx, rx) = std::sync::mpsc::channel::<String>();
     let stdout = child.stdout.take().unwrap();
     std::thread::spawn(move || {
-        let mut reader = BufReader::new(stdout);
-        let mut buf = Vec::new();
-        // the countdown is written without newlines: read byte runs, split on "GO"
-        while reader.read_until(b')', &mut buf).map(|n| n > 0).unwrap_or(false) {
-            let _ = tx.send(String::from_utf8_lossy(&buf).into_owned());
-            buf.clear();
+        for line in BufReader::new(stdout).lines().map_while(Result::ok) {
+            let _ = tx.send(line + "\n");
         }
     });
     let p = Vector3::new(0.0, 0.05, 0.8);
@@ -380,12 +392,13 @@ fn live_calibration_prompts_each_stroke_and_fits_what_the_hand_stream_shows() {
     ];
     let mut transcript = String::new();
     for (axis, d) in dirs.iter().enumerate() {
-        // wait for the prompt's GO for this axis
+        // wait for the prompt that starts this axis's recording
+        let letter = ['x', 'y', 'z'][axis];
         let start = Instant::now();
         loop {
             if let Ok(text) = rx.recv_timeout(Duration::from_millis(50)) {
                 transcript.push_str(&text);
-                if transcript.matches("GO").count() > axis {
+                if transcript.contains(&format!("along +{letter} now")) {
                     break;
                 }
             }
@@ -409,7 +422,14 @@ fn live_calibration_prompts_each_stroke_and_fits_what_the_hand_stream_shows() {
                 right,
                 ..Default::default()
             };
-            msg.header = shared_types::MessageHeader::new(seq, 1, Default::default());
+            msg.header = shared_types::MessageHeader::new(
+                shared_types::FrameId {
+                    epoch: 3,
+                    sequence: seq,
+                },
+                1,
+                Default::default(),
+            );
             publisher.publish(&msg).unwrap();
             std::thread::sleep(Duration::from_millis(33));
         }
@@ -421,7 +441,8 @@ fn live_calibration_prompts_each_stroke_and_fits_what_the_hand_stream_shows() {
     assert!(status.success(), "{transcript}");
     for axis in ['x', 'y', 'z'] {
         assert!(
-            transcript.contains(&format!("Axis {axis}: move your RIGHT wrist")),
+            transcript.contains(&format!("Axis {axis}: get ready to move your RIGHT wrist"))
+                && transcript.contains(&format!("along +{axis} now")),
             "{transcript}"
         );
     }
@@ -434,4 +455,71 @@ fn live_calibration_prompts_each_stroke_and_fits_what_the_hand_stream_shows() {
         );
         assert!(fitted.dot(d) > 0.99, "axis {axis}: fitted {fitted} vs moved {d}");
     }
+}
+
+#[test]
+fn calibrations_that_cannot_work_are_refused_with_what_to_redo() {
+    let p = Vector3::new(0.0, 0.05, 0.8);
+    let s = std::f64::consts::FRAC_1_SQRT_2;
+    // z = (x + y) / sqrt 2: each pair of strokes is 45 degrees apart, but all lie in one plane
+    let coplanar = [Vector3::x(), Vector3::y(), Vector3::new(s, s, 0.0)];
+    // the z stroke made downwards: a left-handed set of axes
+    let reversed = [Vector3::x(), Vector3::y(), -Vector3::z()];
+    for (name, dirs, expected) in [
+        ("coplanar.json", coplanar, "nearly coplanar"),
+        ("reversed.json", reversed, "left-handed frame"),
+    ] {
+        let path = tmp(name);
+        std::fs::write(&path, samples(dirs, p, 17)).unwrap();
+        let out = cli(
+            &[
+                "calibrate",
+                "--samples",
+                path.to_str().unwrap(),
+                "--out",
+                tmp("never.json").to_str().unwrap(),
+            ],
+            None,
+        );
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{name}: {err}");
+        assert!(err.contains(expected) && err.contains("redo"), "{name}: {err}");
+    }
+    // A good calibration, then its file edited so that two axes coincide: `map` refuses it
+    // instead of printing nulls.
+    let good = tmp("to_edit.json");
+    std::fs::write(&good, samples([Vector3::x(), Vector3::y(), Vector3::z()], p, 5)).unwrap();
+    let cal = tmp("edited_cal.json");
+    assert!(cli(
+        &[
+            "calibrate",
+            "--samples",
+            good.to_str().unwrap(),
+            "--out",
+            cal.to_str().unwrap()
+        ],
+        None
+    )
+    .status
+    .success());
+    let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&cal).unwrap()).unwrap();
+    for row in 0..3 {
+        v["axes_cam"][row][2] = v["axes_cam"][row][0].clone();
+    }
+    std::fs::write(&cal, v.to_string()).unwrap();
+    let out = cli(
+        &["map", "--calibration", cal.to_str().unwrap(), "--input", "-"],
+        Some("{\"t\":0,\"wrist_cam\":[0,0,0.8]}\n"),
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("cannot be used") && err.contains("coplanar"),
+        "{err}"
+    );
+    assert!(
+        out.stdout.is_empty(),
+        "no nulls printed: {}",
+        String::from_utf8_lossy(&out.stdout)
+    );
 }

@@ -33,7 +33,7 @@ fn calibrated(
     outliers: f64,
     seed: u64,
 ) -> correspondence_node::calibration::Calibration {
-    let mut rng = Rng(seed | 1);
+    let mut rng = Rng::new(seed | 1);
     let s: Vec<Vec<[f64; 3]>> = dirs
         .iter()
         .map(|d| stroke(p, *d, 0.3, 60, noise, outliers, &mut rng))
@@ -87,7 +87,7 @@ proptest! {
 fn the_origin_is_recovered_from_noisy_strokes_with_outliers_within_5_mm() {
     let p = Vector3::new(0.05, -0.02, 0.75);
     for seed in 1..=20u64 {
-        let mut rng = Rng(seed * 7919);
+        let mut rng = Rng::new(seed * 7919);
         let dirs = [
             unit([1.0, 0.1, -0.1]),
             unit([0.15, 1.0, 0.2]),
@@ -120,7 +120,7 @@ fn the_origin_is_recovered_from_noisy_strokes_with_outliers_within_5_mm() {
 
 #[test]
 fn degenerate_strokes_are_refused_with_what_to_redo() {
-    let mut rng = Rng(99);
+    let mut rng = Rng::new(99);
     let p = Vector3::new(0.0, 0.0, 0.8);
     let good = |d: [f64; 3], rng: &mut Rng| stroke(p, unit(d), 0.3, 40, 0.002, 0.0, rng);
     let limits = StrokeLimits::default();

@@ -45,7 +45,7 @@ fn pos(c: &ArmCommand) -> Vector3<f64> {
 #[test]
 fn the_target_never_jumps_and_holds_through_clutch_loss_and_flips() {
     // Calibration: the operator's strokes are not orthogonal (as in the paper's Fig. 3).
-    let mut rng = Rng(2024);
+    let mut rng = Rng::new(2024);
     let p = Vector3::new(0.05, 0.0, 0.7);
     let dirs = [
         Vector3::new(1.0, 0.0, 0.15).normalize(),
@@ -268,7 +268,7 @@ fn without_a_calibration_the_arm_is_told_to_hold() {
 
 #[test]
 fn in_dual_arm_mode_each_hand_drives_its_own_arm_at_a_fixed_alpha() {
-    let mut rng = Rng(7);
+    let mut rng = Rng::new(7);
     let p = Vector3::new(0.0, 0.0, 0.7);
     let dirs = [Vector3::x(), -Vector3::y(), -Vector3::z()];
     let s: Vec<Vec<[f64; 3]>> = dirs
@@ -308,7 +308,7 @@ fn in_dual_arm_mode_each_hand_drives_its_own_arm_at_a_fixed_alpha() {
 #[test]
 fn a_wrist_rotation_turns_the_end_effector_about_the_matching_robot_axis() {
     use nalgebra::{Rotation3, UnitQuaternion};
-    let mut rng = Rng(3);
+    let mut rng = Rng::new(3);
     let p = Vector3::new(0.0, 0.0, 0.7);
     // camera x -> robot x, camera -y (up) -> robot y, camera -z (towards the camera) -> robot z
     let dirs = [Vector3::x(), -Vector3::y(), -Vector3::z()];

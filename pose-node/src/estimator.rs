@@ -11,15 +11,7 @@ use shared_types::frame::Intrinsics;
 use shared_types::hands::DepthSource;
 use std::path::Path;
 
-/// How the wrist's distance is measured.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Variant {
-    /// Deprojection from the depth image (RGB-D cameras).
-    Depth,
-    /// From the hand's apparent size (RGB only; the paper's monocular variant).
-    Mono,
-}
+pub use shared_types::config::PoseVariant as Variant;
 
 /// The operator's physical hand.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
@@ -104,6 +96,12 @@ impl Estimator {
     /// Switches the variant (the monocular constant stays).
     pub fn set_variant(&mut self, variant: Variant) {
         self.config.variant = variant;
+    }
+
+    /// Says whether the frames are mirrored (a selfie view): the frame header's flag, frame by
+    /// frame, decides which physical hand MediaPipe's labels mean.
+    pub fn set_mirrored(&mut self, mirrored: bool) {
+        self.config.mirrored = mirrored;
     }
 
     /// The physical side of a MediaPipe label for this camera.

@@ -47,6 +47,19 @@ pub enum ImageLoadError {
         /// The path.
         path: String,
     },
+    /// An image too large to be a camera frame (a decompression bomb, or the wrong file).
+    #[error(
+        "image {path} is {width}x{height}: larger than {MAX_IMAGE_SIDE}x{MAX_IMAGE_SIDE}, which no \
+         camera the pipeline reads delivers; scale it down first"
+    )]
+    TooLarge {
+        /// The path.
+        path: String,
+        /// Its width.
+        width: u64,
+        /// Its height.
+        height: u64,
+    },
     /// A depth image that is not single-channel 16-bit.
     #[error("depth image {path} must be a single-channel 16-bit PNG (got {channels} channels, {bits}-bit)")]
     NotDepth {
@@ -105,6 +118,57 @@ impl OwnedRgb {
     }
 }
 
+/// The largest side of an image file the CLI decodes (a 4K camera frame is 3840 wide).
+pub const MAX_IMAGE_SIDE: u64 = 4096;
+
+/// The size a PNG or JPEG file declares in its header, read without decoding the pixels;
+/// `None` for other or unreadable files (OpenCV then says what is wrong).
+pub fn declared_size(path: &Path) -> Option<(u64, u64)> {
+    use std::io::Read;
+    let mut head = Vec::with_capacity(64 << 10);
+    std::fs::File::open(path)
+        .ok()?
+        .take(1 << 20)
+        .read_to_end(&mut head)
+        .ok()?;
+    if head.starts_with(b"\x89PNG\r\n\x1a\n") && head.len() >= 24 && &head[12..16] == b"IHDR" {
+        let be = |b: &[u8]| u64::from(u32::from_be_bytes([b[0], b[1], b[2], b[3]]));
+        return Some((be(&head[16..20]), be(&head[20..24])));
+    }
+    if head.starts_with(&[0xFF, 0xD8]) {
+        // JPEG: walk the markers to the first start-of-frame (SOF0..SOF15 but DHT, JPG, DAC).
+        let mut i = 2;
+        while i + 9 < head.len() {
+            if head[i] != 0xFF {
+                return None;
+            }
+            let marker = head[i + 1];
+            let len = usize::from(u16::from_be_bytes([head[i + 2], head[i + 3]]));
+            if (0xC0..=0xCF).contains(&marker) && ![0xC4, 0xC8, 0xCC].contains(&marker) {
+                let h = u64::from(u16::from_be_bytes([head[i + 5], head[i + 6]]));
+                let w = u64::from(u16::from_be_bytes([head[i + 7], head[i + 8]]));
+                return Some((w, h));
+            }
+            i += 2 + len;
+        }
+    }
+    None
+}
+
+/// Refuses files that declare a size over [`MAX_IMAGE_SIDE`] before OpenCV decodes them.
+fn check_size(path: &Path) -> Result<(), ImageLoadError> {
+    match declared_size(path) {
+        Some((width, height)) if width > MAX_IMAGE_SIDE || height > MAX_IMAGE_SIDE => {
+            Err(ImageLoadError::TooLarge {
+                path: path.display().to_string(),
+                width,
+                height,
+            })
+        }
+        _ => Ok(()),
+    }
+}
+
 fn cv_err(path: &Path) -> impl Fn(opencv::Error) -> ImageLoadError + '_ {
     move |source| ImageLoadError::OpenCv {
         path: path.display().to_string(),
@@ -123,6 +187,7 @@ pub fn load_rgb(path: &Path) -> Result<OwnedRgb, ImageLoadError> {
     if !path.is_file() {
         return Err(unreadable());
     }
+    check_size(path)?;
     let bgr = imgcodecs::imread(name, imgcodecs::IMREAD_COLOR).map_err(cv_err(path))?;
     if bgr.empty() {
         return Err(unreadable());
@@ -148,6 +213,7 @@ pub fn load_depth(path: &Path) -> Result<(usize, usize, Vec<u16>), ImageLoadErro
     if !path.is_file() {
         return Err(unreadable());
     }
+    check_size(path)?;
     let m = imgcodecs::imread(name, imgcodecs::IMREAD_UNCHANGED).map_err(cv_err(path))?;
     if m.empty() {
         return Err(unreadable());
@@ -176,17 +242,10 @@ pub fn scaled_on_canvas(
     cy: f64,
     fill: [u8; 3],
 ) -> Result<(OwnedRgb, [f64; 2]), opencv::Error> {
-    use opencv::core::{Mat, MatTraitConstManual, Size, CV_8UC3};
+    use opencv::core::{Mat, MatTraitConst, MatTraitConstManual, Size};
     use opencv::imgproc;
-    // SAFETY: `image.data` holds height * width * 3 bytes and outlives `src`, which is only read.
-    let src = unsafe {
-        Mat::new_rows_cols_with_data_unsafe_def(
-            image.height as i32,
-            image.width as i32,
-            CV_8UC3,
-            image.data.as_ptr() as *mut std::ffi::c_void,
-        )?
-    };
+    let flat = Mat::from_slice(&image.data)?;
+    let src = flat.reshape(3, image.height as i32)?;
     let (sw, sh) = (
         ((image.width as f64) * scale).round().max(1.0) as i32,
         ((image.height as f64) * scale).round().max(1.0) as i32,

@@ -7,6 +7,7 @@
 #![warn(missing_docs)]
 
 pub mod bench;
+pub mod cli;
 pub mod crop;
 pub mod estimator;
 pub mod geometry;
@@ -14,6 +15,7 @@ pub mod image;
 pub mod landmark;
 pub mod models;
 pub mod node;
+pub mod offline;
 pub mod output;
 pub mod palm;
 pub mod pipeline;

@@ -8,23 +8,13 @@ use ort::value::TensorRef;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-/// Which MediaPipe model pair to run.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum ModelKind {
-    /// palm_detection_full + hand_landmark_full (MediaPipe's model_complexity 1).
-    Full,
-    /// palm_detection_lite + hand_landmark_lite (model_complexity 0).
-    Lite,
-}
+pub use shared_types::config::ModelKind;
 
-impl ModelKind {
-    /// The file names of (palm detector, landmark model).
-    pub fn files(self) -> (&'static str, &'static str) {
-        match self {
-            ModelKind::Full => ("palm_detection_full.onnx", "hand_landmark_full.onnx"),
-            ModelKind::Lite => ("palm_detection_lite.onnx", "hand_landmark_lite.onnx"),
-        }
+/// The file names of (palm detector, landmark model) of a model pair.
+pub fn model_files(kind: ModelKind) -> (&'static str, &'static str) {
+    match kind {
+        ModelKind::Full => ("palm_detection_full.onnx", "hand_landmark_full.onnx"),
+        ModelKind::Lite => ("palm_detection_lite.onnx", "hand_landmark_lite.onnx"),
     }
 }
 
@@ -109,12 +99,15 @@ impl Model {
             path: path.to_path_buf(),
             message,
         };
-        let session = Session::builder(env)
-            .map_err(|e| corrupt(e.to_string()))?
+        let builder = Session::builder(env).map_err(|e| corrupt(e.to_string()))?;
+        let builder = builder
             .with_intra_threads(threads.max(1))
-            .and_then(|b| b.with_optimization_level(GraphOptimizationLevel::All))
-            .and_then(|b| b.with_flush_to_zero())
-            .map_err(|e| corrupt(e.to_string()))?
+            .map_err(|e| corrupt(e.to_string()))?;
+        let builder = builder
+            .with_optimization_level(GraphOptimizationLevel::All)
+            .map_err(|e| corrupt(e.to_string()))?;
+        let mut builder = builder.with_flush_to_zero().map_err(|e| corrupt(e.to_string()))?;
+        let session = builder
             .commit_from_file(path)
             .map_err(|e| corrupt(e.to_string()))?;
         if session.inputs().len() != 1 || session.outputs().len() != n_outputs {

@@ -35,6 +35,7 @@ pub fn run(node: &TeleopNode, estimator: &mut Estimator, log_every: Duration) ->
     let mut rejected = 0u64;
     let mut window = Instant::now();
     let mut published = 0u64;
+    let mut warned_no_depth = false;
     let exit = run_event_loop::<NodeError, _>(
         node,
         &[frames.listener()],
@@ -57,6 +58,7 @@ pub fn run(node: &TeleopNode, estimator: &mut Estimator, log_every: Duration) ->
                         }
                     };
                     let h = view.header;
+                    estimator.set_mirrored(h.mirrored());
                     let image = RgbImage {
                         width: h.width as usize,
                         height: h.height as usize,
@@ -68,12 +70,13 @@ pub fn run(node: &TeleopNode, estimator: &mut Estimator, log_every: Duration) ->
                         data: d,
                         scale_m: h.depth_scale_m,
                     });
-                    if variant == Variant::Depth && depth.is_none() && published == 0 {
+                    if variant == Variant::Depth && depth.is_none() && !warned_no_depth {
                         tracing::warn!("the depth variant got an RGB-only frame: no wrist positions (use --variant mono)");
+                        warned_no_depth = true;
                     }
                     let (estimates, _) = estimator.estimate(&image, depth.as_ref(), &h.intrinsics)?;
                     let mut msg = HandPoses {
-                        header: MessageHeader::new(h.sequence, h.capture_time_ns, h.stamps),
+                        header: MessageHeader::new(h.frame_id(), h.capture_time_ns, h.stamps),
                         image_width: h.width,
                         image_height: h.height,
                         ..Default::default()

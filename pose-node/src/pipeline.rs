@@ -6,7 +6,7 @@ use crate::crop::{crop_to_tensor, pad_to_aspect, Border};
 use crate::geometry::{overlap, rect_from_landmarks, NormRect};
 use crate::image::RgbImage;
 use crate::landmark::{self, Landmarks};
-use crate::models::{output, Model, ModelError, ModelKind};
+use crate::models::{model_files, output, Model, ModelError, ModelKind};
 use crate::palm;
 use std::path::{Path, PathBuf};
 
@@ -61,7 +61,7 @@ impl HandPipeline {
         let dir = models_dir
             .map(Path::to_path_buf)
             .unwrap_or_else(shared_types::paths::models_dir);
-        let (palm_file, landmark_file) = kind.files();
+        let (palm_file, landmark_file) = model_files(kind);
         let (palm_path, landmark_path) = (dir.join(palm_file), dir.join(landmark_file));
         let palm = Model::load(&palm_path, "palm detector", 2, threads)?;
         let landmark = Model::load(&landmark_path, "landmark model", 4, threads)?;

@@ -70,19 +70,10 @@ fn window_depth(depth: &DepthImage, u: f32, v: f32) -> Option<f64> {
     median(&mut inliers)
 }
 
-/// The palm's length in the image plane from the world landmarks' x, y (the same foreshortening
-/// as the pixels) and in pixels: wrist to each MCP, and index MCP to pinky MCP.
+/// The palm's lengths (metres in the image plane, pixels), as every stage measures them.
 fn palm_lengths(keypoints_px: &[[f32; 2]; 21], world_m: &[[f32; 3]; 21]) -> (f64, f64) {
-    const SEGMENTS: [(usize, usize); 5] = [(0, 5), (0, 9), (0, 13), (0, 17), (5, 17)];
-    let mut metric = 0.0;
-    let mut pixels = 0.0;
-    for (a, b) in SEGMENTS {
-        let (wa, wb) = (world_m[a], world_m[b]);
-        metric += f64::from(((wa[0] - wb[0]).powi(2) + (wa[1] - wb[1]).powi(2)).sqrt());
-        let (pa, pb) = (keypoints_px[a], keypoints_px[b]);
-        pixels += f64::from(((pa[0] - pb[0]).powi(2) + (pa[1] - pb[1]).powi(2)).sqrt());
-    }
-    (metric, pixels)
+    let l = shared_types::hands::palm_lengths(keypoints_px, world_m);
+    (l.metric_m, l.pixels)
 }
 
 /// The wrist from the depth image. Each palm keypoint's depth is the median of the valid
@@ -139,7 +130,7 @@ pub fn from_hand_size(
     c: f64,
 ) -> Option<WristPosition> {
     let (metric, pixels) = palm_lengths(keypoints_px, world_m);
-    if pixels < 1.0 || metric <= 0.0 || !(c > 0.0) {
+    if pixels < 1.0 || metric <= 0.0 || c.is_nan() || c <= 0.0 {
         return None;
     }
     let f = (k.fx + k.fy) / 2.0;

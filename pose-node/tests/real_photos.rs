@@ -234,13 +234,8 @@ fn palm_depth(est: &HandEstimate, z: f64, k: &Intrinsics, seed: u64) -> Vec<u16>
     }
     let det = suu * svv - suv * suv;
     let (a, b) = ((suz * svv - svz * suv) / det, (svz * suu - suz * suv) / det);
-    let mut rng = seed;
-    let mut noise = || {
-        rng ^= rng << 13;
-        rng ^= rng >> 7;
-        rng ^= rng << 17;
-        (rng % 1000) as f64 / 1000.0 - 0.5
-    };
+    let mut rng = <rand::rngs::StdRng as rand::SeedableRng>::seed_from_u64(seed);
+    let mut noise = || rand::Rng::random_range(&mut rng, -0.5..0.5);
     let _ = k;
     let mut depth = vec![1600u16; 640 * 480];
     for v in 0..480 {

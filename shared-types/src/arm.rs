@@ -1,14 +1,21 @@
-//! Arm state, the output of arm-bridge: what each arm is doing, published at the control rate.
+//! Arm state, the output of arm-bridge: what each arm is doing, published at the control rate,
+//! with the counts of commands applied, held and rejected (and why the last was rejected), and
+//! enough of the simulation's state (joints, gripper, objects) for a restarted simulated arm to
+//! continue where the last one stopped.
 
 use crate::command::MAX_ARMS;
 use crate::message::{MessageError, MessageHeader};
+use crate::text::Text;
 use iceoryx2::prelude::*;
+use serde::{Deserialize, Serialize};
 
 /// Most joints an arm state reports (a 7-DoF arm plus its gripper).
 pub const MAX_JOINTS: usize = 8;
+/// Most task objects an arm state reports.
+pub const MAX_OBJECTS: usize = 4;
 
 /// What the arm controller is doing.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 #[repr(u8)]
 pub enum ArmStatus {
@@ -16,16 +23,50 @@ pub enum ArmStatus {
     Holding = 0,
     /// Tracking a fresh target.
     Tracking = 1,
-    /// The last target could not be reached (outside the workspace or the arm's reach).
+    /// The last target could not be reached (beyond the arm's reach): it holds.
     Unreachable = 2,
-    /// The last command was rejected (NaN, invalid); the arm holds.
+    /// The last command was rejected (NaN, absurd, invalid); the arm holds.
     Rejected = 3,
     /// The backend reports a fault (a real arm's error state).
     Fault = 4,
+    /// Tracking a target that was moved into the workspace box ([`ArmState::clamped_m`] says how far).
+    Clamped = 5,
+}
+
+impl ArmStatus {
+    /// Decodes the tag stored in a message.
+    pub fn from_u8(v: u8) -> Result<Self, MessageError> {
+        Ok(match v {
+            0 => Self::Holding,
+            1 => Self::Tracking,
+            2 => Self::Unreachable,
+            3 => Self::Rejected,
+            4 => Self::Fault,
+            5 => Self::Clamped,
+            _ => {
+                return Err(MessageError::InvalidField {
+                    field: "status",
+                    value: u64::from(v),
+                })
+            }
+        })
+    }
+
+    /// The status as the status line and the console print it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Holding => "holding",
+            Self::Tracking => "tracking",
+            Self::Unreachable => "unreachable",
+            Self::Rejected => "rejected",
+            Self::Fault => "fault",
+            Self::Clamped => "clamped",
+        }
+    }
 }
 
 /// One arm's state.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize)]
 #[repr(C)]
 pub struct ArmState {
     /// [`ArmStatus`] tag.
@@ -33,8 +74,13 @@ pub struct ArmState {
     /// Number of valid entries in `joint_pos_rad`.
     pub joint_count: u8,
     /// Reserved, 0.
-    pub reserved: [u8; 6],
-    /// Joint positions, radians (metres for prismatic joints).
+    pub reserved: [u8; 2],
+    /// A real arm's controller error code (0 = none).
+    pub error_code: u16,
+    /// A real arm's controller warning code (0 = none).
+    pub warning_code: u16,
+    /// Joint positions, radians (metres for prismatic joints); the last valid entry is the
+    /// gripper's drive joint.
     pub joint_pos_rad: [f64; MAX_JOINTS],
     /// End-effector position in the robot base frame, metres.
     pub ee_pos_m: [f64; 3],
@@ -42,15 +88,49 @@ pub struct ArmState {
     pub ee_quat_wxyz: [f64; 4],
     /// Gripper opening: 0 = open, 1 = closed.
     pub gripper: f32,
-    /// Distance from the end effector to the commanded target, metres.
+    /// Distance from the end effector to the commanded target, metres (for `unreachable`: what
+    /// is left when the arm gave up).
     pub tracking_error_m: f32,
+    /// How far the last target was moved to bring it into the workspace box, metres (0 = not).
+    pub clamped_m: f32,
+    /// Reserved, 0.
+    pub reserved2: u32,
     /// Frame sequence of the command currently applied (0 = none).
     pub applied_frame_sequence: u64,
 }
 
+impl ArmState {
+    /// The decoded status.
+    pub fn status(&self) -> Result<ArmStatus, MessageError> {
+        ArmStatus::from_u8(self.status)
+    }
+}
+
+/// Commands the bridge received, by what it did with them (since it started).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend, Serialize, Deserialize)]
+#[repr(C)]
+pub struct CommandCounts {
+    /// Tracking commands taken as the arm's target.
+    pub applied: u64,
+    /// Hold commands (tracking lost, clutch, no calibration) and holds on stale commands.
+    pub held: u64,
+    /// Commands refused (invalid message, NaN, absurd target, bad quaternion).
+    pub rejected: u64,
+}
+
+/// A task object's pose in arm 0's base frame (simulation only).
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize)]
+#[repr(C)]
+pub struct ObjectPose {
+    /// Position, metres.
+    pub pos_m: [f64; 3],
+    /// Orientation, unit quaternion [w, x, y, z].
+    pub quat_wxyz: [f64; 4],
+}
+
 /// The state of every arm.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("rgbd_teleop::ArmStates::v1")]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize)]
+#[type_name("rgbd_teleop::ArmStates::v2")]
 #[repr(C)]
 pub struct ArmStates {
     /// Header of the command currently applied (its stamps include [`crate::Stage::Arm`]).
@@ -59,16 +139,22 @@ pub struct ArmStates {
     pub controller_time_ns: u64,
     /// How many entries of `arms` are in use.
     pub arm_count: u32,
-    /// 1 when `object_pos_m` holds the tracked object's position (simulation only).
-    pub object_valid: u32,
+    /// How many entries of `objects` are in use (simulation only).
+    pub object_count: u32,
     /// Per arm.
     pub arms: [ArmState; MAX_ARMS],
-    /// Position of the task's object (the cube) in arm 0's base frame, metres.
-    pub object_pos_m: [f64; 3],
+    /// The task's objects (the cube first), in arm 0's base frame.
+    pub objects: [ObjectPose; MAX_OBJECTS],
+    /// What the bridge did with the commands it received.
+    pub counts: CommandCounts,
+    /// Why the last command was rejected (empty if none was).
+    pub last_rejection: Text<96>,
+    /// Which backend drives the arm ("sim", "xarm").
+    pub backend: Text<16>,
 }
 
 impl ArmStates {
-    /// Checks version and count.
+    /// Checks version, counts and tags.
     pub fn validate(&self) -> Result<(), MessageError> {
         self.header.validate()?;
         if self.arm_count as usize > MAX_ARMS {
@@ -77,6 +163,31 @@ impl ArmStates {
                 value: u64::from(self.arm_count),
             });
         }
+        if self.object_count as usize > MAX_OBJECTS {
+            return Err(MessageError::InvalidField {
+                field: "object_count",
+                value: u64::from(self.object_count),
+            });
+        }
+        for arm in self.active() {
+            arm.status()?;
+            if arm.joint_count as usize > MAX_JOINTS {
+                return Err(MessageError::InvalidField {
+                    field: "joint_count",
+                    value: u64::from(arm.joint_count),
+                });
+            }
+        }
         Ok(())
+    }
+
+    /// The arms in use.
+    pub fn active(&self) -> &[ArmState] {
+        &self.arms[..(self.arm_count as usize).min(MAX_ARMS)]
+    }
+
+    /// The objects in use.
+    pub fn objects(&self) -> &[ObjectPose] {
+        &self.objects[..(self.object_count as usize).min(MAX_OBJECTS)]
     }
 }

@@ -1,9 +1,11 @@
 //! The edge every binary shares: logs to stderr (filtered by RUST_LOG, else the binary's
-//! default), and an error printed with its causes as `name: what went wrong: why`, exit status 1.
+//! default), a stage started by the supervisor dies with it, and an error is printed with its
+//! causes as `name: what went wrong: why`, exit status 1.
 
 use std::fmt::Display;
 
-/// Sets up logging, runs `run`, and exits 1 with the error chain if it fails.
+/// Sets up logging, ties the process to its supervisor (when it has one), runs `run`, and exits
+/// 1 with the error chain if it fails.
 pub fn run_main<E: Display>(name: &str, default_filter: &str, run: impl FnOnce() -> Result<(), E>) {
     tracing_subscriber::fmt()
         .with_env_filter(
@@ -11,6 +13,10 @@ pub fn run_main<E: Display>(name: &str, default_filter: &str, run: impl FnOnce()
         )
         .with_writer(std::io::stderr)
         .init();
+    if let Err(err) = crate::process::die_with_supervisor() {
+        eprintln!("{name}: {err}");
+        std::process::exit(1);
+    }
     if let Err(err) = run() {
         use std::io::Write;
         let _ = std::io::stdout().flush();

@@ -105,7 +105,7 @@ impl Default for ArmCommand {
 
 /// Commands for every arm, derived from one frame's hand poses.
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("rgbd_teleop::ArmCommands::v1")]
+#[type_name("rgbd_teleop::ArmCommands::v2")]
 #[repr(C)]
 pub struct ArmCommands {
     /// Frame sequence, capture time and stage stamps (camera, pose, correspondence set).

@@ -1,7 +1,7 @@
 //! Requests to the supervisor from other processes (`teleop swap pose mono` in another
-//! terminal), over the same transport.
+//! terminal, the console's buttons), over the same transport.
 
-use crate::message::{MessageError, MessageHeader};
+use crate::message::{MessageError, MessageHeader, Stage};
 use iceoryx2::prelude::*;
 
 /// What is asked.
@@ -14,28 +14,46 @@ pub enum RequestKind {
     SwapPoseMono = 2,
     /// Stop the whole pipeline.
     Shutdown = 3,
+    /// Restart one stage (the `stage` field says which); the others keep running.
+    RestartStage = 4,
 }
 
 /// A request to the supervisor.
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("rgbd_teleop::SupervisorRequest::v1")]
+#[type_name("rgbd_teleop::SupervisorRequest::v2")]
 #[repr(C)]
 pub struct SupervisorRequest {
     /// Header (sequence = request number).
     pub header: MessageHeader,
     /// [`RequestKind`] tag.
     pub kind: u8,
+    /// [`Stage`] tag, for [`RequestKind::RestartStage`].
+    pub stage: u8,
     /// Reserved, 0.
-    pub reserved: [u8; 7],
+    pub reserved: [u8; 6],
+    /// Identifies the request (so a request sent several times is handled once).
+    pub request_id: u64,
 }
 
 impl SupervisorRequest {
+    /// A request of `kind` (with `stage` for restarts), identified by `request_id`.
+    pub fn new(kind: RequestKind, stage: Option<Stage>, request_id: u64) -> Self {
+        Self {
+            header: MessageHeader::unframed(),
+            kind: kind as u8,
+            stage: stage.map_or(0, |s| s as u8),
+            reserved: [0; 6],
+            request_id,
+        }
+    }
+
     /// The decoded kind.
     pub fn kind(&self) -> Result<RequestKind, MessageError> {
         match self.kind {
             1 => Ok(RequestKind::SwapPoseDepth),
             2 => Ok(RequestKind::SwapPoseMono),
             3 => Ok(RequestKind::Shutdown),
+            4 => Ok(RequestKind::RestartStage),
             v => Err(MessageError::InvalidField {
                 field: "kind",
                 value: u64::from(v),
@@ -43,9 +61,17 @@ impl SupervisorRequest {
         }
     }
 
-    /// Checks version and kind.
+    /// The stage a restart concerns.
+    pub fn stage(&self) -> Result<Stage, MessageError> {
+        Stage::from_u8(self.stage)
+    }
+
+    /// Checks version, kind and stage.
     pub fn validate(&self) -> Result<(), MessageError> {
         self.header.validate()?;
-        self.kind().map(|_| ())
+        if self.kind()? == RequestKind::RestartStage {
+            self.stage()?;
+        }
+        Ok(())
     }
 }

@@ -2,7 +2,7 @@
 //! the RGB8 colour image followed, for RGB-D sources, by the u16 depth image. Frames are written
 //! in place in shared memory by [`crate::transport::FramePublisher`]; nothing here copies pixels.
 
-use crate::message::{StageStamps, MESSAGE_VERSION};
+use crate::message::{FrameId, StageStamps, MESSAGE_VERSION};
 use iceoryx2::prelude::*;
 
 /// Largest frame width the streams carry (1280x720, a RealSense D435's largest colour mode).
@@ -55,11 +55,38 @@ impl Intrinsics {
         Some([self.fx * p[0] / p[2] + self.cx, self.fy * p[1] / p[2] + self.cy])
     }
 
-    /// Checks that the focal lengths are positive and finite.
-    pub fn validate(&self) -> Result<(), FrameError> {
-        let ok = |v: f64| v.is_finite() && v > 0.0;
-        if !ok(self.fx) || !ok(self.fy) || !self.cx.is_finite() || !self.cy.is_finite() {
-            return Err(FrameError::BadIntrinsics(*self));
+    /// Checks the intrinsics against the image they describe: the principal point inside the
+    /// image and focal lengths of a real lens (a field of view between about 3 and 170 degrees:
+    /// f between 0.05 and 20 image widths), fx and fy within a factor 2 of each other.
+    pub fn validate_for(&self, width: u32, height: u32) -> Result<(), FrameError> {
+        let (w, h) = (f64::from(width), f64::from(height));
+        let bad = |reason: String| {
+            Err(FrameError::BadIntrinsics {
+                intrinsics: *self,
+                reason,
+            })
+        };
+        if ![self.fx, self.fy, self.cx, self.cy].iter().all(|v| v.is_finite()) {
+            return bad("a value is not a finite number".into());
+        }
+        for (name, f) in [("fx", self.fx), ("fy", self.fy)] {
+            if !(0.05 * w..=20.0 * w).contains(&f) {
+                return bad(format!(
+                    "{name} = {f} px is not a lens's focal length for a {width} px wide image \
+                     (expected {:.0}..{:.0} px)",
+                    0.05 * w,
+                    20.0 * w
+                ));
+            }
+        }
+        if !(0.5..=2.0).contains(&(self.fx / self.fy)) {
+            return bad("fx and fy differ by more than a factor 2".into());
+        }
+        if !(0.0..=w).contains(&self.cx) || !(0.0..=h).contains(&self.cy) {
+            return bad(format!(
+                "the principal point ({}, {}) is outside the {width}x{height} image",
+                self.cx, self.cy
+            ));
         }
         Ok(())
     }
@@ -138,14 +165,16 @@ pub const FLAG_MIRRORED: u32 = 2;
 
 /// The typed header of a frame sample (an iceoryx2 user header).
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("rgbd_teleop::FrameHeader::v1")]
+#[type_name("rgbd_teleop::FrameHeader::v2")]
 #[repr(C)]
 pub struct FrameHeader {
     /// Must equal [`MESSAGE_VERSION`].
     pub version: u32,
     /// Which camera took the frame (0 for the first).
     pub camera_id: u32,
-    /// Frame counter of the source, strictly increasing while a source runs.
+    /// The camera's session, chosen when it starts (never 0; see [`FrameId`]).
+    pub epoch: u64,
+    /// Frame counter of the session, from 1, strictly increasing while the camera runs.
     pub sequence: u64,
     /// When the frame was captured, CLOCK_MONOTONIC ns (a recording's original capture time is
     /// mapped onto the replay clock so that latency stays meaningful).
@@ -180,6 +209,14 @@ impl FrameHeader {
     pub fn mirrored(&self) -> bool {
         self.flags & FLAG_MIRRORED != 0
     }
+
+    /// The frame's identity.
+    pub fn frame_id(&self) -> FrameId {
+        FrameId {
+            epoch: self.epoch,
+            sequence: self.sequence,
+        }
+    }
 }
 
 /// A received (or about to be sent) frame, borrowed from shared memory.
@@ -213,11 +250,9 @@ impl<'a> FrameView<'a> {
                 found: payload.len(),
             });
         }
-        if format.has_depth {
-            header.intrinsics.validate()?;
-            if !(header.depth_scale_m.is_finite() && header.depth_scale_m > 0.0) {
-                return Err(FrameError::BadDepthScale(header.depth_scale_m));
-            }
+        header.intrinsics.validate_for(format.width, format.height)?;
+        if format.has_depth && !(header.depth_scale_m.is_finite() && header.depth_scale_m > 0.0) {
+            return Err(FrameError::BadDepthScale(header.depth_scale_m));
         }
         let (color, depth_bytes) = payload.split_at(format.color_bytes());
         let depth = if format.has_depth {
@@ -285,9 +320,17 @@ pub enum FrameError {
     /// The depth part does not start at an even address.
     #[error("frame depth image is not 2-byte aligned in shared memory")]
     Misaligned,
-    /// Non-positive or non-finite focal lengths.
-    #[error("frame intrinsics {0:?} are invalid: focal lengths must be positive and finite")]
-    BadIntrinsics(Intrinsics),
+    /// Intrinsics that cannot describe the image.
+    #[error(
+        "intrinsics fx {} fy {} cx {} cy {} are invalid: {reason}",
+        intrinsics.fx, intrinsics.fy, intrinsics.cx, intrinsics.cy
+    )]
+    BadIntrinsics {
+        /// The intrinsics.
+        intrinsics: Intrinsics,
+        /// What is wrong with them.
+        reason: String,
+    },
     /// A depth frame without a usable scale.
     #[error("depth scale {0} m/unit is invalid: it must be positive (0.001 for a RealSense)")]
     BadDepthScale(f64),
@@ -358,6 +401,37 @@ mod tests {
         assert_eq!(view.depth_m(3, 1), Some(1.234));
         assert_eq!(view.depth_m(1, 3), None);
         assert_eq!(view.depth_m(0, 0), None, "0 is no reading");
+    }
+
+    #[test]
+    fn intrinsics_that_cannot_describe_the_image_are_refused() {
+        let ok = Intrinsics::d435_like(640, 480);
+        assert!(ok.validate_for(640, 480).is_ok());
+        for (bad, needle) in [
+            (Intrinsics { cx: 900.0, ..ok }, "outside the 640x480 image"),
+            (Intrinsics { cy: -3.0, ..ok }, "outside"),
+            (
+                Intrinsics {
+                    fx: 1e30,
+                    fy: 1e30,
+                    ..ok
+                },
+                "not a lens's focal length",
+            ),
+            (Intrinsics { fx: 0.0, ..ok }, "focal length"),
+            (Intrinsics { fy: f64::NAN, ..ok }, "finite"),
+            (
+                Intrinsics {
+                    fx: 600.0,
+                    fy: 100.0,
+                    ..ok
+                },
+                "factor 2",
+            ),
+        ] {
+            let err = bad.validate_for(640, 480).unwrap_err().to_string();
+            assert!(err.contains(needle), "{err}");
+        }
     }
 
     #[test]

@@ -1,11 +1,91 @@
 //! Hand poses, the output of pose-node: per physical hand, the 21 MediaPipe keypoints, world
-//! landmarks, handedness scores and the wrist pose in the camera frame.
+//! landmarks, handedness scores and the wrist pose in the camera frame; and the hand
+//! measurements every stage agrees on (the hand's size in the image, the palm's lengths).
 
 use crate::message::{MessageError, MessageHeader};
 use iceoryx2::prelude::*;
 
 /// Number of MediaPipe hand keypoints.
 pub const KEYPOINTS: usize = 21;
+
+/// MediaPipe's keypoint indices: 0 wrist; 1-4 thumb (CMC, MCP, IP, TIP); 5-8 index (MCP, PIP,
+/// DIP, TIP); 9-12 middle; 13-16 ring; 17-20 pinky.
+pub mod kp {
+    /// Wrist.
+    pub const WRIST: usize = 0;
+    /// Thumb tip.
+    pub const THUMB_TIP: usize = 4;
+    /// Index finger MCP (knuckle).
+    pub const INDEX_MCP: usize = 5;
+    /// Index finger tip.
+    pub const INDEX_TIP: usize = 8;
+    /// Middle finger MCP.
+    pub const MIDDLE_MCP: usize = 9;
+    /// Ring finger MCP.
+    pub const RING_MCP: usize = 13;
+    /// Pinky MCP.
+    pub const PINKY_MCP: usize = 17;
+    /// Pinky tip.
+    pub const PINKY_TIP: usize = 20;
+}
+
+fn dist2<T: Copy + Into<f64>>(a: [T; 2], b: [T; 2]) -> f64 {
+    (a[0].into() - b[0].into()).hypot(a[1].into() - b[1].into())
+}
+
+/// The hand's size in the image, pixels: the wrist to middle-finger MCP distance. Gestures are
+/// measured in this unit so they work at any distance from the camera.
+pub fn hand_size_px<T: Copy + Into<f64>>(keypoints_px: &[[T; 2]; KEYPOINTS]) -> f64 {
+    dist2(keypoints_px[kp::WRIST], keypoints_px[kp::MIDDLE_MCP])
+}
+
+/// The image distance between keypoints `a` and `b` in hand sizes ([`hand_size_px`]); `None`
+/// for a hand under 1 px or a non-finite keypoint.
+pub fn keypoint_distance_in_hand_sizes<T: Copy + Into<f64>>(
+    keypoints_px: &[[T; 2]; KEYPOINTS],
+    a: usize,
+    b: usize,
+) -> Option<f64> {
+    let size = hand_size_px(keypoints_px);
+    let d = dist2(keypoints_px[a], keypoints_px[b]);
+    (size > 1.0 && d.is_finite()).then(|| d / size)
+}
+
+/// The palm segments whose lengths measure the hand: wrist to each MCP, and index MCP to pinky MCP.
+pub const PALM_SEGMENTS: [(usize, usize); 5] = [
+    (kp::WRIST, kp::INDEX_MCP),
+    (kp::WRIST, kp::MIDDLE_MCP),
+    (kp::WRIST, kp::RING_MCP),
+    (kp::WRIST, kp::PINKY_MCP),
+    (kp::INDEX_MCP, kp::PINKY_MCP),
+];
+
+/// The palm's summed segment lengths ([`PALM_SEGMENTS`]) in the image plane: from the world
+/// landmarks' x and y (metres, the same foreshortening as the pixels) and from the keypoints
+/// (pixels). Their ratio, with the focal length, gives the hand's distance from the camera.
+pub fn palm_lengths<P: Copy + Into<f64>, W: Copy + Into<f64>>(
+    keypoints_px: &[[P; 2]; KEYPOINTS],
+    world_m: &[[W; 3]; KEYPOINTS],
+) -> PalmLengths {
+    let mut out = PalmLengths {
+        metric_m: 0.0,
+        pixels: 0.0,
+    };
+    for (a, b) in PALM_SEGMENTS {
+        out.metric_m += dist2([world_m[a][0], world_m[a][1]], [world_m[b][0], world_m[b][1]]);
+        out.pixels += dist2(keypoints_px[a], keypoints_px[b]);
+    }
+    out
+}
+
+/// The palm's size, see [`palm_lengths`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PalmLengths {
+    /// In the image plane, metres (world landmarks).
+    pub metric_m: f64,
+    /// In the image, pixels.
+    pub pixels: f64,
+}
 
 /// Where the wrist's distance from the camera came from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -114,7 +194,7 @@ impl Default for HandPose {
 
 /// Both hands seen in one frame, by physical hand (after un-mirroring).
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("rgbd_teleop::HandPoses::v1")]
+#[type_name("rgbd_teleop::HandPoses::v2")]
 #[repr(C)]
 pub struct HandPoses {
     /// Frame sequence, capture time and stage stamps (camera and pose set).
@@ -127,6 +207,15 @@ pub struct HandPoses {
     pub left: HandPose,
     /// The operator's right hand.
     pub right: HandPose,
+}
+
+impl HandPose {
+    /// A pinch: the image distance between keypoints `a` and `b` in hand sizes, when present.
+    pub fn pinch(&self, a: usize, b: usize) -> Option<f64> {
+        self.is_present()
+            .then(|| keypoint_distance_in_hand_sizes(&self.keypoints_px, a, b))
+            .flatten()
+    }
 }
 
 impl HandPoses {
@@ -143,5 +232,31 @@ impl HandPoses {
             }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hand_size_and_palm_lengths_are_measured_on_the_palm() {
+        let mut px = [[0.0f32; 2]; KEYPOINTS];
+        let mut world = [[0.0f32; 3]; KEYPOINTS];
+        px[kp::MIDDLE_MCP] = [0.0, -100.0];
+        px[kp::THUMB_TIP] = [30.0, -40.0];
+        px[kp::INDEX_TIP] = [30.0, -50.0];
+        assert_eq!(hand_size_px(&px), 100.0);
+        let d = keypoint_distance_in_hand_sizes(&px, kp::THUMB_TIP, kp::INDEX_TIP).unwrap();
+        assert!((d - 0.1).abs() < 1e-6);
+        world[kp::MIDDLE_MCP] = [0.0, -0.08, 0.5];
+        let l = palm_lengths(&px, &world);
+        // only the wrist -> middle MCP segment is non-zero: the other MCPs sit on the wrist
+        assert!((l.metric_m - 0.08).abs() < 1e-6, "{l:?}");
+        assert!((l.pixels - 100.0).abs() < 1e-6, "{l:?}");
+        assert_eq!(
+            keypoint_distance_in_hand_sizes(&[[0.0f32; 2]; KEYPOINTS], 4, 8),
+            None
+        );
     }
 }

@@ -1,11 +1,13 @@
 //! The contract between the rgbd-teleop processes: every message that crosses a process
-//! boundary, the iceoryx2 transport that carries it, and where the set-up scripts put the
-//! libraries and models the nodes load.
+//! boundary, the iceoryx2 transport that carries it, the files more than one process reads
+//! (the operator-frame calibration), the choices more than one process names, and where the
+//! set-up scripts put the libraries and models the nodes load.
 //!
 //! The pipeline is `camera-node -> pose-node -> correspondence-node -> arm-bridge`. Each stage
-//! publishes one stream; every message carries the capture time of the camera frame it derives
-//! from and the publish time of each stage it passed ([`message::StageStamps`]), so any
-//! downstream reader can compute per-stage and end-to-end latency.
+//! publishes one stream; every message carries the frame it derives from (the camera's session
+//! and the frame's number, [`message::FrameId`]), the frame's capture time and the publish time
+//! of each stage it passed ([`message::StageStamps`]), so any downstream reader can compute
+//! per-stage and end-to-end latency, across camera restarts.
 //!
 //! # Examples
 //!
@@ -29,15 +31,21 @@
 #![warn(missing_docs)]
 
 pub mod arm;
+pub mod calibration;
 pub mod cli;
 pub mod command;
+pub mod config;
 pub mod control;
 pub mod frame;
 pub mod hands;
 pub mod message;
+pub mod operator;
 pub mod paths;
+pub mod process;
+pub mod sequence;
 pub mod stats;
+pub mod text;
 pub mod time;
 pub mod transport;
 
-pub use message::{MessageError, MessageHeader, Stage, StageStamps, MESSAGE_VERSION};
+pub use message::{FrameId, MessageError, MessageHeader, Stage, StageStamps, MESSAGE_VERSION};

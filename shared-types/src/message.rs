@@ -1,17 +1,21 @@
-//! The header every stream message starts with: format version, sequence number, the capture
-//! time of the camera frame it derives from, and one publish stamp per pipeline stage.
+//! The header every stream message starts with: format version, the frame it derives from
+//! (the camera's session and sequence number), the frame's capture time, and one publish
+//! stamp per pipeline stage.
 
 use iceoryx2::prelude::*;
+use serde::{Deserialize, Serialize};
 
 /// Version of the message layouts in this crate. A reader rejects any other value, so a stage
 /// built from an older checkout can never misread a newer one's bytes.
-pub const MESSAGE_VERSION: u32 = 1;
+pub const MESSAGE_VERSION: u32 = 2;
 
-/// The pipeline stages, in order. Used to index [`StageStamps`].
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+/// The pipeline stages, in order. Used to index [`StageStamps`], to name a stage in the
+/// supervisor's configuration, status and requests, and in logs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
 #[repr(u8)]
 pub enum Stage {
-    /// camera-node: the frame was written and published.
+    /// The camera (camera-node, or the RealSense process): the frame was written and published.
     Camera = 0,
     /// pose-node: hand poses for the frame were published.
     Pose = 1,
@@ -25,7 +29,7 @@ impl Stage {
     /// All stages, in pipeline order.
     pub const ALL: [Stage; 4] = [Stage::Camera, Stage::Pose, Stage::Correspondence, Stage::Arm];
 
-    /// The stage's name as the processes and logs spell it.
+    /// The stage's name as the processes, configs and logs spell it.
     pub fn name(self) -> &'static str {
         match self {
             Stage::Camera => "camera",
@@ -34,10 +38,37 @@ impl Stage {
             Stage::Arm => "arm",
         }
     }
+
+    /// The stage of a tag stored in a message.
+    pub fn from_u8(v: u8) -> Result<Self, MessageError> {
+        Self::ALL
+            .get(usize::from(v))
+            .copied()
+            .ok_or(MessageError::InvalidField {
+                field: "stage",
+                value: u64::from(v),
+            })
+    }
+}
+
+impl std::fmt::Display for Stage {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Stage {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Self::ALL
+            .into_iter()
+            .find(|st| st.name() == s)
+            .ok_or_else(|| format!("`{s}` is not a stage (camera, pose, correspondence, arm)"))
+    }
 }
 
 /// Publish time of each stage a message passed, CLOCK_MONOTONIC ns; 0 = did not pass it yet.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend, Serialize, Deserialize)]
 #[repr(C)]
 pub struct StageStamps {
     /// Indexed by `Stage as usize`.
@@ -56,31 +87,72 @@ impl StageStamps {
     }
 }
 
+/// Which camera frame a message derives from: the camera's session and the frame's number in
+/// it. A camera picks a new epoch every time it starts, so a restarted camera's frames (whose
+/// sequence starts again at 1) are never taken for old ones.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub struct FrameId {
+    /// The camera session; 0 = the message derives from no frame (e.g. a Hold on a timeout).
+    pub epoch: u64,
+    /// The frame's number within its session, from 1.
+    pub sequence: u64,
+}
+
+impl FrameId {
+    /// Whether the message derives from a camera frame at all.
+    pub fn is_frame(&self) -> bool {
+        self.epoch != 0 && self.sequence != 0
+    }
+}
+
+impl std::fmt::Display for FrameId {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{:08x}/{}", self.epoch & 0xffff_ffff, self.sequence)
+    }
+}
+
 /// The header at the start of every hands, command and arm-state message.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend, Serialize, Deserialize)]
 #[repr(C)]
 pub struct MessageHeader {
     /// Must equal [`MESSAGE_VERSION`].
     pub version: u32,
     /// Reserved, 0.
     pub reserved: u32,
-    /// Sequence number of the camera frame this message derives from.
+    /// Session of the camera whose frame this message derives from (see [`FrameId`]).
+    pub camera_epoch: u64,
+    /// Sequence number of the camera frame this message derives from (0 = none).
     pub frame_sequence: u64,
-    /// Capture time of that frame, CLOCK_MONOTONIC ns (for recordings: the original capture time).
+    /// Capture time of that frame, CLOCK_MONOTONIC ns (for recordings: the original capture time
+    /// mapped onto the replay clock).
     pub capture_time_ns: u64,
     /// Publish time of each stage this message, or the frame it derives from, passed.
     pub stamps: StageStamps,
 }
 
 impl MessageHeader {
-    /// A header for a message derived from frame `frame_sequence` captured at `capture_time_ns`.
-    pub fn new(frame_sequence: u64, capture_time_ns: u64, stamps: StageStamps) -> Self {
+    /// A header for a message derived from frame `frame` captured at `capture_time_ns`.
+    pub fn new(frame: FrameId, capture_time_ns: u64, stamps: StageStamps) -> Self {
         Self {
             version: MESSAGE_VERSION,
             reserved: 0,
-            frame_sequence,
+            camera_epoch: frame.epoch,
+            frame_sequence: frame.sequence,
             capture_time_ns,
             stamps,
+        }
+    }
+
+    /// A header for a message that derives from no frame (a timeout, a request).
+    pub fn unframed() -> Self {
+        Self::new(FrameId::default(), 0, StageStamps::default())
+    }
+
+    /// The frame this message derives from.
+    pub fn frame(&self) -> FrameId {
+        FrameId {
+            epoch: self.camera_epoch,
+            sequence: self.frame_sequence,
         }
     }
 
@@ -117,5 +189,11 @@ pub enum MessageError {
         field: &'static str,
         /// The value found.
         value: u64,
+    },
+    /// A number that must be finite (a position, a scale) is NaN or infinite.
+    #[error("field `{field}` is not a finite number")]
+    NotFinite {
+        /// The field's name.
+        field: &'static str,
     },
 }

@@ -8,8 +8,6 @@ pub const HOME_ENV: &str = "RGBD_TELEOP_HOME";
 
 /// ONNX Runtime version the set-up installs (ort 2.0.0-rc.15 needs >= 1.31).
 pub const ONNXRUNTIME_VERSION: &str = "1.31.1";
-/// MuJoCo version the set-up installs (mujoco-rs 7.0.0 is built for it).
-pub const MUJOCO_VERSION: &str = "3.17.0";
 
 /// The install root.
 pub fn home() -> PathBuf {
@@ -27,11 +25,6 @@ pub fn onnxruntime_library() -> PathBuf {
     home()
         .join(format!("onnxruntime-{ONNXRUNTIME_VERSION}"))
         .join(format!("libonnxruntime.so.{ONNXRUNTIME_VERSION}"))
-}
-
-/// The folder holding `libmujoco.so`.
-pub fn mujoco_dir() -> PathBuf {
-    home().join(format!("mujoco-{MUJOCO_VERSION}"))
 }
 
 /// The converted MediaPipe hand models (`palm_detection_full.onnx`, ...).
@@ -65,4 +58,9 @@ pub fn require(path: impl AsRef<Path>, what: &str) -> Result<PathBuf, MissingIns
             path: path.to_path_buf(),
         })
     }
+}
+
+/// The checkout's `scripts/` folder (where `realsense-camera` and the set-up live), as built.
+pub fn repo_scripts_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join("scripts")
 }

@@ -8,7 +8,7 @@ use shared_types::transport::{
     run_event_loop, services, FramePublisher, FrameSubscriber, LoopExit, StreamPublisher, StreamSubscriber,
     TeleopNode, TransportError, Wake,
 };
-use shared_types::{MessageHeader, MESSAGE_VERSION};
+use shared_types::{FrameId, MessageHeader, MESSAGE_VERSION};
 use std::ops::ControlFlow;
 use std::time::Duration;
 
@@ -18,7 +18,14 @@ fn node(test: &str) -> TeleopNode {
 
 fn poses(seq: u64) -> HandPoses {
     HandPoses {
-        header: MessageHeader::new(seq, seq * 10, Default::default()),
+        header: MessageHeader::new(
+            FrameId {
+                epoch: 1,
+                sequence: seq,
+            },
+            seq * 10,
+            Default::default(),
+        ),
         ..Default::default()
     }
 }
@@ -56,14 +63,36 @@ fn a_message_with_an_unknown_version_is_rejected_with_a_clear_error() {
     let mut msg = poses(1);
     msg.header.version = MESSAGE_VERSION + 98;
     publisher.publish(&msg).unwrap();
-    let err = subscriber.wait_latest(Duration::from_millis(200)).unwrap_err();
-    assert!(matches!(err, TransportError::Receive { .. }));
+    let err = subscriber.next().unwrap_err();
+    assert!(
+        err.is_rejection(),
+        "a bad message is a rejection, not a broken transport: {err:?}"
+    );
+    assert!(matches!(err, TransportError::Rejected { .. }));
+    assert_eq!(subscriber.rejected(), 1);
     let chain = format!("{:#}", anyhow_like(&err));
     assert!(
         chain.contains(&format!("message version {}", MESSAGE_VERSION + 98)),
         "{chain}"
     );
     assert!(chain.contains("rebuild every node"), "{chain}");
+}
+
+#[test]
+fn the_latest_valid_message_is_delivered_past_a_rejected_one_and_the_rejection_is_counted() {
+    let node = node("skiprejected");
+    let publisher = StreamPublisher::<HandPoses>::new(&node).unwrap();
+    let subscriber = StreamSubscriber::<HandPoses>::with_buffer(&node, 4).unwrap();
+    let mut bad = poses(2);
+    bad.left.depth_source = 77;
+    publisher.publish(&poses(1)).unwrap();
+    publisher.publish(&bad).unwrap();
+    publisher.publish(&poses(3)).unwrap();
+    let got = subscriber.latest().unwrap().expect("the valid newest message");
+    assert_eq!(got.header.frame_sequence, 3);
+    assert_eq!(subscriber.rejected(), 1);
+    let why = subscriber.last_rejection().unwrap().to_string();
+    assert!(why.contains("depth_source") && why.contains("77"), "{why}");
 }
 
 /// The error and its sources, as `anyhow`'s `{:#}` prints them.

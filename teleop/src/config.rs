@@ -1,31 +1,42 @@
 //! The pipeline's configuration: one TOML file, every key optional with the documented default
 //! (the embedded default: synthetic operator, depth pose variant, simulated arm); a typo in a
-//! key is an error.
+//! key is an error, and [`TeleopConfig::validate`] refuses numbers that cannot work before any
+//! process starts.
 
 use serde::{Deserialize, Serialize};
-use std::path::PathBuf;
+use shared_types::config::{CameraSource, ModelKind, Performance, PoseVariant};
+use std::path::{Path, PathBuf};
 
-/// camera-node's settings.
+/// The camera stage's settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct CameraConfig {
-    /// `synthetic`, `realsense-bag`, `mcap` or `v4l2`.
-    pub source: String,
-    /// Input file for `realsense-bag` and `mcap`.
+    /// `synthetic`, `realsense-bag`, `mcap`, `v4l2` or `realsense` (a live camera).
+    pub source: CameraSource,
+    /// Input file for `realsense-bag`, `mcap` (and `realsense`, to play a bag through librealsense).
     pub file: Option<PathBuf>,
     /// Frames per second (default: the source's own).
     pub rate_hz: Option<f64>,
     /// Start the source again at its end.
     pub looping: bool,
+    /// The camera delivers mirrored (selfie-view) images.
+    pub mirrored: bool,
+    /// Webcam device for `v4l2` (`/dev/videoN` or N).
+    pub device: String,
+    /// How the synthetic operator performs.
+    pub performance: Performance,
 }
 
 impl Default for CameraConfig {
     fn default() -> Self {
         Self {
-            source: "synthetic".into(),
+            source: CameraSource::Synthetic,
             file: None,
             rate_hz: None,
             looping: true,
+            mirrored: false,
+            device: "0".into(),
+            performance: Performance::FollowWizard,
         }
     }
 }
@@ -35,22 +46,22 @@ impl Default for CameraConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct PoseConfig {
     /// `depth` or `mono`.
-    pub variant: String,
+    pub variant: PoseVariant,
     /// `full` or `lite`.
-    pub model: String,
-    /// Inference threads per model.
+    pub model: ModelKind,
+    /// Inference threads per model (1..16).
     pub threads: u32,
-    /// The camera delivers mirrored images.
-    pub mirrored: bool,
+    /// The monocular variant's hand-size constant C (1 = the model's average hand).
+    pub hand_size_c: f64,
 }
 
 impl Default for PoseConfig {
     fn default() -> Self {
         Self {
-            variant: "depth".into(),
-            model: "full".into(),
+            variant: PoseVariant::Depth,
+            model: ModelKind::Full,
             threads: 1,
-            mirrored: false,
+            hand_size_c: 1.0,
         }
     }
 }
@@ -59,7 +70,7 @@ impl Default for PoseConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields, default)]
 pub struct CorrespondenceConfig {
-    /// Operator-frame calibration (CAL.json); none: the arm holds until one is made.
+    /// Operator-frame calibration (CAL.json); none: the arm holds until the wizard makes one.
     pub calibration: Option<PathBuf>,
     /// correspondence-node's own TOML settings.
     pub config: Option<PathBuf>,
@@ -73,6 +84,9 @@ pub struct CorrespondenceConfig {
 pub struct ArmConfig {
     /// Model a slow vendor controller, seconds to reach a pose (0 = responsive).
     pub latency_s: f64,
+    /// Simulation: start with the end effector here (base frame, metres; gripper down)
+    /// instead of the ready pose.
+    pub start_ee_m: Option<[f64; 3]>,
 }
 
 /// The supervisor's own settings.
@@ -81,11 +95,17 @@ pub struct ArmConfig {
 pub struct SupervisorConfig {
     /// Restart a stage that exits or dies.
     pub restart: bool,
-    /// Wait this long before restarting, seconds.
+    /// Wait this long before the first restart, seconds; doubled after each failure in a row.
     pub restart_delay_s: f64,
+    /// The longest wait between restarts, seconds.
+    pub restart_max_delay_s: f64,
+    /// A stage that fails this many times in a row is left down (with its last error shown).
+    pub max_failures: u32,
+    /// A stage that ran this long before dying counts as healthy again, seconds.
+    pub healthy_after_s: f64,
     /// Seconds between status lines.
     pub status_every_s: f64,
-    /// Transport domain (RGBD_TELEOP_DOMAIN) the stages share.
+    /// Transport domain the stages share (RGBD_TELEOP_DOMAIN overrides it).
     pub domain: String,
 }
 
@@ -94,6 +114,9 @@ impl Default for SupervisorConfig {
         Self {
             restart: true,
             restart_delay_s: 0.2,
+            restart_max_delay_s: 5.0,
+            max_failures: 5,
+            healthy_after_s: 10.0,
             status_every_s: 1.0,
             domain: "rgbd_teleop".into(),
         }
@@ -104,7 +127,7 @@ impl Default for SupervisorConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields, default)]
 pub struct TeleopConfig {
-    /// camera-node.
+    /// The camera stage.
     pub camera: CameraConfig,
     /// pose-node.
     pub pose: PoseConfig,
@@ -116,44 +139,133 @@ pub struct TeleopConfig {
     pub supervisor: SupervisorConfig,
 }
 
+/// A configuration that cannot work.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The file could not be read.
+    #[error("cannot read the configuration {path}")]
+    Read {
+        /// The file.
+        path: String,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// The file is not valid TOML for this configuration (a typo in a key included).
+    #[error("invalid configuration {path}: {message}")]
+    Parse {
+        /// The file.
+        path: String,
+        /// The parser's message (it names the key).
+        message: String,
+    },
+    /// A value is out of range.
+    #[error("`{key}` = {value} is invalid: {expected}")]
+    Value {
+        /// The key.
+        key: &'static str,
+        /// The value.
+        value: String,
+        /// What it must be.
+        expected: &'static str,
+    },
+}
+
+fn value(key: &'static str, v: impl std::fmt::Debug, expected: &'static str) -> ConfigError {
+    ConfigError::Value {
+        key,
+        value: format!("{v:?}"),
+        expected,
+    }
+}
+
+fn positive(key: &'static str, v: f64, max: f64) -> Result<(), ConfigError> {
+    if v.is_finite() && v > 0.0 && v <= max {
+        Ok(())
+    } else {
+        Err(value(key, v, "a positive finite number in range"))
+    }
+}
+
 impl TeleopConfig {
-    /// Reads a TOML file (or the defaults without one).
-    pub fn load(path: Option<&std::path::Path>) -> anyhow::Result<Self> {
-        let Some(path) = path else {
-            return Ok(Self::default());
+    /// Reads a TOML file (or the defaults without one) and validates it; `RGBD_TELEOP_DOMAIN`
+    /// overrides the domain.
+    pub fn load(path: Option<&Path>) -> Result<Self, ConfigError> {
+        let mut c = match path {
+            None => Self::default(),
+            Some(path) => {
+                let name = path.display().to_string();
+                let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+                    path: name.clone(),
+                    source,
+                })?;
+                toml::from_str(&text).map_err(|e| ConfigError::Parse {
+                    path: name,
+                    message: e.to_string(),
+                })?
+            }
         };
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
-        let c: Self =
-            toml::from_str(&text).map_err(|e| anyhow::anyhow!("invalid config {}: {e}", path.display()))?;
+        if let Ok(domain) = std::env::var(shared_types::transport::DOMAIN_ENV) {
+            c.supervisor.domain = domain;
+        }
         c.validate()?;
         Ok(c)
     }
 
-    /// Checks values serde cannot.
-    pub fn validate(&self) -> anyhow::Result<()> {
-        anyhow::ensure!(
-            ["synthetic", "realsense-bag", "mcap", "v4l2"].contains(&self.camera.source.as_str()),
-            "camera.source must be synthetic, realsense-bag, mcap or v4l2 (got {:?})",
-            self.camera.source
-        );
-        anyhow::ensure!(
-            ["depth", "mono"].contains(&self.pose.variant.as_str()),
-            "pose.variant must be depth or mono"
-        );
-        anyhow::ensure!(
-            ["full", "lite"].contains(&self.pose.model.as_str()),
-            "pose.model must be full or lite"
-        );
-        anyhow::ensure!(
-            !self.supervisor.domain.is_empty()
-                && self
-                    .supervisor
-                    .domain
-                    .bytes()
-                    .all(|b| b.is_ascii_alphanumeric() || b == b'_'),
-            "supervisor.domain may only hold letters, digits and _"
-        );
+    /// Checks every value serde cannot: numbers, the domain, what each source needs.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let cam = &self.camera;
+        if let Some(r) = cam.rate_hz {
+            positive("camera.rate_hz", r, 1000.0)?;
+        }
+        let needs_file = matches!(cam.source, CameraSource::RealsenseBag | CameraSource::Mcap);
+        if needs_file && cam.file.is_none() {
+            return Err(value(
+                "camera.file",
+                &cam.file,
+                "a recording for this camera.source",
+            ));
+        }
+        if cam.source == CameraSource::Synthetic && cam.file.is_some() {
+            return Err(value(
+                "camera.file",
+                &cam.file,
+                "no file for the synthetic source",
+            ));
+        }
+        if !(1..=16).contains(&self.pose.threads) {
+            return Err(value("pose.threads", self.pose.threads, "1..16"));
+        }
+        if !(self.pose.hand_size_c > 0.1 && self.pose.hand_size_c < 10.0) {
+            return Err(value(
+                "pose.hand_size_c",
+                self.pose.hand_size_c,
+                "a factor near 1 (0.1..10)",
+            ));
+        }
+        if let Some(p) = self.arm.start_ee_m {
+            if !p.iter().all(|v| v.is_finite() && v.abs() < 2.0) {
+                return Err(value("arm.start_ee_m", p, "a point within 2 m of the base"));
+            }
+        }
+        let a = self.arm.latency_s;
+        if !(a.is_finite() && (0.0..=10.0).contains(&a)) {
+            return Err(value("arm.latency_s", a, "0..10 seconds"));
+        }
+        let s = &self.supervisor;
+        positive("supervisor.restart_delay_s", s.restart_delay_s, 60.0)?;
+        positive("supervisor.restart_max_delay_s", s.restart_max_delay_s, 600.0)?;
+        positive("supervisor.status_every_s", s.status_every_s, 3600.0)?;
+        positive("supervisor.healthy_after_s", s.healthy_after_s, 3600.0)?;
+        if s.max_failures == 0 {
+            return Err(value("supervisor.max_failures", s.max_failures, "at least 1"));
+        }
+        if s.domain.is_empty() || !s.domain.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'_') {
+            return Err(value(
+                "supervisor.domain",
+                &s.domain,
+                "letters, digits and _ only",
+            ));
+        }
         Ok(())
     }
 }
@@ -177,5 +289,28 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(err.contains("varient"), "{err}");
+        let err = toml::from_str::<TeleopConfig>("[pose]\nvariant = \"stereo\"\n")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("stereo"), "{err}");
+    }
+
+    #[test]
+    fn numbers_that_cannot_work_are_refused_before_anything_starts() {
+        for (toml, key) in [
+            ("[camera]\nrate_hz = -30.0", "camera.rate_hz"),
+            ("[camera]\nrate_hz = nan", "camera.rate_hz"),
+            ("[camera]\nrate_hz = 0.0", "camera.rate_hz"),
+            ("[arm]\nlatency_s = -1.0", "arm.latency_s"),
+            ("[pose]\nthreads = 0", "pose.threads"),
+            ("[pose]\nthreads = 1000", "pose.threads"),
+            ("[supervisor]\nstatus_every_s = 0.0", "supervisor.status_every_s"),
+            ("[supervisor]\ndomain = \"a-b\"", "supervisor.domain"),
+            ("[camera]\nsource = \"mcap\"", "camera.file"),
+        ] {
+            let c: TeleopConfig = toml::from_str(toml).unwrap();
+            let err = c.validate().unwrap_err().to_string();
+            assert!(err.contains(key), "{toml}: {err}");
+        }
     }
 }

@@ -1,35 +1,53 @@
-//! `teleop demo`: the scripted operator drives the whole pipeline into the simulated arm. While
-//! the operator performs the three calibration strokes, the supervisor collects the right wrist
-//! positions the pose node reports, phase by phase (it knows the script), calibrates the
-//! operator frame with correspondence-node and restarts it with that calibration; then the
-//! operator performs the task. Everything is recorded to MCAP; a summary is printed.
+//! `teleop demo`: the scripted operator drives the whole pipeline into the simulated arm, and
+//! the supervisor drives the calibration wizard as a person at the console would: it starts the
+//! wizard, the operator performs each stroke when the wizard asks for it, the supervisor
+//! accepts each fit (or asks for a redo), the correspondence switches to the calibration, and
+//! the operator performs the task. Everything is recorded to MCAP; a summary is printed.
 
 use crate::config::TeleopConfig;
-use crate::monitor::{percentiles, Monitor};
+use crate::monitor::percentiles;
 use crate::record::Recorder;
-use crate::stages::{bin_dir, Pipeline, Stage, StageEvent};
-use camera_node::synthetic::script::Script;
+use crate::stages::StageEvent;
+use crate::supervise::Supervisor;
+use crate::wizard_client::WizardClient;
+use shared_types::calibration::{Axis, Calibration, CalibrationStatus, WizardAction, WizardPhase};
+use shared_types::command::ArmCommands;
+use shared_types::config::{CameraSource, Performance};
 use shared_types::hands::HandPoses;
-use shared_types::transport::{StreamSubscriber, TeleopNode};
+use shared_types::operator::{OperatorStatus, Phase};
+use shared_types::transport::StreamSubscriber;
+use shared_types::Stage;
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-/// correspondence-node settings of the demo task (the cube is at (0.315, 0.02, -0.0875) in
-/// the arm's base frame).
+/// correspondence-node settings of the demo task: the operator's motions are scaled up (alpha
+/// 0.6 instead of 0.3) since the scripted strokes are short.
 const DEMO_CORRESPONDENCE: &str = r#"
-[wcf]
-translation_m = [0.264, -0.006, -0.0475]
 [scaling]
 alpha_coarse = 0.6
 "#;
+
+/// Where the simulated arm starts: just above and beside the cube (which is at (0.315, 0.02,
+/// -0.0875) in the arm's base frame); the correspondence continues from there.
+const DEMO_START_EE_M: [f64; 3] = [0.264, -0.006, -0.0475];
+
+/// Countdown before each stroke in the demo, seconds (a person gets the default 3 s).
+const DEMO_COUNTDOWN_S: f64 = 1.5;
+/// Seconds each stroke is recorded.
+const DEMO_STROKE_S: f64 = 3.0;
+/// The demo gives up after this long.
+const DEMO_TIMEOUT: Duration = Duration::from_secs(150);
 
 /// What the demo reports.
 #[derive(Debug, serde::Serialize)]
 pub struct DemoSummary {
     /// The calibration file.
     pub calibration: Option<PathBuf>,
-    /// Its inlier ratios and axis angles (as correspondence-node printed them).
+    /// Its fit: inlier ratios, axis angles, origin RMS.
     pub calibration_quality: Option<serde_json::Value>,
+    /// Refused strokes the wizard had redone.
+    pub strokes_redone: u32,
     /// Fraction of hand-pose messages with the right hand's wrist in 3D.
     pub right_hand_tracking_rate: f64,
     /// Per-stage latency p50/p99, ms.
@@ -42,144 +60,116 @@ pub struct DemoSummary {
     pub recording: PathBuf,
     /// Alpha values commanded, in order of appearance.
     pub alphas_seen: Vec<f32>,
+    /// Of the frames on which the script holds the clutch, the fraction whose command had it.
+    pub clutch_engaged_fraction: Option<f64>,
     /// End-effector path length while tracking, metres.
     pub ee_path_m: f64,
+    /// The operator's phases, in order.
+    pub phases: Vec<String>,
 }
 
 /// Runs the demo; writes the recording to `record`.
 pub fn run(mut config: TeleopConfig, record: &Path, quiet: bool) -> anyhow::Result<DemoSummary> {
-    config.camera.source = "synthetic".into();
+    config.camera.source = CameraSource::Synthetic;
+    config.camera.file = None;
     config.camera.looping = false;
+    config.camera.performance = Performance::FollowWizard;
+    config.correspondence.calibration = None;
     config.supervisor.restart = false;
+    config.arm.start_ee_m.get_or_insert(DEMO_START_EE_M);
     let dir = crate::run_dir("demo");
     std::fs::create_dir_all(&dir)?;
     if config.correspondence.config.is_none() {
-        // The task: the end effector starts just above and beside the cube, and the operator's
-        // motions are scaled up (alpha 0.6 instead of 0.3) since the scripted strokes are short.
         let path = dir.join("correspondence.toml");
         std::fs::write(&path, DEMO_CORRESPONDENCE)?;
         config.correspondence.config = Some(path);
     }
-    let domain = config.supervisor.domain.clone();
-    let node = TeleopNode::in_domain("teleop-demo", &domain)?;
-    let hands = StreamSubscriber::<HandPoses>::with_buffer(&node, 16)?;
-    let mut monitor = Monitor::new(&node)?;
-    let mut recorder = Recorder::new(&node, record)?;
-    let mut pipeline = Pipeline::new(&config, &dir)?;
-    pipeline.start()?;
-    if !quiet {
-        eprintln!("teleop demo: pipeline started; logs in {}", dir.display());
-    }
-    let script = Script::new();
-    let mut strokes: [Vec<[f64; 3]>; 3] = Default::default();
-    let mut calibration: Option<PathBuf> = None;
-    let mut quality = None;
-    let (mut poses, mut tracked) = (0u64, 0u64);
-    let mut cube_start: Option<[f64; 3]> = None;
-    let mut cube_moved = 0.0f64;
-    let mut alphas: Vec<f32> = Vec::new();
-    let mut ee_path = 0.0f64;
-    let mut last_ee: Option<[f64; 3]> = None;
-    let start = Instant::now();
-    let mut last_phase = "";
-    loop {
-        if !node.sleep(Duration::from_millis(20)) {
-            break;
+    let mut sup = Supervisor::start(&config, &dir)?;
+    let hands = StreamSubscriber::<HandPoses>::with_buffer(&sup.node, 64)?;
+    let commands = StreamSubscriber::<ArmCommands>::with_buffer(&sup.node, 64)?;
+    let operator = StreamSubscriber::<OperatorStatus>::with_buffer(&sup.node, 64)?;
+    let wizard_status = StreamSubscriber::<CalibrationStatus>::with_buffer(&sup.node, 16)?;
+    let mut wizard = WizardClient::new(&sup.node)?;
+    let mut recorder = Recorder::new(&sup.node, record)?;
+    let say = |s: String| {
+        if !quiet {
+            eprintln!("teleop demo: {s}");
         }
-        monitor.poll();
+    };
+    say(format!("pipeline started; logs in {}", dir.display()));
+    let mut run = DemoRun::default();
+    let start = Instant::now();
+    let mut camera_done = false;
+    while !camera_done {
+        let out = sup.step(Duration::from_millis(20))?;
         recorder.poll()?;
-        while let Some(h) = hands.next()? {
-            poses += 1;
-            let Some(w) = h.right.wrist_position() else {
-                continue;
-            };
-            tracked += 1;
-            // camera-node numbers the script's frames from 1 at 30 Hz
-            let phase = script
-                .at((h.header.frame_sequence.saturating_sub(1)) as f64 / 30.0)
-                .phase;
-            match phase {
-                "stroke x" => strokes[0].push(w),
-                "stroke y" => strokes[1].push(w),
-                "stroke z" => strokes[2].push(w),
+        for ev in &out.events {
+            match ev {
+                StageEvent::Died {
+                    stage: Stage::Camera, ..
+                } => camera_done = true,
+                StageEvent::Died {
+                    stage,
+                    status,
+                    last_error,
+                    ..
+                } => anyhow::bail!(
+                    "{stage} died during the demo ({status}): {last_error}; see {}",
+                    dir.display()
+                ),
                 _ => {}
             }
-            if phase != last_phase && !quiet {
-                eprintln!("teleop demo: operator: {phase}");
-            }
-            last_phase = phase;
-            if calibration.is_none() && phase == "back to rest" {
-                let (path, q) = calibrate(&strokes, &dir)?;
-                if !quiet {
-                    eprintln!("teleop demo: operator frame calibrated: {q}");
-                }
-                config.correspondence.calibration = Some(path.clone());
-                pipeline.restart_with(Stage::Correspondence, &config)?;
-                recorder.operator_frame(&path)?;
-                calibration = Some(path);
-                quality = Some(q);
-            }
         }
-        if let Some(s) = &monitor.totals.last_state {
-            // from one second of simulated time on: the cube has settled on the table
-            if s.object_valid != 0 && s.controller_time_ns > 1_000_000_000 {
-                let p = s.object_pos_m;
-                let s0 = *cube_start.get_or_insert(p);
-                cube_moved = cube_moved
-                    .max(((p[0] - s0[0]).powi(2) + (p[1] - s0[1]).powi(2) + (p[2] - s0[2]).powi(2)).sqrt());
-            }
-        }
-        if let Some(s) = &monitor.totals.last_state {
-            let e = s.arms[0].ee_pos_m;
-            if let Some(l) = last_ee {
-                ee_path += ((e[0] - l[0]).powi(2) + (e[1] - l[1]).powi(2) + (e[2] - l[2]).powi(2)).sqrt();
-            }
-            last_ee = Some(e);
-        }
-        if let Some(c) = &monitor.totals.last_command {
-            let a = c.arms[0].alpha;
-            if c.arms[0].tracking != 0 && alphas.last() != Some(&a) {
-                alphas.push(a);
-            }
-        }
-        let mut camera_done = false;
-        for ev in pipeline.poll()? {
-            if let StageEvent::Died { stage, status } = ev {
-                if stage == Stage::Camera {
-                    camera_done = true;
-                } else {
-                    anyhow::bail!(
-                        "{} died during the demo ({status}); see {}",
-                        stage.binary(),
-                        dir.display()
-                    );
-                }
-            }
-        }
-        if camera_done || start.elapsed() > Duration::from_secs(120) {
-            // let the last commands reach the arm
-            let t = Instant::now();
-            while t.elapsed() < Duration::from_millis(700) {
-                node.sleep(Duration::from_millis(20));
-                monitor.poll();
-                recorder.poll()?;
-            }
+        if out.stop {
             break;
         }
+        while let Ok(Some(h)) = hands.next() {
+            run.poses += 1;
+            run.tracked += u64::from(h.right.wrist_position().is_some());
+        }
+        while let Ok(Some(o)) = operator.next() {
+            run.operator(&o, &say);
+        }
+        while let Ok(Some(c)) = commands.next() {
+            run.command(&c);
+        }
+        while let Ok(Some(w)) = wizard_status.next() {
+            run.drive_wizard(&w, &mut wizard, sup.monitor.counts.poses, &say)?;
+        }
+        run.arm(&sup.monitor);
+        anyhow::ensure!(
+            start.elapsed() < DEMO_TIMEOUT,
+            "the demo did not finish in {} s; see {}",
+            DEMO_TIMEOUT.as_secs(),
+            dir.display()
+        );
     }
-    pipeline.shutdown();
+    // let the last commands reach the arm and the recorder
+    let t = Instant::now();
+    while t.elapsed() < Duration::from_millis(700) {
+        sup.step(Duration::from_millis(20))?;
+        recorder.poll()?;
+    }
+    sup.pipeline.shutdown();
     recorder.finish()?;
-    let trips = &monitor.totals.trips;
+    let trips = sup.monitor.trips();
     let lat = |f: &dyn Fn(&crate::monitor::Trip) -> f64| {
-        percentiles(trips, f)
+        percentiles(&trips, f)
             .map(|p| serde_json::json!({ "p50": p.p50, "p99": p.p99 }))
             .unwrap_or(serde_json::Value::Null)
     };
+    let quality = run.calibration.as_deref().map(Calibration::load).transpose()?.map(|c| {
+        serde_json::json!({
+            "id": format!("{:016x}", c.id), "inlier_ratio": c.inlier_ratio, "axis_angles_deg": c.axis_angles_deg,
+            "origin_rms_m": c.origin_rms_m, "straightness": c.strokes.map(|s| s.straightness()),
+        })
+    });
     Ok(DemoSummary {
-        calibration,
+        calibration: run.calibration,
         calibration_quality: quality,
-        right_hand_tracking_rate: if poses > 0 {
-            tracked as f64 / poses as f64
+        strokes_redone: run.redone,
+        right_hand_tracking_rate: if run.poses > 0 {
+            run.tracked as f64 / run.poses as f64
         } else {
             0.0
         },
@@ -187,34 +177,130 @@ pub fn run(mut config: TeleopConfig, record: &Path, quiet: bool) -> anyhow::Resu
             "camera": lat(&|t| t.camera_ms), "pose": lat(&|t| t.pose_ms), "correspondence": lat(&|t| t.correspondence_ms),
             "arm": lat(&|t| t.arm_ms), "end_to_end": lat(&|t| t.end_to_end_ms),
         }),
-        cube_moved_m: cube_start.map(|_| cube_moved),
-        cube_moved: cube_moved > 0.01,
+        cube_moved_m: run.cube_start.map(|_| run.cube_moved),
+        cube_moved: run.cube_moved > 0.01,
         recording: record.to_path_buf(),
-        alphas_seen: alphas,
-        ee_path_m: ee_path,
+        alphas_seen: run.alphas,
+        clutch_engaged_fraction: (run.clutch_frames > 0)
+            .then(|| run.clutch_seen as f64 / run.clutch_frames as f64),
+        ee_path_m: run.ee_path,
+        phases: run.phases,
     })
 }
 
-/// Writes the strokes and runs `correspondence-node calibrate` on them.
-fn calibrate(strokes: &[Vec<[f64; 3]>; 3], dir: &Path) -> anyhow::Result<(PathBuf, serde_json::Value)> {
-    let samples = dir.join("strokes.json");
-    std::fs::write(
-        &samples,
-        serde_json::to_string(&serde_json::json!({ "x": strokes[0], "y": strokes[1], "z": strokes[2] }))?,
-    )?;
-    let out = dir.join("calibration.json");
-    let result = std::process::Command::new(bin_dir()?.join("correspondence-node"))
-        .args(["calibrate", "--samples"])
-        .arg(&samples)
-        .arg("--out")
-        .arg(&out)
-        .output()?;
-    if !result.status.success() {
-        anyhow::bail!(
-            "calibration failed: {}",
-            String::from_utf8_lossy(&result.stderr).trim()
-        );
+/// What the demo keeps track of while it runs.
+#[derive(Default)]
+struct DemoRun {
+    poses: u64,
+    tracked: u64,
+    phases: Vec<String>,
+    last_phase: Option<Phase>,
+    started_wizard: bool,
+    acted: Option<(u8, Axis, u64)>,
+    redone: u32,
+    calibration: Option<PathBuf>,
+    clutch_held: HashMap<(u64, u64), bool>,
+    clutch_frames: u64,
+    clutch_seen: u64,
+    alphas: Vec<f32>,
+    cube_start: Option<[f64; 3]>,
+    cube_moved: f64,
+    ee_path: f64,
+    last_ee: Option<[f64; 3]>,
+}
+
+fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
+
+impl DemoRun {
+    fn operator(&mut self, o: &OperatorStatus, say: &dyn Fn(String)) {
+        let Ok(phase) = o.phase() else { return };
+        if self.last_phase != Some(phase) {
+            say(format!("operator: {}", phase.describe()));
+            self.phases.push(phase.describe());
+            self.last_phase = Some(phase);
+        }
+        // the script holds the clutch: fully pinched, in a clutch phase
+        let held = o.left_pinch >= 0.99 && matches!(phase, Phase::Clutch | Phase::RecentreUnderClutch);
+        if held {
+            self.clutch_held
+                .insert((o.header.camera_epoch, o.header.frame_sequence), true);
+        }
     }
-    let q: serde_json::Value = serde_json::from_slice(&result.stdout)?;
-    Ok((out, q))
+
+    fn command(&mut self, c: &ArmCommands) {
+        let a = c.arms[0];
+        if a.tracking != 0 && self.alphas.last() != Some(&a.alpha) {
+            self.alphas.push(a.alpha);
+        }
+        if self
+            .clutch_held
+            .remove(&(c.header.camera_epoch, c.header.frame_sequence))
+            .is_some()
+        {
+            self.clutch_frames += 1;
+            self.clutch_seen += u64::from(a.clutch != 0);
+        }
+    }
+
+    fn arm(&mut self, monitor: &crate::monitor::Monitor) {
+        let Some(s) = &monitor.last_state else { return };
+        // from one second of simulated time on: the cube has settled on the table
+        if let (Some(cube), true) = (s.objects().first(), s.controller_time_ns > 1_000_000_000) {
+            let s0 = *self.cube_start.get_or_insert(cube.pos_m);
+            self.cube_moved = self.cube_moved.max(dist(cube.pos_m, s0));
+        }
+        let e = s.arms[0].ee_pos_m;
+        if let Some(l) = self.last_ee {
+            self.ee_path += dist(e, l);
+        }
+        self.last_ee = Some(e);
+    }
+
+    /// Plays the person at the console: start the wizard once poses flow, accept each fit,
+    /// redo a refused stroke (three times at most).
+    fn drive_wizard(
+        &mut self,
+        w: &CalibrationStatus,
+        client: &mut WizardClient,
+        poses: u64,
+        say: &dyn Fn(String),
+    ) -> anyhow::Result<()> {
+        let (Ok(phase), Ok(axis)) = (w.phase(), w.axis()) else {
+            return Ok(());
+        };
+        if !self.started_wizard {
+            if phase == WizardPhase::Idle && poses > 10 {
+                client.send(WizardAction::Start, DEMO_COUNTDOWN_S, DEMO_STROKE_S)?;
+                self.started_wizard = true;
+                say("wizard: started".into());
+            }
+            return Ok(());
+        }
+        let key = (phase as u8, axis, w.request_id);
+        if self.acted == Some(key) {
+            return Ok(());
+        }
+        match phase {
+            WizardPhase::Review => {
+                say(format!("wizard: {}", w.message));
+                client.send(WizardAction::Accept, 0.0, 0.0)?;
+                self.acted = Some(key);
+            }
+            WizardPhase::Refused => {
+                self.redone += 1;
+                anyhow::ensure!(self.redone <= 3, "the wizard refused the strokes: {}", w.message);
+                say(format!("wizard: {}", w.message));
+                client.send(WizardAction::Redo, 0.0, 0.0)?;
+                self.acted = Some(key);
+            }
+            WizardPhase::Done if self.calibration.is_none() && !w.path.is_empty() => {
+                say(format!("wizard: {}", w.message));
+                self.calibration = Some(PathBuf::from(w.path.as_str()));
+            }
+            _ => {}
+        }
+        Ok(())
+    }
 }

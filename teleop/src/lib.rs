@@ -1,14 +1,23 @@
-//! teleop: the supervisor. Launches camera-node, pose-node, correspondence-node and arm-bridge,
-//! restarts a stage that dies, swaps the pose node, watches every stream, benchmarks the
-//! pipeline stage by stage.
+//! teleop: the supervisor. Launches the camera, pose-node, correspondence-node and arm-bridge,
+//! restarts a stage that dies, swaps the pose node, watches every stream, records them,
+//! benchmarks the pipeline stage by stage, runs the embedded demo and drives the calibration
+//! wizard.
 #![warn(missing_docs)]
 
+pub mod bench;
+pub mod calibrate;
+pub mod cli;
 pub mod config;
 pub mod demo;
+pub mod lock;
 pub mod monitor;
+pub mod preflight;
 pub mod procstat;
 pub mod record;
 pub mod stages;
+pub mod status;
+pub mod supervise;
+pub mod wizard_client;
 
 /// A new folder for one run's logs and files.
 pub fn run_dir(label: &str) -> std::path::PathBuf {

@@ -1,15 +1,25 @@
 //! Watches every stream of the pipeline: rates, per-stage latency from the stamps each message
 //! carries (capture -> camera published -> poses published -> command published -> command
-//! applied by the arm), drops, and the teleoperation state.
+//! applied by the arm), drops, the arm's command counts and the teleoperation state. Frames are
+//! followed by their camera session, so a restarted camera is a new stream, never old data;
+//! latency records are kept for a bounded window.
 
 use serde::Serialize;
-use shared_types::arm::ArmStates;
+use shared_types::arm::{ArmStates, CommandCounts};
+use shared_types::calibration::CalibrationStatus;
 use shared_types::command::ArmCommands;
 use shared_types::hands::HandPoses;
+use shared_types::operator::OperatorStatus;
+use shared_types::sequence::{Progress, SequenceTracker};
 use shared_types::stats::Percentiles;
 use shared_types::time::elapsed_ms;
 use shared_types::transport::{FrameSubscriber, StreamSubscriber, TeleopNode, TransportError};
 use shared_types::{MessageHeader, Stage};
+use std::collections::VecDeque;
+use std::time::{Duration, Instant};
+
+/// How long latency records are kept.
+pub const TRIP_WINDOW: Duration = Duration::from_secs(60);
 
 /// One command's trip through the pipeline, milliseconds.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -27,8 +37,8 @@ pub struct Trip {
 }
 
 impl Trip {
-    /// The trip of the message with `header` (its stamps from capture to the arm), `None`
-    /// while a stage has not stamped it.
+    /// The trip of the message with `h` (its stamps from capture to the arm), `None` while a
+    /// stage has not stamped it.
     pub fn from_header(h: &MessageHeader) -> Option<Self> {
         let st = &h.stamps;
         Some(Self {
@@ -41,54 +51,63 @@ impl Trip {
     }
 }
 
-/// Counters and samples since the monitor started (or was reset).
-#[derive(Debug, Clone, Default)]
-pub struct Totals {
+/// Counters since the monitor started (or was reset).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct Counts {
     /// Frames seen.
     pub frames: u64,
     /// Hand-pose messages seen.
     pub poses: u64,
-    /// Command messages seen.
+    /// Command messages derived from a frame.
     pub commands: u64,
     /// Arm state messages seen.
     pub states: u64,
-    /// Frames the pose node skipped (gaps in the poses' frame sequence).
+    /// Frames the pose node skipped (gaps in the poses' frame sequence, within a camera session).
     pub pose_dropped: u64,
-    /// Poses without a command (gaps in the commands' frame sequence).
+    /// Poses without a command.
     pub correspondence_dropped: u64,
     /// Commands the arm never applied.
     pub arm_dropped: u64,
-    /// Every applied command's trip.
-    pub trips: Vec<Trip>,
-    /// The latest command (alpha, clutch, gripper, tracking, calibration).
-    pub last_command: Option<ArmCommands>,
-    /// The latest arm state.
-    pub last_state: Option<ArmStates>,
+    /// Applied commands whose trip was measured.
+    pub trips: u64,
+    /// The arm's counts, summed over arm restarts.
+    pub arm: CommandCounts,
+    /// Camera sessions seen (1 + camera restarts).
+    pub camera_epochs: u64,
 }
 
-/// The subscriptions.
+/// The subscriptions and what they saw.
 pub struct Monitor {
     frames: FrameSubscriber,
     hands: StreamSubscriber<HandPoses>,
     commands: StreamSubscriber<ArmCommands>,
     states: StreamSubscriber<ArmStates>,
-    last_pose_seq: u64,
-    last_command_seq: u64,
-    last_applied_seq: u64,
+    wizard: StreamSubscriber<CalibrationStatus>,
+    operator: StreamSubscriber<OperatorStatus>,
+    frame_seq: SequenceTracker,
+    pose_seq: SequenceTracker,
+    command_seq: SequenceTracker,
+    applied_seq: SequenceTracker,
+    arm_counts_last: Option<CommandCounts>,
+    trips: VecDeque<(Instant, u64, Trip)>,
     /// Counters.
-    pub totals: Totals,
+    pub counts: Counts,
+    /// The latest command (alpha, clutch, gripper, tracking, calibration).
+    pub last_command: Option<ArmCommands>,
+    /// The latest arm state.
+    pub last_state: Option<ArmStates>,
+    /// The latest calibration wizard state.
+    pub last_wizard: Option<CalibrationStatus>,
+    /// The latest scripted operator status.
+    pub last_operator: Option<OperatorStatus>,
 }
 
-fn gap(last: &mut u64, seq: u64) -> u64 {
-    let g = if *last > 0 && seq > *last + 1 {
-        seq - *last - 1
-    } else {
-        0
-    };
-    if seq > *last {
-        *last = seq;
+fn add_counts(a: CommandCounts, b: CommandCounts) -> CommandCounts {
+    CommandCounts {
+        applied: a.applied + b.applied,
+        held: a.held + b.held,
+        rejected: a.rejected + b.rejected,
     }
-    g
 }
 
 impl Monitor {
@@ -96,46 +115,124 @@ impl Monitor {
     pub fn new(node: &TeleopNode) -> Result<Self, TransportError> {
         Ok(Self {
             frames: FrameSubscriber::with_buffer(node, 4)?,
-            hands: StreamSubscriber::with_buffer(node, 16)?,
-            commands: StreamSubscriber::with_buffer(node, 16)?,
-            states: StreamSubscriber::with_buffer(node, 16)?,
-            last_pose_seq: 0,
-            last_command_seq: 0,
-            last_applied_seq: 0,
-            totals: Totals::default(),
+            hands: StreamSubscriber::with_buffer(node, 64)?,
+            commands: StreamSubscriber::with_buffer(node, 64)?,
+            states: StreamSubscriber::with_buffer(node, 64)?,
+            wizard: StreamSubscriber::new(node)?,
+            operator: StreamSubscriber::new(node)?,
+            frame_seq: SequenceTracker::new(),
+            pose_seq: SequenceTracker::new(),
+            command_seq: SequenceTracker::new(),
+            applied_seq: SequenceTracker::new(),
+            arm_counts_last: None,
+            trips: VecDeque::new(),
+            counts: Counts::default(),
+            last_command: None,
+            last_state: None,
+            last_wizard: None,
+            last_operator: None,
         })
     }
 
-    /// Forgets the counters (after a warm-up).
+    /// Forgets the counters and latency records (after a warm-up).
     pub fn reset(&mut self) {
-        self.totals = Totals::default();
+        self.counts = Counts::default();
+        self.trips.clear();
+        self.arm_counts_last = self.last_state.map(|s| s.counts);
     }
 
     /// Reads everything waiting.
     pub fn poll(&mut self) {
-        while let Ok(Some(_)) = self.frames.next() {
-            self.totals.frames += 1;
-        }
-        while let Ok(Some(h)) = self.hands.next() {
-            self.totals.poses += 1;
-            self.totals.pose_dropped += gap(&mut self.last_pose_seq, h.header.frame_sequence);
-        }
-        while let Ok(Some(c)) = self.commands.next() {
-            self.totals.commands += 1;
-            if c.header.frame_sequence > 0 {
-                self.totals.correspondence_dropped +=
-                    gap(&mut self.last_command_seq, c.header.frame_sequence);
+        while let Ok(Some(f)) = self.frames.next() {
+            self.counts.frames += 1;
+            if matches!(
+                self.frame_seq.observe(f.header().frame_id()),
+                Progress::First | Progress::NewEpoch
+            ) {
+                self.counts.camera_epochs += 1;
             }
-            self.totals.last_command = Some(c);
         }
-        while let Ok(Some(s)) = self.states.next() {
-            self.totals.states += 1;
+        while let Some(h) = next_valid(&self.hands) {
+            self.counts.poses += 1;
+            self.counts.pose_dropped += self.pose_seq.observe(h.header.frame()).skipped();
+        }
+        while let Some(c) = next_valid(&self.commands) {
+            if c.header.frame().is_frame() {
+                self.counts.commands += 1;
+                self.counts.correspondence_dropped += self.command_seq.observe(c.header.frame()).skipped();
+            }
+            self.last_command = Some(c);
+        }
+        while let Some(s) = next_valid(&self.states) {
+            self.counts.states += 1;
             let h = s.header;
-            if h.frame_sequence > self.last_applied_seq && h.frame_sequence > 0 {
-                self.totals.arm_dropped += gap(&mut self.last_applied_seq, h.frame_sequence);
-                self.totals.trips.extend(Trip::from_header(&h));
+            match self.applied_seq.observe(h.frame()) {
+                p @ (Progress::First | Progress::Next { .. } | Progress::NewEpoch) => {
+                    self.counts.arm_dropped += p.skipped();
+                    if let Some(trip) = Trip::from_header(&h) {
+                        self.counts.trips += 1;
+                        self.trips.push_back((Instant::now(), self.counts.trips, trip));
+                    }
+                }
+                Progress::Stale | Progress::Unframed => {}
             }
-            self.totals.last_state = Some(s);
+            // The arm's counters restart with the arm: add what is new.
+            let delta = match self.arm_counts_last {
+                Some(last)
+                    if s.counts.applied >= last.applied
+                        && s.counts.held >= last.held
+                        && s.counts.rejected >= last.rejected =>
+                {
+                    CommandCounts {
+                        applied: s.counts.applied - last.applied,
+                        held: s.counts.held - last.held,
+                        rejected: s.counts.rejected - last.rejected,
+                    }
+                }
+                Some(_) => s.counts,
+                None => CommandCounts::default(),
+            };
+            self.counts.arm = add_counts(self.counts.arm, delta);
+            self.arm_counts_last = Some(s.counts);
+            self.last_state = Some(s);
+        }
+        if let Ok(Some(w)) = self.wizard.latest() {
+            self.last_wizard = Some(w);
+        }
+        if let Ok(Some(o)) = self.operator.latest() {
+            self.last_operator = Some(o);
+        }
+        let cutoff = Instant::now().checked_sub(TRIP_WINDOW);
+        while self
+            .trips
+            .front()
+            .is_some_and(|(t, _, _)| cutoff.is_some_and(|c| *t < c))
+        {
+            self.trips.pop_front();
+        }
+    }
+
+    /// The trips recorded after trip number `after` (within the window), oldest first.
+    pub fn trips_since(&self, after: u64) -> Vec<Trip> {
+        self.trips
+            .iter()
+            .filter(|(_, n, _)| *n > after)
+            .map(|(_, _, t)| *t)
+            .collect()
+    }
+
+    /// Every trip in the window.
+    pub fn trips(&self) -> Vec<Trip> {
+        self.trips_since(0)
+    }
+}
+
+fn next_valid<T: shared_types::transport::Stream>(sub: &StreamSubscriber<T>) -> Option<T> {
+    loop {
+        match sub.next() {
+            Ok(m) => return m,
+            Err(e) if e.is_rejection() => continue,
+            Err(_) => return None,
         }
     }
 }

@@ -1,147 +1,128 @@
-//! The four stage processes: started from the binaries next to `teleop`, restarted when they
-//! die, replaced one at a time, stopped with SIGTERM (SIGKILL after a grace period). Each stage's
-//! log goes to its own file in the run folder.
+//! The four stage processes: started from the binaries next to `teleop` (the live RealSense
+//! camera from `scripts/realsense-camera`), each with its arguments built from the typed
+//! configuration, restarted with backoff when they die and left down (with their last error)
+//! after too many failures in a row, replaced one at a time, stopped with SIGTERM (SIGKILL after
+//! a grace period). Each stage's log goes to its own file in the run folder.
 
 use crate::config::TeleopConfig;
+use shared_types::config::{value_name, CameraSource, PoseVariant};
+use shared_types::process::SUPERVISOR_PID_ENV;
+use shared_types::Stage;
 use std::fs::File;
+use std::io::{BufRead, BufReader, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-/// The pipeline's stages, in order.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Stage {
-    /// camera-node.
-    Camera,
-    /// pose-node.
-    Pose,
-    /// correspondence-node.
-    Correspondence,
-    /// arm-bridge.
-    Arm,
+/// What a stage's process is.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Program {
+    /// The executable.
+    pub path: PathBuf,
+    /// Its name in the status and logs.
+    pub name: String,
 }
 
-impl Stage {
-    /// All stages.
-    pub const ALL: [Stage; 4] = [Stage::Camera, Stage::Pose, Stage::Correspondence, Stage::Arm];
-
-    /// The binary's name.
-    pub fn binary(self) -> &'static str {
-        match self {
-            Stage::Camera => "camera-node",
-            Stage::Pose => "pose-node",
-            Stage::Correspondence => "correspondence-node",
-            Stage::Arm => "arm-bridge",
+/// The program of a stage for this configuration.
+pub fn program(stage: Stage, config: &TeleopConfig, bin_dir: &Path) -> Program {
+    let name = match stage {
+        Stage::Camera if config.camera.source == CameraSource::Realsense => {
+            let script = shared_types::paths::repo_scripts_dir().join("realsense-camera");
+            return Program {
+                path: script,
+                name: "realsense-camera".into(),
+            };
         }
+        Stage::Camera => "camera-node",
+        Stage::Pose => "pose-node",
+        Stage::Correspondence => "correspondence-node",
+        Stage::Arm => "arm-bridge",
+    };
+    Program {
+        path: bin_dir.join(name),
+        name: name.into(),
     }
 }
 
-/// One running (or restarting) stage.
-pub struct StageProcess {
-    /// Which stage.
-    pub stage: Stage,
-    args: Vec<String>,
-    child: Option<Child>,
-    /// Times it was restarted.
-    pub restarts: u32,
-    died_at: Option<Instant>,
-    log: PathBuf,
+/// What the supervisor knows that a stage's arguments depend on besides the configuration.
+#[derive(Debug, Clone, Default)]
+pub struct RunState {
+    /// The pose variant in force (a swap changes it).
+    pub pose_variant: PoseVariant,
+    /// The calibration in use (the wizard's replaces the configured one).
+    pub calibration: Option<PathBuf>,
+    /// Where the correspondence saves a calibration made with the wizard.
+    pub calibration_out: PathBuf,
+    /// The arm's last published state, for a restarted simulated arm to continue from.
+    pub arm_restore: Option<PathBuf>,
 }
 
-impl StageProcess {
-    /// The process id, while it runs.
-    pub fn pid(&self) -> Option<u32> {
-        self.child.as_ref().map(Child::id)
-    }
-}
-
-/// What happened to a stage.
-#[derive(Debug, Clone, PartialEq)]
-pub enum StageEvent {
-    /// It exited or was killed.
-    Died {
-        /// Which.
-        stage: Stage,
-        /// How.
-        status: String,
-    },
-    /// It was started again.
-    Restarted {
-        /// Which.
-        stage: Stage,
-        /// New pid.
-        pid: u32,
-    },
-}
-
-/// All four stages.
-pub struct Pipeline {
-    bin_dir: PathBuf,
-    domain: String,
-    run_dir: PathBuf,
-    /// The stages.
-    pub stages: Vec<StageProcess>,
-    restart: bool,
-    restart_delay: Duration,
-}
-
-fn stage_args(stage: Stage, c: &TeleopConfig, pose_variant: &str) -> Vec<String> {
+/// A stage's command-line arguments (`--key=value`, so negative numbers stay values).
+pub fn stage_args(stage: Stage, c: &TeleopConfig, state: &RunState) -> Vec<String> {
     let mut a: Vec<String> = Vec::new();
-    let mut push = |s: &str| a.push(s.to_owned());
+    let opt = |a: &mut Vec<String>, key: &str, v: &dyn std::fmt::Display| a.push(format!("--{key}={v}"));
     match stage {
-        Stage::Camera => {
-            push("--source");
-            push(&c.camera.source);
+        Stage::Camera if c.camera.source == CameraSource::Realsense => {
             if let Some(f) = &c.camera.file {
-                push("--file");
-                push(&f.display().to_string());
+                opt(&mut a, "bag", &f.display());
+                if c.camera.looping {
+                    a.push("--loop".into());
+                }
             }
             if let Some(r) = c.camera.rate_hz {
-                push("--rate");
-                push(&r.to_string());
+                opt(&mut a, "fps", &r.round());
+            }
+        }
+        Stage::Camera => {
+            opt(&mut a, "source", &value_name(&c.camera.source));
+            if let Some(f) = &c.camera.file {
+                opt(&mut a, "file", &f.display());
+            }
+            if let Some(r) = c.camera.rate_hz {
+                opt(&mut a, "rate", &r);
             }
             if c.camera.looping {
-                push("--loop");
+                a.push("--loop".into());
             }
+            if c.camera.mirrored {
+                a.push("--mirrored".into());
+            }
+            if c.camera.source == CameraSource::V4l2 {
+                opt(&mut a, "device", &c.camera.device);
+            }
+            opt(&mut a, "performance", &value_name(&c.camera.performance));
         }
         Stage::Pose => {
-            for s in [
-                "run",
-                "--variant",
-                pose_variant,
-                "--model",
-                &c.pose.model,
-                "--threads",
-                &c.pose.threads.to_string(),
-            ] {
-                push(s);
-            }
-            if c.pose.mirrored {
-                push("--mirrored");
-            }
+            a.push("run".into());
+            opt(&mut a, "variant", &value_name(&state.pose_variant));
+            opt(&mut a, "model", &value_name(&c.pose.model));
+            opt(&mut a, "threads", &c.pose.threads);
+            opt(&mut a, "hand-size-c", &c.pose.hand_size_c);
         }
         Stage::Correspondence => {
-            push("run");
-            if let Some(p) = &c.correspondence.calibration {
-                push("--calibration");
-                push(&p.display().to_string());
+            a.push("run".into());
+            if let Some(p) = &state.calibration {
+                opt(&mut a, "calibration", &p.display());
             }
+            opt(&mut a, "calibration-out", &state.calibration_out.display());
             if let Some(p) = &c.correspondence.config {
-                push("--config");
-                push(&p.display().to_string());
+                opt(&mut a, "config", &p.display());
             }
             if c.correspondence.dual_arm {
-                push("--dual-arm");
+                a.push("--dual-arm".into());
             }
         }
         Stage::Arm => {
-            push("run");
+            a.push("run".into());
             if c.correspondence.dual_arm {
-                push("--dual");
+                a.push("--dual".into());
             }
-            push("--latency");
-            push(&c.arm.latency_s.to_string());
+            opt(&mut a, "latency", &c.arm.latency_s);
+            if let Some(p) = &state.arm_restore {
+                opt(&mut a, "restore", &p.display());
+            } else if let Some([x, y, z]) = c.arm.start_ee_m {
+                a.push(format!("--start-ee={x},{y},{z}"));
+            }
         }
     }
     a
@@ -159,39 +140,177 @@ pub fn bin_dir() -> anyhow::Result<PathBuf> {
     } else {
         dir
     };
-    for s in Stage::ALL {
+    for name in ["camera-node", "pose-node", "correspondence-node", "arm-bridge"] {
         anyhow::ensure!(
-            dir.join(s.binary()).is_file(),
-            "{} not found next to teleop in {}: build the workspace (cargo build --release)",
-            s.binary(),
+            dir.join(name).is_file(),
+            "{name} not found next to teleop in {}: build the workspace (cargo build --release)",
             dir.display()
         );
     }
     Ok(dir.to_path_buf())
 }
 
+/// Whether a stage is up, waiting to restart, or given up on.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Health {
+    /// Running.
+    Running,
+    /// Died; restarts at the given time.
+    Restarting {
+        /// When.
+        at: Instant,
+    },
+    /// Not running and not restarted (restarts are off, or it failed too often).
+    Down {
+        /// The last error line of its log.
+        last_error: String,
+    },
+    /// Not started yet.
+    Stopped,
+}
+
+/// One stage's process.
+pub struct StageProcess {
+    /// Which stage.
+    pub stage: Stage,
+    /// What runs.
+    pub program: Program,
+    child: Option<Child>,
+    started: Option<Instant>,
+    /// Times it was restarted.
+    pub restarts: u32,
+    /// Failures in a row (deaths soon after a start).
+    pub failures: u32,
+    /// Up, restarting or down.
+    pub health: Health,
+    log: PathBuf,
+}
+
+impl StageProcess {
+    /// The process id, while it runs.
+    pub fn pid(&self) -> Option<u32> {
+        self.child.as_ref().map(Child::id)
+    }
+
+    /// The stage's log file.
+    pub fn log(&self) -> &Path {
+        &self.log
+    }
+
+    /// The last line of the log that reads like an error (or the last line at all).
+    pub fn last_error(&self) -> String {
+        last_error_line(&self.log)
+    }
+}
+
+/// The last error line of a log: the last line naming the program and an error, else the last
+/// non-empty line.
+pub fn last_error_line(log: &Path) -> String {
+    let Ok(mut f) = File::open(log) else {
+        return String::new();
+    };
+    let len = f.metadata().map(|m| m.len()).unwrap_or(0);
+    let _ = f.seek(SeekFrom::Start(len.saturating_sub(16 << 10)));
+    let lines: Vec<String> = BufReader::new(f)
+        .lines()
+        .map_while(Result::ok)
+        .filter(|l| !l.trim().is_empty())
+        .collect();
+    lines
+        .iter()
+        .rev()
+        .find(|l| {
+            l.contains("ERROR")
+                || l.contains(": error")
+                || l.contains("error:")
+                || l.contains(": cannot")
+                || l.contains("is not")
+                || l.contains("invalid")
+        })
+        .or(lines.last())
+        .cloned()
+        .unwrap_or_default()
+}
+
+/// What happened to a stage.
+#[derive(Debug, Clone, PartialEq)]
+pub enum StageEvent {
+    /// It exited or was killed.
+    Died {
+        /// Which.
+        stage: Stage,
+        /// Its program.
+        program: String,
+        /// How.
+        status: String,
+        /// The last error line of its log.
+        last_error: String,
+    },
+    /// It was started again.
+    Restarted {
+        /// Which.
+        stage: Stage,
+        /// Its program.
+        program: String,
+        /// New pid.
+        pid: u32,
+    },
+    /// It failed too often in a row and is left down.
+    GaveUp {
+        /// Which.
+        stage: Stage,
+        /// Its program.
+        program: String,
+        /// Failures in a row.
+        failures: u32,
+        /// The last error line of its log.
+        last_error: String,
+    },
+}
+
+/// All four stages.
+pub struct Pipeline {
+    config: TeleopConfig,
+    /// What the stages' arguments depend on besides the configuration.
+    pub state: RunState,
+    domain: String,
+    run_dir: PathBuf,
+    /// The stages, in [`Stage::ALL`] order.
+    pub stages: Vec<StageProcess>,
+}
+
 impl Pipeline {
-    /// Prepares the stages of `config` (nothing runs yet); logs go to `run_dir`.
+    /// Prepares the stages of `config` in `domain` (nothing runs yet); logs go to `run_dir`.
     pub fn new(config: &TeleopConfig, run_dir: &Path) -> anyhow::Result<Self> {
         std::fs::create_dir_all(run_dir)?;
+        let bin = bin_dir()?;
         let stages = Stage::ALL
             .iter()
-            .map(|&s| StageProcess {
-                stage: s,
-                args: stage_args(s, config, &config.pose.variant),
-                child: None,
-                restarts: 0,
-                died_at: None,
-                log: run_dir.join(format!("{}.log", s.binary())),
+            .map(|&s| {
+                let program = program(s, config, &bin);
+                StageProcess {
+                    stage: s,
+                    log: run_dir.join(format!("{}.log", program.name)),
+                    program,
+                    child: None,
+                    started: None,
+                    restarts: 0,
+                    failures: 0,
+                    health: Health::Stopped,
+                }
             })
             .collect();
         Ok(Self {
-            bin_dir: bin_dir()?,
+            state: RunState {
+                pose_variant: config.pose.variant,
+                calibration: config.correspondence.calibration.clone(),
+                calibration_out: run_dir.join("calibration.json"),
+                arm_restore: None,
+            },
+            config: config.clone(),
             domain: config.supervisor.domain.clone(),
             run_dir: run_dir.to_path_buf(),
             stages,
-            restart: config.supervisor.restart,
-            restart_delay: Duration::from_secs_f64(config.supervisor.restart_delay_s.max(0.0)),
         })
     }
 
@@ -200,12 +319,24 @@ impl Pipeline {
         &self.run_dir
     }
 
-    fn spawn(&mut self, i: usize) -> anyhow::Result<u32> {
-        let p = &mut self.stages[i];
+    /// The configuration the stages run with.
+    pub fn config(&self) -> &TeleopConfig {
+        &self.config
+    }
+
+    /// The stage's process.
+    pub fn process(&self, stage: Stage) -> &StageProcess {
+        &self.stages[stage as usize]
+    }
+
+    fn spawn(&mut self, stage: Stage) -> anyhow::Result<u32> {
+        let args = stage_args(stage, &self.config, &self.state);
+        let p = &mut self.stages[stage as usize];
         let log = File::options().create(true).append(true).open(&p.log)?;
-        let child = Command::new(self.bin_dir.join(p.stage.binary()))
-            .args(&p.args)
-            .env("RGBD_TELEOP_DOMAIN", &self.domain)
+        let child = Command::new(&p.program.path)
+            .args(&args)
+            .env(shared_types::transport::DOMAIN_ENV, &self.domain)
+            .env(SUPERVISOR_PID_ENV, std::process::id().to_string())
             .env(
                 "RUST_LOG",
                 std::env::var("RUST_LOG").unwrap_or_else(|_| "info".into()),
@@ -214,100 +345,120 @@ impl Pipeline {
             .stdout(log.try_clone()?)
             .stderr(log)
             .spawn()
-            .map_err(|e| anyhow::anyhow!("cannot start {}: {e}", p.stage.binary()))?;
+            .map_err(|e| {
+                anyhow::anyhow!(
+                    "cannot start {} ({}): {e}",
+                    p.program.name,
+                    p.program.path.display()
+                )
+            })?;
         let pid = child.id();
         p.child = Some(child);
-        p.died_at = None;
+        p.started = Some(Instant::now());
+        p.health = Health::Running;
         Ok(pid)
     }
 
     /// Starts every stage (the arm first, so it holds before commands come).
     pub fn start(&mut self) -> anyhow::Result<()> {
-        for i in [3, 2, 1, 0] {
-            self.spawn(i)?;
+        for s in [Stage::Arm, Stage::Correspondence, Stage::Pose, Stage::Camera] {
+            self.spawn(s)?;
         }
         Ok(())
     }
 
-    /// Notices dead stages and restarts them after the delay.
-    pub fn poll(&mut self) -> anyhow::Result<Vec<StageEvent>> {
+    /// Notices dead stages, restarts them with backoff, gives up on those that keep failing.
+    /// `before_restart` runs just before a stage is started again (to save what it resumes from).
+    pub fn poll(
+        &mut self,
+        mut before_restart: impl FnMut(Stage, &mut RunState),
+    ) -> anyhow::Result<Vec<StageEvent>> {
+        let sup = self.config.supervisor.clone();
         let mut events = Vec::new();
-        for i in 0..self.stages.len() {
-            let p = &mut self.stages[i];
+        for stage in Stage::ALL {
+            let p = &mut self.stages[stage as usize];
             if let Some(child) = &mut p.child {
                 if let Some(status) = child.try_wait()? {
-                    events.push(StageEvent::Died {
-                        stage: p.stage,
-                        status: status.to_string(),
-                    });
                     p.child = None;
-                    p.died_at = Some(Instant::now());
+                    let ran = p.started.map_or(Duration::ZERO, |t| t.elapsed());
+                    if ran.as_secs_f64() >= sup.healthy_after_s {
+                        p.failures = 0;
+                    }
+                    p.failures += 1;
+                    let last_error = p.last_error();
+                    events.push(StageEvent::Died {
+                        stage,
+                        program: p.program.name.clone(),
+                        status: status.to_string(),
+                        last_error: last_error.clone(),
+                    });
+                    p.health = if !sup.restart {
+                        Health::Down { last_error }
+                    } else if p.failures > sup.max_failures {
+                        events.push(StageEvent::GaveUp {
+                            stage,
+                            program: p.program.name.clone(),
+                            failures: p.failures - 1,
+                            last_error: last_error.clone(),
+                        });
+                        Health::Down { last_error }
+                    } else {
+                        let delay = (sup.restart_delay_s * 2f64.powi(p.failures as i32 - 1))
+                            .min(sup.restart_max_delay_s);
+                        Health::Restarting {
+                            at: Instant::now() + Duration::from_secs_f64(delay),
+                        }
+                    };
                 }
             }
-            let p = &self.stages[i];
-            if self.restart
-                && p.child.is_none()
-                && p.died_at.is_some_and(|t| t.elapsed() >= self.restart_delay)
-            {
-                let pid = self.spawn(i)?;
-                self.stages[i].restarts += 1;
-                events.push(StageEvent::Restarted {
-                    stage: self.stages[i].stage,
-                    pid,
-                });
+            if let Health::Restarting { at } = self.stages[stage as usize].health {
+                if Instant::now() >= at {
+                    before_restart(stage, &mut self.state);
+                    let pid = self.spawn(stage)?;
+                    self.stages[stage as usize].restarts += 1;
+                    let program = self.stages[stage as usize].program.name.clone();
+                    events.push(StageEvent::Restarted { stage, program, pid });
+                }
             }
         }
         Ok(events)
     }
 
-    /// Replaces the pose node with `variant` ("depth" or "mono"); the other stages keep running.
-    pub fn swap_pose(&mut self, variant: &str) -> anyhow::Result<u32> {
-        let i = 1;
-        if let Some(pos) = self.stages[i].args.iter().position(|a| a == "--variant") {
-            self.stages[i].args[pos + 1] = variant.to_owned();
-        }
-        if let Some(mut child) = self.stages[i].child.take() {
-            terminate(&mut child, Duration::from_secs(3));
-        }
-        self.spawn(i)
+    /// Replaces the pose node with `variant`; the other stages keep running.
+    pub fn swap_pose(&mut self, variant: PoseVariant) -> anyhow::Result<u32> {
+        self.state.pose_variant = variant;
+        self.restart(Stage::Pose)
     }
 
-    /// Replaces `stage`'s arguments (e.g. a new calibration) and restarts it; the other stages
-    /// keep running.
-    pub fn restart_with(&mut self, stage: Stage, config: &TeleopConfig) -> anyhow::Result<u32> {
-        let i = Stage::ALL.iter().position(|s| *s == stage).expect("a stage");
-        let variant = self.stages[1]
-            .args
-            .iter()
-            .position(|a| a == "--variant")
-            .map(|p| self.stages[1].args[p + 1].clone());
-        self.stages[i].args = stage_args(stage, config, variant.as_deref().unwrap_or(&config.pose.variant));
-        if let Some(mut child) = self.stages[i].child.take() {
+    /// Restarts `stage` now (its arguments rebuilt); the other stages keep running.
+    pub fn restart(&mut self, stage: Stage) -> anyhow::Result<u32> {
+        let p = &mut self.stages[stage as usize];
+        if let Some(mut child) = p.child.take() {
             terminate(&mut child, Duration::from_secs(3));
         }
-        self.spawn(i)
+        p.failures = 0;
+        let pid = self.spawn(stage)?;
+        self.stages[stage as usize].restarts += 1;
+        Ok(pid)
     }
 
     /// The stage's pid.
     pub fn pid(&self, stage: Stage) -> Option<u32> {
-        self.stages
-            .iter()
-            .find(|p| p.stage == stage)
-            .and_then(StageProcess::pid)
+        self.stages[stage as usize].pid()
     }
 
     /// Stops every stage: SIGTERM, then SIGKILL after 3 s.
     pub fn shutdown(&mut self) {
         for p in &mut self.stages {
             if let Some(child) = &p.child {
-                // SAFETY: kill(2) with a pid we started and have not reaped.
-                unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
+                signal(child.id(), rustix::process::Signal::TERM);
             }
         }
         for p in &mut self.stages {
             if let Some(mut child) = p.child.take() {
                 terminate(&mut child, Duration::from_secs(3));
             }
+            p.health = Health::Stopped;
         }
     }
 }
@@ -318,9 +469,15 @@ impl Drop for Pipeline {
     }
 }
 
+/// Sends `sig` to process `pid` (one of ours).
+pub fn signal(pid: u32, sig: rustix::process::Signal) {
+    if let Some(pid) = rustix::process::Pid::from_raw(pid as i32) {
+        let _ = rustix::process::kill_process(pid, sig);
+    }
+}
+
 fn terminate(child: &mut Child, grace: Duration) {
-    // SAFETY: kill(2) with a pid we started and have not reaped.
-    unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
+    signal(child.id(), rustix::process::Signal::TERM);
     let start = Instant::now();
     while start.elapsed() < grace {
         if let Ok(Some(_)) = child.try_wait() {
@@ -330,4 +487,29 @@ fn terminate(child: &mut Child, grace: Duration) {
     }
     let _ = child.kill();
     let _ = child.wait();
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn negative_numbers_reach_the_stages_as_values_and_variants_by_name() {
+        let mut c = TeleopConfig::default();
+        c.arm.latency_s = 0.5;
+        c.camera.rate_hz = Some(15.0);
+        let state = RunState {
+            pose_variant: PoseVariant::Mono,
+            ..Default::default()
+        };
+        let pose = stage_args(Stage::Pose, &c, &state);
+        assert!(pose.contains(&"--variant=mono".to_owned()), "{pose:?}");
+        let cam = stage_args(Stage::Camera, &c, &state);
+        assert!(
+            cam.contains(&"--rate=15".to_owned()) && cam.contains(&"--source=synthetic".to_owned()),
+            "{cam:?}"
+        );
+        let arm = stage_args(Stage::Arm, &c, &state);
+        assert!(arm.contains(&"--latency=0.5".to_owned()), "{arm:?}");
+    }
 }

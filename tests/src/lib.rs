@@ -1,8 +1,13 @@
 //! System tests of rgbd-teleop (in `tests/`): the supervisor and the demo with the real stage
 //! binaries. They run the binaries of the same build profile, which `scripts/test.sh` builds
-//! first (`cargo build --release --workspace`).
+//! first (`cargo build --release --workspace`). This library holds what the tests share: where
+//! the binaries are, and a running `teleop` whose terminal output the test reads.
 
+use std::io::{BufRead, BufReader};
 use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc::{channel, Receiver};
+use std::time::{Duration, Instant};
 
 /// The path of a workspace binary of the profile the tests were built with.
 pub fn binary(name: &str) -> PathBuf {
@@ -16,4 +21,121 @@ pub fn binary(name: &str) -> PathBuf {
         path.display()
     );
     path
+}
+
+/// A scratch folder for one test, emptied first.
+pub fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("rgbd_teleop_{name}"));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("a scratch folder");
+    dir
+}
+
+/// A running `teleop` whose standard error the test reads line by line.
+pub struct Teleop {
+    /// The process.
+    pub child: Child,
+    lines: Receiver<String>,
+    /// Every line read so far.
+    pub seen: Vec<String>,
+}
+
+impl Teleop {
+    /// Starts `teleop ARGS` with RUST_LOG=warn.
+    pub fn start(args: &[&str]) -> Self {
+        Self::start_with_env(args, &[])
+    }
+
+    /// Starts `teleop ARGS` with RUST_LOG=warn and the variables `env`.
+    pub fn start_with_env(args: &[&str], env: &[(&str, &str)]) -> Self {
+        let mut command = Command::new(binary("teleop"));
+        command.args(args).env("RUST_LOG", "warn").stderr(Stdio::piped());
+        for (k, v) in env {
+            command.env(k, v);
+        }
+        let mut child = command.spawn().expect("teleop starts");
+        let (tx, rx) = channel();
+        let stderr = child.stderr.take().expect("piped");
+        std::thread::spawn(move || {
+            for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+                let _ = tx.send(line);
+            }
+        });
+        Self {
+            child,
+            lines: rx,
+            seen: Vec::new(),
+        }
+    }
+
+    /// Reads what is waiting.
+    pub fn drain(&mut self) {
+        while let Ok(l) = self.lines.try_recv() {
+            self.seen.push(l);
+        }
+    }
+
+    /// Waits for a line containing `text` that was not there before (from line `from` on);
+    /// returns it.
+    pub fn wait_for_after(&mut self, from: usize, text: &str, timeout: Duration) -> Option<String> {
+        let start = Instant::now();
+        loop {
+            if let Some(l) = self.seen.iter().skip(from).find(|l| l.contains(text)) {
+                return Some(l.clone());
+            }
+            if start.elapsed() >= timeout {
+                return None;
+            }
+            if let Ok(l) = self.lines.recv_timeout(Duration::from_millis(50)) {
+                self.seen.push(l);
+            }
+        }
+    }
+
+    /// Waits for a line containing `text`; returns it.
+    pub fn wait_for(&mut self, text: &str, timeout: Duration) -> Option<String> {
+        self.wait_for_after(0, text, timeout)
+    }
+
+    /// The pid the supervisor printed for `program` when it started it.
+    pub fn pid(&mut self, program: &str) -> u32 {
+        let line = self
+            .wait_for(&format!("{program} "), Duration::from_secs(10))
+            .unwrap_or_else(|| panic!("no pid line for {program}: {:?}", self.seen));
+        line.rsplit(' ').next().unwrap().parse().unwrap()
+    }
+
+    /// Sends `signal` to the supervisor.
+    pub fn signal(&self, signal: rustix::process::Signal) {
+        kill(self.child.id(), signal);
+    }
+}
+
+impl Drop for Teleop {
+    fn drop(&mut self) {
+        kill(self.child.id(), rustix::process::Signal::TERM);
+        let _ = self.child.wait();
+    }
+}
+
+/// Sends `signal` to process `pid`.
+pub fn kill(pid: u32, signal: rustix::process::Signal) {
+    if let Some(pid) = rustix::process::Pid::from_raw(pid as i32) {
+        let _ = rustix::process::kill_process(pid, signal);
+    }
+}
+
+/// Whether process `pid` exists (and is not a zombie).
+pub fn alive(pid: u32) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/stat"))
+        .map(|s| !s.rsplit(')').next().unwrap_or("").trim_start().starts_with('Z'))
+        .unwrap_or(false)
+}
+
+/// The pid in a line ending "pid N".
+pub fn pid_in(line: &str) -> u32 {
+    line.rsplit(' ')
+        .next()
+        .and_then(|p| p.parse().ok())
+        .unwrap_or_else(|| panic!("no pid in {line:?}"))
 }

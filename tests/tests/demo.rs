@@ -3,7 +3,7 @@
 //! its frames through the camera node's mcap source and the pose estimator reproduces the
 //! recorded hand poses.
 
-use camera_node::recording::McapSource;
+use camera_node::mcap_replay::McapSource;
 use camera_node::source::FrameSource;
 use pose_node::estimator::{Estimator, EstimatorConfig, Side};
 use pose_node::image::{DepthImage, RgbImage};
@@ -72,10 +72,11 @@ print(json.dumps(counts))
         .unwrap_or_else(|e| panic!("{}: {e} (run scripts/setup.sh)", python.display()));
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let counts: HashMap<String, u64> = serde_json::from_slice(&out.stdout).unwrap();
-    for topic in teleop::record::TOPICS {
+    for topic in recording::topics::TOPICS {
         assert!(
-            counts.get(topic).copied().unwrap_or(0) > 0,
-            "topic {topic} missing: {counts:?}"
+            counts.get(topic.name).copied().unwrap_or(0) > 0,
+            "topic {} missing: {counts:?}",
+            topic.name
         );
     }
 

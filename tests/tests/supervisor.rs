@@ -4,16 +4,10 @@
 use shared_types::arm::ArmStates;
 use shared_types::command::{ArmCommands, CommandMode};
 use shared_types::transport::{StreamSubscriber, TeleopNode};
-use std::io::{BufRead, BufReader};
-use std::process::{Child, Command, Stdio};
-use std::sync::mpsc::{channel, Receiver};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
-struct Supervisor {
-    child: Child,
-    lines: Receiver<String>,
-    seen: Vec<String>,
-}
+struct Supervisor(system_tests::Teleop);
 
 impl Supervisor {
     fn start(domain: &str, seconds: u32) -> Self {
@@ -23,62 +17,21 @@ impl Supervisor {
             format!("[supervisor]\ndomain = \"{domain}\"\nrestart_delay_s = 0.2\n"),
         )
         .unwrap();
-        let mut child = Command::new(system_tests::binary("teleop"))
-            .args([
-                "run",
-                "--config",
-                config.to_str().unwrap(),
-                "--seconds",
-                &seconds.to_string(),
-            ])
-            .env("RUST_LOG", "warn")
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
-        let (tx, rx) = channel();
-        let stderr = child.stderr.take().unwrap();
-        std::thread::spawn(move || {
-            for line in BufReader::new(stderr).lines().map_while(Result::ok) {
-                let _ = tx.send(line);
-            }
-        });
-        Self {
-            child,
-            lines: rx,
-            seen: Vec::new(),
-        }
+        Self(system_tests::Teleop::start(&[
+            "run",
+            "--config",
+            config.to_str().unwrap(),
+            "--seconds",
+            &seconds.to_string(),
+        ]))
     }
 
-    /// Waits for a line containing `text`; returns it.
     fn wait_for(&mut self, text: &str, timeout: Duration) -> Option<String> {
-        let start = Instant::now();
-        if let Some(l) = self.seen.iter().find(|l| l.contains(text)) {
-            return Some(l.clone());
-        }
-        while start.elapsed() < timeout {
-            if let Ok(l) = self.lines.recv_timeout(Duration::from_millis(50)) {
-                self.seen.push(l.clone());
-                if l.contains(text) {
-                    return Some(l);
-                }
-            }
-        }
-        None
+        self.0.wait_for(text, timeout)
     }
 
     fn pid(&mut self, binary: &str) -> u32 {
-        let line = self
-            .wait_for(&format!("{binary} "), Duration::from_secs(10))
-            .unwrap_or_else(|| panic!("no pid line for {binary}"));
-        line.rsplit(' ').next().unwrap().parse().unwrap()
-    }
-}
-
-impl Drop for Supervisor {
-    fn drop(&mut self) {
-        // SAFETY: kill(2) on our own child.
-        unsafe { libc::kill(self.child.id() as i32, libc::SIGTERM) };
-        let _ = self.child.wait();
+        self.0.pid(binary)
     }
 }
 
@@ -108,8 +61,7 @@ fn a_killed_pose_node_is_restarted_within_2_s_while_the_arm_holds() {
         "the pipeline runs"
     );
 
-    // SAFETY: kill(2) on the pose node the supervisor started.
-    unsafe { libc::kill(pose_pid as i32, libc::SIGKILL) };
+    system_tests::kill(pose_pid, rustix::process::Signal::KILL);
     let killed = Instant::now();
     let line = sup
         .wait_for("pose-node restarted", Duration::from_secs(5))

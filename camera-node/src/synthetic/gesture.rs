@@ -84,7 +84,7 @@ fn solve_curl(kp: &[[f64; 2]; 21], chain: &Chain, target: [f64; 2], gap: f64) ->
 /// `target` (a keypoint index); also moves `target`'s own chain a little towards it when given.
 pub fn pinch(sprite: &Sprite, chain: &Chain, target: usize, amount: f64) -> Sprite {
     let kp = sprite.keypoints;
-    let size = ((kp[0][0] - kp[9][0]).powi(2) + (kp[0][1] - kp[9][1]).powi(2)).sqrt();
+    let size = shared_types::hands::hand_size_px(&kp);
     let full = solve_curl(&kp, chain, kp[target], 0.08 * size);
     let curl = full.map(|c| c * amount.clamp(0.0, 1.0));
     let posed = pose_chain(&kp, chain, &curl);

@@ -9,13 +9,16 @@
 //! The pinch gestures (right thumb-index for the gripper, left thumb-pinky for the clutch) are
 //! made by curling the finger bone by bone ([`gesture`]), at five levels from open to closed.
 
+pub mod cache;
 pub mod gesture;
+pub mod operator;
 pub mod render;
 pub mod script;
 pub mod sprite;
 
-use crate::source::{FrameInfo, FrameSource, SourceError};
-use render::{draw, draw_forearm, place, sense, Noise, WALL_M};
+use crate::source::{Feedback, FrameInfo, FrameSource, OperatorTruth, SourceError};
+use operator::{Operator, Performance};
+use render::{draw, draw_forearm, place, sense, WALL_M};
 use script::Script;
 use shared_types::frame::{FrameFormat, Intrinsics};
 use sprite::{reference_landmarks, Sprite};
@@ -62,7 +65,7 @@ fn load_hand(
             reason: "not an image".into(),
         });
     }
-    let (w, h) = (bgr.cols() as f64, bgr.rows() as f64);
+    let (w, h) = (f64::from(bgr.cols()), f64::from(bgr.rows()));
     let mut img = bgr;
     if mirror {
         let mut f = Mat::default();
@@ -95,9 +98,63 @@ fn load_hand(
     )
 }
 
+/// Loads MediaPipe's reference landmarks for the photos (installed by scripts/setup.sh).
+pub fn reference() -> Result<(std::path::PathBuf, serde_json::Value), SourceError> {
+    let ref_path = shared_types::paths::require(
+        shared_types::paths::data_dir().join("reference/mediapipe_hands.json"),
+        "MediaPipe reference landmarks",
+    )?;
+    let text = std::fs::read_to_string(&ref_path).map_err(|e| SourceError::Open {
+        path: ref_path.display().to_string(),
+        reason: e.to_string(),
+    })?;
+    let reference = serde_json::from_str(&text).map_err(|e| SourceError::Corrupt {
+        path: ref_path.display().to_string(),
+        format: "JSON",
+        reason: e.to_string(),
+    })?;
+    Ok((ref_path, reference))
+}
+
+/// The hands at pinch levels 0, 1/4, .. 1: the right hand (thumb-index, the gripper) from the
+/// mirrored handDst.jpg, the left (thumb-pinky, the clutch) from handSrc.jpg.
+pub fn build_sprites(reference: &serde_json::Value) -> Result<(Vec<Sprite>, Vec<Sprite>), SourceError> {
+    // Both photos show the hand horizontally, wrist at the left edge: the unmirrored one
+    // turns counter-clockwise to point up, the mirrored one clockwise.
+    let right = load_hand("handDst.jpg", true, Turn::Clockwise, reference)?;
+    let left = load_hand("handSrc.jpg", false, Turn::Counterclockwise, reference)?;
+    let levels = [0.0, 0.25, 0.5, 0.75, 1.0];
+    let right = levels
+        .iter()
+        .map(|&a| {
+            if a == 0.0 {
+                right.clone()
+            } else {
+                gesture::pinch(&right, &gesture::INDEX, 4, a)
+            }
+        })
+        .collect();
+    let left = levels
+        .iter()
+        .map(|&a| {
+            if a == 0.0 {
+                left.clone()
+            } else {
+                gesture::pinch(
+                    &gesture::pinch(&left, &gesture::THUMB, 18, a),
+                    &gesture::PINKY,
+                    4,
+                    a,
+                )
+            }
+        })
+        .collect();
+    Ok((right, left))
+}
+
 /// The scripted operator as a frame source.
 pub struct SyntheticSource {
-    script: Script,
+    operator: Operator,
     /// The right hand at pinch levels 0, 1/4, .. 1 (thumb-index: the gripper).
     right: Vec<Sprite>,
     /// The left hand at pinch levels 0 .. 1 (thumb-pinky: the clutch).
@@ -109,51 +166,30 @@ pub struct SyntheticSource {
 }
 
 impl SyntheticSource {
-    /// Loads the photos and MediaPipe's landmarks for them (installed by scripts/setup.sh).
-    pub fn new() -> Result<Self, SourceError> {
-        let ref_path = shared_types::paths::require(
-            shared_types::paths::data_dir().join("reference/mediapipe_hands.json"),
-            "MediaPipe reference landmarks",
-        )?;
-        let text = std::fs::read_to_string(&ref_path).map_err(|e| SourceError::Open {
-            path: ref_path.display().to_string(),
-            reason: e.to_string(),
-        })?;
-        let reference: serde_json::Value = serde_json::from_str(&text).map_err(|e| SourceError::Corrupt {
-            path: ref_path.display().to_string(),
-            format: "JSON",
-            reason: e.to_string(),
-        })?;
-        // Both photos show the hand horizontally, wrist at the left edge: the unmirrored one
-        // turns counter-clockwise to point up, the mirrored one clockwise.
-        let right = load_hand("handDst.jpg", true, Turn::Clockwise, &reference)?;
-        let left = load_hand("handSrc.jpg", false, Turn::Counterclockwise, &reference)?;
-        let levels = [0.0, 0.25, 0.5, 0.75, 1.0];
-        let right: Vec<Sprite> = levels
-            .iter()
-            .map(|&a| {
-                if a == 0.0 {
-                    right.clone()
-                } else {
-                    gesture::pinch(&right, &gesture::INDEX, 4, a)
+    /// Loads the photos and MediaPipe's landmarks for them (installed by scripts/setup.sh); the
+    /// operator performs `script` as `performance` says.
+    pub fn new(script: Script, performance: Performance) -> Result<Self, SourceError> {
+        let (ref_path, reference) = reference()?;
+        let photos = shared_types::paths::data_dir().join("photos");
+        let key = cache::key(&[
+            &photos.join("handDst.jpg"),
+            &photos.join("handSrc.jpg"),
+            &ref_path,
+        ]);
+        let cached = cache::path(key);
+        let (right, left) = match cache::load(&cached) {
+            Ok(mut sets) if sets.len() == 2 && sets.iter().all(|s| s.len() == 5) => {
+                let left = sets.pop().expect("two sets");
+                (sets.pop().expect("two sets"), left)
+            }
+            _ => {
+                let (right, left) = build_sprites(&reference)?;
+                if let Err(e) = cache::store(&cached, &[&right, &left]) {
+                    tracing::warn!(path = %cached.display(), error = %e, "could not cache the hand sprites");
                 }
-            })
-            .collect();
-        let left: Vec<Sprite> = levels
-            .iter()
-            .map(|&a| {
-                if a == 0.0 {
-                    left.clone()
-                } else {
-                    gesture::pinch(
-                        &gesture::pinch(&left, &gesture::THUMB, 18, a),
-                        &gesture::PINKY,
-                        4,
-                        a,
-                    )
-                }
-            })
-            .collect();
+                (right, left)
+            }
+        };
         let bg_path = shared_types::paths::require(
             shared_types::paths::data_dir().join("photos/astra_color.jpg"),
             "background photo",
@@ -175,7 +211,7 @@ impl SyntheticSource {
         opencv::imgproc::cvt_color(&resized, &mut rgb, opencv::imgproc::COLOR_BGR2RGB, 0)?;
         use opencv::core::MatTraitConstManual;
         Ok(Self {
-            script: Script::new(),
+            operator: Operator::new(script, performance),
             right,
             left,
             background: rgb.data_bytes()?.to_vec(),
@@ -185,9 +221,9 @@ impl SyntheticSource {
         })
     }
 
-    /// Frames in one pass of the script.
+    /// Frames in one pass of the fixed performance.
     pub fn frames(&self) -> u64 {
-        (self.script.duration() * RATE_HZ).floor() as u64 + 1
+        (self.operator.fixed_duration() * RATE_HZ).floor() as u64 + 1
     }
 }
 
@@ -213,11 +249,10 @@ impl FrameSource for SyntheticSource {
         color: &mut [u8],
         depth: Option<&mut [u16]>,
     ) -> Result<Option<FrameInfo>, SourceError> {
-        if self.frame >= self.frames() {
-            return Ok(None);
-        }
         let t = self.frame as f64 / RATE_HZ;
-        let state = self.script.at(t);
+        let Some((pose, phase)) = self.operator.at(t) else {
+            return Ok(None);
+        };
         color.copy_from_slice(&self.background);
         // The wall: slightly tilted, like a real room.
         for (i, d) in self.depth_m.iter_mut().enumerate() {
@@ -225,46 +260,52 @@ impl FrameSource for SyntheticSource {
         }
         let level = |p: f64| ((p.clamp(0.0, 1.0) * 4.0).round() as usize).min(4);
         let mut hands = [
-            (&self.left[level(state.left_pinch)], state.left_wrist, "left"),
-            (&self.right[level(state.right_pinch)], state.right_wrist, "right"),
+            (&self.left[level(pose.left_pinch)], pose.left, false),
+            (&self.right[level(pose.right_pinch)], pose.right, true),
         ];
         hands.sort_by(|a, b| b.1[2].total_cmp(&a.1[2])); // far hand first
-        let mut gt_hands = serde_json::Map::new();
-        for (sprite, wrist, side) in hands {
+        let mut truth = OperatorTruth {
+            phase,
+            right_wrist: None,
+            left_wrist: None,
+            right_pinch: pose.right_pinch,
+            left_pinch: pose.left_pinch,
+        };
+        for (sprite, wrist, is_right) in hands {
             let Some(p) = place(sprite, wrist, &self.k) else {
                 continue;
             };
             draw_forearm(sprite, &p, WIDTH, HEIGHT, color, Some(&mut self.depth_m));
             draw(sprite, &p, WIDTH, HEIGHT, color, Some(&mut self.depth_m));
-            let uv = self.k.project(wrist).unwrap_or([f64::NAN; 2]);
-            let pinch = if side == "right" {
-                state.right_pinch
+            if is_right {
+                truth.right_wrist = Some(wrist);
             } else {
-                state.left_pinch
-            };
-            gt_hands.insert(
-                side.to_owned(),
-                serde_json::json!({ "wrist_cam": wrist, "wrist_px": uv, "pinch": pinch }),
-            );
+                truth.left_wrist = Some(wrist);
+            }
         }
         if let Some(depth) = depth {
-            let mut noise = Noise::new(self.frame + 1);
-            sense(&self.depth_m, WIDTH, HEIGHT, DEPTH_SCALE_M, &mut noise, depth);
+            sense(&self.depth_m, WIDTH, HEIGHT, DEPTH_SCALE_M, self.frame + 1, depth);
         }
-        let gt = serde_json::json!({
-            "frame": self.frame, "t": t, "phase": state.phase,
-            "right": gt_hands.get("right"), "left": gt_hands.get("left"),
-            "gestures_rendered": true,
-        });
         self.frame += 1;
         Ok(Some(FrameInfo {
             source_time_s: t,
-            ground_truth: Some(gt),
+            operator: Some(truth),
         }))
     }
 
     fn rewind(&mut self) -> Result<(), SourceError> {
         self.frame = 0;
+        self.operator.rewind();
         Ok(())
+    }
+
+    fn wants_feedback(&self) -> bool {
+        true
+    }
+
+    fn feedback(&mut self, feedback: Feedback<'_>) {
+        if let Feedback::Wizard(status) = feedback {
+            self.operator.observe(status);
+        }
     }
 }

@@ -4,33 +4,12 @@
 //! landmarks), a wall behind, with a depth camera's noise, dropouts and invalid edges.
 
 use super::sprite::Sprite;
+use rand::{RngCore, SeedableRng};
 use shared_types::frame::Intrinsics;
+use shared_types::hands::hand_size_px;
 
 /// Depth of the wall behind the operator, metres.
 pub const WALL_M: f64 = 1.8;
-
-/// A small deterministic generator, reseeded per frame so a dump is reproducible.
-pub struct Noise(u64);
-
-impl Noise {
-    /// Seeded.
-    pub fn new(seed: u64) -> Self {
-        Self(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1)
-    }
-
-    /// Uniform in [0, 1).
-    pub fn uniform(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-
-    /// Roughly normal with standard deviation `sigma`.
-    pub fn gauss(&mut self, sigma: f64) -> f64 {
-        (self.uniform() + self.uniform() + self.uniform() - 1.5) * 2.0 * sigma
-    }
-}
 
 /// Where a sprite goes: its scale and the image position of its top-left corner.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -113,10 +92,7 @@ pub fn draw_forearm(
     let wu = p.origin[0] + sprite.keypoints[0][0] * p.scale;
     let wv = p.origin[1] + sprite.keypoints[0][1] * p.scale;
     let half = sprite.wrist_half_width_px * p.scale;
-    let size = ((sprite.keypoints[0][0] - sprite.keypoints[9][0]).powi(2)
-        + (sprite.keypoints[0][1] - sprite.keypoints[9][1]).powi(2))
-    .sqrt()
-        * p.scale;
+    let size = hand_size_px(&sprite.keypoints) * p.scale;
     let mut depth_m = depth_m;
     let start = (wv - 0.15 * size).max(0.0) as usize;
     for v in start..height {
@@ -143,28 +119,39 @@ pub fn draw_forearm(
     }
 }
 
-/// Turns metric depth into sensor units with noise (about 1 mm + 1.5 mm/m^2 of depth),
-/// 1.5% dropouts, and no reading on depth edges (where neighbours differ by over 5 cm), as
-/// stereo depth cameras do.
-pub fn sense(depth_m: &[f32], width: usize, height: usize, scale_m: f64, noise: &mut Noise, out: &mut [u16]) {
+/// Turns metric depth into sensor units with noise (about 1 mm + 1.5 mm/m^2 of depth, from a
+/// triangular distribution of that standard deviation), 1.5% dropouts, and no reading on depth
+/// edges (where a neighbour differs by over 5 cm), as stereo depth cameras do. The noise is
+/// seeded with `seed` (the frame number), so a dump is reproducible. One random draw per pixel
+/// gives both its dropout and its noise: the whole frame costs a few milliseconds.
+pub fn sense(depth_m: &[f32], width: usize, height: usize, scale_m: f64, seed: u64, out: &mut [u16]) {
+    const DROPOUT: u64 = (0.015 * 65536.0) as u64;
+    const UNIT: f64 = 1.0 / (1u64 << 24) as f64;
+    let sqrt6 = 6f64.sqrt();
+    let mut rng = rand::rngs::SmallRng::seed_from_u64(seed);
+    let inv_scale = 1.0 / scale_m;
     for y in 0..height {
         for x in 0..width {
             let i = y * width + x;
-            let z = f64::from(depth_m[i]);
-            let edge = [(1i64, 0i64), (-1, 0), (0, 1), (0, -1)].iter().any(|(dx, dy)| {
-                let (nx, ny) = (x as i64 + dx, y as i64 + dy);
-                nx >= 0
-                    && ny >= 0
-                    && (nx as usize) < width
-                    && (ny as usize) < height
-                    && (f64::from(depth_m[ny as usize * width + nx as usize]) - z).abs() > 0.05
-            });
-            if edge || noise.uniform() < 0.015 {
+            let z = depth_m[i];
+            let differs = |j: usize| (depth_m[j] - z).abs() > 0.05;
+            let edge = (x + 1 < width && differs(i + 1))
+                || (x > 0 && differs(i - 1))
+                || (y + 1 < height && differs(i + width))
+                || (y > 0 && differs(i - width));
+            let r = rng.next_u64();
+            if edge || (r & 0xFFFF) < DROPOUT {
                 out[i] = 0;
                 continue;
             }
+            let (u1, u2) = (
+                ((r >> 16) & 0xFF_FFFF) as f64 * UNIT,
+                ((r >> 40) & 0xFF_FFFF) as f64 * UNIT,
+            );
+            let z = f64::from(z);
             let sigma = 0.001 + 0.0015 * z * z;
-            out[i] = ((z + noise.gauss(sigma)) / scale_m).round().clamp(0.0, 65535.0) as u16;
+            let noisy = z + sigma * sqrt6 * (u1 + u2 - 1.0);
+            out[i] = (noisy * inv_scale + 0.5).clamp(0.0, 65535.0) as u16;
         }
     }
 }

@@ -2,8 +2,9 @@
 //! landmarks on that photo, the landmarks themselves, and the hand's metric size.
 
 use crate::source::SourceError;
-use opencv::core::{Mat, MatTraitConstManual, Point, Rect, Scalar, Vector, CV_8UC1, CV_8UC3};
+use opencv::core::{Mat, MatTraitConst, MatTraitConstManual, Point, Rect, Scalar, Vector, CV_8UC1};
 use opencv::imgproc;
+use shared_types::hands::hand_size_px;
 use std::path::Path;
 
 /// The hand's bones (MediaPipe keypoint pairs): drawn as sure foreground when seeding GrabCut,
@@ -32,7 +33,7 @@ pub const BONES: [(usize, usize); 20] = [
 ];
 
 /// A hand sprite.
-#[derive(Clone)]
+#[derive(Clone, PartialEq)]
 pub struct Sprite {
     /// Width of the photo.
     pub width: usize,
@@ -56,16 +57,6 @@ pub struct Sprite {
     pub wrist_half_width_px: f64,
     /// Mean skin colour near the wrist, RGB.
     pub skin: [f64; 3],
-}
-
-fn palm_lengths(kp: &[[f64; 2]; 21], world: &[[f64; 3]; 21]) -> (f64, f64) {
-    let mut px = 0.0;
-    let mut m = 0.0;
-    for (a, b) in [(0, 5), (0, 9), (0, 13), (0, 17), (5, 17)] {
-        px += ((kp[a][0] - kp[b][0]).powi(2) + (kp[a][1] - kp[b][1]).powi(2)).sqrt();
-        m += ((world[a][0] - world[b][0]).powi(2) + (world[a][1] - world[b][1]).powi(2)).sqrt();
-    }
-    (px, m)
 }
 
 impl Sprite {
@@ -92,7 +83,8 @@ impl Sprite {
                 relative_depth[y * width + x] = (world[best][2] - world[0][2]) as f32;
             }
         }
-        let (palm_px, palm_m) = palm_lengths(&keypoints, &world);
+        let palm = shared_types::hands::palm_lengths(&keypoints, &world);
+        let (palm_px, palm_m) = (palm.pixels, palm.metric_m);
         // The wrist's width: the mask's extent on the wrist's row, and the skin colour there.
         let (wx, wy) = (
             keypoints[0][0].round() as i64,
@@ -106,9 +98,7 @@ impl Sprite {
         while row(r + 1) {
             r += 1;
         }
-        let size = ((keypoints[0][0] - keypoints[9][0]).powi(2)
-            + (keypoints[0][1] - keypoints[9][1]).powi(2))
-        .sqrt();
+        let size = hand_size_px(&keypoints);
         let wrist_half_width_px = ((r - l) as f64 / 2.0).clamp(0.25 * size, 0.6 * size);
         let mut skin = [0.0; 3];
         let mut n = 0.0;
@@ -167,14 +157,12 @@ fn grabcut_mask(
     kp: &[[f64; 2]; 21],
 ) -> Result<Vec<u8>, SourceError> {
     opencv::core::set_rng_seed(12345)?;
-    // SAFETY: `rgb` holds height * width * 3 bytes and outlives `src`, which OpenCV only reads
-    // (cvt_color writes into `bgr`).
-    let src = unsafe {
-        Mat::new_rows_cols_with_data_unsafe_def(height as i32, width as i32, CV_8UC3, rgb.as_ptr() as *mut _)?
-    };
+    let flat = Mat::from_slice(rgb)?;
+    let src = flat.reshape(3, height as i32)?;
+    debug_assert_eq!(src.cols() as usize, width);
     let mut bgr = Mat::default();
     imgproc::cvt_color(&src, &mut bgr, imgproc::COLOR_RGB2BGR, 0)?;
-    let size = ((kp[0][0] - kp[9][0]).powi(2) + (kp[0][1] - kp[9][1]).powi(2)).sqrt();
+    let size = hand_size_px(kp);
     let mut mask = Mat::new_rows_cols_with_default(
         height as i32,
         width as i32,
@@ -234,12 +222,17 @@ fn grabcut_mask(
         .collect())
 }
 
+/// 21 keypoints in a photo, pixels.
+pub type Keypoints = [[f64; 2]; 21];
+/// 21 world landmarks, metres.
+pub type WorldLandmarks = [[f64; 3]; 21];
+
 /// The landmarks of a photo from MediaPipe's reference output (scripts/setup.sh).
 pub fn reference_landmarks(
     reference: &serde_json::Value,
     key: &str,
     path: &Path,
-) -> Result<([[f64; 2]; 21], [[f64; 3]; 21]), SourceError> {
+) -> Result<(Keypoints, WorldLandmarks), SourceError> {
     let corrupt = |reason: String| SourceError::Corrupt {
         path: path.display().to_string(),
         format: "MediaPipe reference",

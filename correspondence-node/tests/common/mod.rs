@@ -4,18 +4,22 @@
 
 use nalgebra::Vector3;
 
-/// A small deterministic generator.
-pub struct Rng(pub u64);
+/// A seeded generator, so every test run sees the same strokes.
+pub struct Rng(rand::rngs::StdRng);
 
 impl Rng {
-    pub fn next_f64(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    /// Seeded with `seed`.
+    pub fn new(seed: u64) -> Self {
+        Self(<rand::rngs::StdRng as rand::SeedableRng>::seed_from_u64(seed))
     }
 
-    /// Roughly normal (Irwin-Hall), standard deviation `sigma`.
+    /// Uniform in [0, 1).
+    pub fn next_f64(&mut self) -> f64 {
+        rand::Rng::random(&mut self.0)
+    }
+
+    /// Roughly normal (Irwin-Hall: twelve uniforms), standard deviation `sigma`, bounded at six
+    /// sigma like a real sensor's noise.
     pub fn gauss(&mut self, sigma: f64) -> f64 {
         ((0..12).map(|_| self.next_f64()).sum::<f64>() - 6.0) * sigma
     }

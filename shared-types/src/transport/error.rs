@@ -71,6 +71,15 @@ pub enum TransportError {
         /// Bytes the publisher can loan.
         capacity: usize,
     },
+    /// A message arrived but failed validation (another layout version, an invalid field).
+    /// The transport itself works: the reader counts it and goes on.
+    #[error("rejected a message on `{service}`")]
+    Rejected {
+        /// Service name.
+        service: String,
+        /// Why the message is invalid.
+        source: crate::message::MessageError,
+    },
     /// A wait set could not be created or attached, or its wait failed.
     #[error("the event loop (iceoryx2 WaitSet) failed")]
     EventLoop {
@@ -80,6 +89,11 @@ pub enum TransportError {
 }
 
 impl TransportError {
+    /// Whether this is a rejected message ([`TransportError::Rejected`]), not a broken transport.
+    pub fn is_rejection(&self) -> bool {
+        matches!(self, Self::Rejected { .. })
+    }
+
     pub(crate) fn service_open(service: &str, e: impl Error + Send + Sync + 'static) -> Self {
         Self::ServiceOpen {
             service: service.to_owned(),

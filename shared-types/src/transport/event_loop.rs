@@ -41,7 +41,7 @@ where
     let waitset = WaitSetBuilder::new()
         .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
         .create::<Ipc>()
-        .map_err(|e| TransportError::event_loop(e))?;
+        .map_err(TransportError::event_loop)?;
     let mut guards = Vec::with_capacity(listeners.len());
     for listener in listeners {
         guards.push(

@@ -1,5 +1,7 @@
-//! The frame stream: frames are loaned in shared memory, written in place and sent; the
-//! subscriber reads them where they lie. No pixel is copied by the transport.
+//! The frame streams: frames are loaned in shared memory, written in place and sent; the
+//! subscriber reads them where they lie. No pixel is copied by the transport. The operator
+//! camera publishes on [`services::FRAMES`]; robot-space cameras on streams of their own
+//! ([`services::ROBOT_WRIST_FRAMES`], [`services::ROBOT_TRIPOD_FRAMES`]).
 
 use super::{services, Ipc, TeleopNode, TransportError};
 use crate::frame::{FrameFormat, FrameHeader, FrameView, Intrinsics, FLAG_HAS_DEPTH, FLAG_MIRRORED};
@@ -15,16 +17,15 @@ use iceoryx2::sample_mut::SampleMut;
 use std::cell::Cell;
 use std::time::Duration;
 
-const SERVICE: &str = services::FRAMES;
-
 fn open_service(
     node: &TeleopNode,
+    service: &str,
 ) -> Result<
     iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, [u8], FrameHeader>,
     TransportError,
 > {
     node.raw()
-        .service_builder(&node.service_name(SERVICE)?)
+        .service_builder(&node.service_name(service)?)
         .publish_subscribe::<[u8]>()
         .user_header::<FrameHeader>()
         .payload_alignment(Alignment::new(8).expect("8 is a power of two"))
@@ -35,7 +36,17 @@ fn open_service(
         .history_size(0)
         .enable_safe_overflow(true)
         .open_or_create()
-        .map_err(|e| TransportError::service_open(SERVICE, e))
+        .map_err(|e| TransportError::service_open(service, e))
+}
+
+/// A new camera session id: random, never 0 (see [`crate::FrameId`]).
+pub fn new_epoch() -> u64 {
+    let mut bytes = [0u8; 8];
+    if rustix::rand::getrandom(&mut bytes, rustix::rand::GetRandomFlags::empty()).is_err() {
+        // no entropy source: the clock still differs between two starts
+        bytes = (monotonic_ns() ^ u64::from(std::process::id()).rotate_left(40)).to_le_bytes();
+    }
+    u64::from_le_bytes(bytes).max(1)
 }
 
 /// Publishes frames of one format, written in place in shared memory.
@@ -45,34 +56,44 @@ pub struct FramePublisher {
     format: FrameFormat,
     camera_id: u32,
     mirrored: bool,
+    epoch: u64,
     sequence: u64,
+    service: String,
 }
 
 impl FramePublisher {
-    /// A publisher for frames of `format` (validated against the supported sizes).
+    /// A publisher for frames of `format` (validated against the supported sizes) on the
+    /// operator camera's stream, in a new camera session.
     pub fn new(node: &TeleopNode, format: FrameFormat) -> Result<Self, TransportError> {
+        Self::on(node, services::FRAMES, format)
+    }
+
+    /// A publisher for frames of `format` on the frame stream `service`.
+    pub fn on(node: &TeleopNode, service: &str, format: FrameFormat) -> Result<Self, TransportError> {
         format
             .validate()
-            .map_err(|e| TransportError::port("publisher", SERVICE, e))?;
-        let service = open_service(node)?;
-        let publisher = service
+            .map_err(|e| TransportError::port("publisher", service, e))?;
+        let port_factory = open_service(node, service)?;
+        let publisher = port_factory
             .publisher_builder()
             .initial_max_slice_len(format.payload_bytes())
             .max_loaned_samples(1)
             .create()
-            .map_err(|e| TransportError::port("publisher", SERVICE, e))?;
+            .map_err(|e| TransportError::port("publisher", service, e))?;
         let notifier = node
-            .event_service(SERVICE)?
+            .event_service(service)?
             .notifier_builder()
             .create()
-            .map_err(|e| TransportError::port("notifier", SERVICE, e))?;
+            .map_err(|e| TransportError::port("notifier", service, e))?;
         Ok(Self {
             publisher,
             notifier,
             format,
             camera_id: 0,
             mirrored: false,
+            epoch: new_epoch(),
             sequence: 0,
+            service: service.to_owned(),
         })
     }
 
@@ -98,6 +119,11 @@ impl FramePublisher {
         self.sequence
     }
 
+    /// This camera session's id, in every frame's header.
+    pub fn epoch(&self) -> u64 {
+        self.epoch
+    }
+
     /// Loans a frame in shared memory, lets `fill` write the colour image (and the depth
     /// image for RGB-D formats) in place, stamps and sends it, then wakes the subscribers.
     /// `capture_time_ns` is when the source captured the frame (CLOCK_MONOTONIC).
@@ -121,6 +147,7 @@ impl FramePublisher {
     /// Loans an uninitialised frame in shared memory for the source to write into; send it
     /// with [`FramePublisher::send`] (dropping it gives the memory back unsent).
     pub fn loan(&mut self) -> Result<LoanedFrame, TransportError> {
+        let service = self.service.as_str();
         let len = self.format.payload_bytes();
         let capacity = self.publisher.initial_max_slice_len();
         if len > capacity {
@@ -134,7 +161,7 @@ impl FramePublisher {
         let sample = self
             .publisher
             .loan_slice_uninit(len)
-            .map_err(|e| TransportError::send(SERVICE, e))?;
+            .map_err(|e| TransportError::send(service, e))?;
         // SAFETY: the loaned slice lies in a shared-memory segment that the OS zero-filled
         // when it was created and that only ever receives plain bytes, so every byte is
         // initialised and `u8` has no invalid bit patterns. Treating it as initialised lets
@@ -146,8 +173,8 @@ impl FramePublisher {
         })
     }
 
-    /// Stamps a loaned frame (sequence, capture time, intrinsics, camera publish time), sends
-    /// it and wakes the subscribers. Returns the frame's sequence number.
+    /// Stamps a loaned frame (session, sequence, capture time, intrinsics, camera publish time),
+    /// sends it and wakes the subscribers. Returns the frame's sequence number.
     pub fn send(
         &mut self,
         mut frame: LoanedFrame,
@@ -168,6 +195,7 @@ impl FramePublisher {
         *frame.sample.user_header_mut() = FrameHeader {
             version: MESSAGE_VERSION,
             camera_id: self.camera_id,
+            epoch: self.epoch,
             sequence: self.sequence,
             capture_time_ns,
             stamps,
@@ -181,10 +209,10 @@ impl FramePublisher {
         frame
             .sample
             .send()
-            .map_err(|e| TransportError::send(SERVICE, e))?;
+            .map_err(|e| TransportError::send(&self.service, e))?;
         self.notifier
             .notify()
-            .map_err(|e| TransportError::send(SERVICE, e))?;
+            .map_err(|e| TransportError::send(&self.service, e))?;
         Ok(self.sequence)
     }
 }
@@ -238,33 +266,40 @@ pub struct FrameSubscriber {
     listener: Listener<Ipc>,
     skipped: Cell<u64>,
     wake_pending: Cell<bool>,
+    service: String,
 }
 
 impl FrameSubscriber {
-    /// A "latest wins" frame subscriber (buffer of one).
+    /// A "latest wins" subscriber (buffer of one) to the operator camera's frames.
     pub fn new(node: &TeleopNode) -> Result<Self, TransportError> {
-        Self::with_buffer(node, 1)
+        Self::on(node, services::FRAMES, 1)
     }
 
-    /// A frame subscriber that keeps up to `buffer` unread frames (at most
-    /// [`services::MAX_FRAME_BUFFER`]).
+    /// A subscriber to the operator camera's frames that keeps up to `buffer` unread frames
+    /// (at most [`services::MAX_FRAME_BUFFER`]).
     pub fn with_buffer(node: &TeleopNode, buffer: usize) -> Result<Self, TransportError> {
-        let service = open_service(node)?;
-        let subscriber = service
+        Self::on(node, services::FRAMES, buffer)
+    }
+
+    /// A subscriber to the frame stream `service`, keeping up to `buffer` unread frames.
+    pub fn on(node: &TeleopNode, service: &str, buffer: usize) -> Result<Self, TransportError> {
+        let port_factory = open_service(node, service)?;
+        let subscriber = port_factory
             .subscriber_builder()
             .buffer_size(buffer.clamp(1, services::MAX_FRAME_BUFFER))
             .create()
-            .map_err(|e| TransportError::port("subscriber", SERVICE, e))?;
+            .map_err(|e| TransportError::port("subscriber", service, e))?;
         let listener = node
-            .event_service(SERVICE)?
+            .event_service(service)?
             .listener_builder()
             .create()
-            .map_err(|e| TransportError::port("listener", SERVICE, e))?;
+            .map_err(|e| TransportError::port("listener", service, e))?;
         Ok(Self {
             subscriber,
             listener,
             skipped: Cell::new(0),
             wake_pending: Cell::new(false),
+            service: service.to_owned(),
         })
     }
 
@@ -278,7 +313,7 @@ impl FrameSubscriber {
         let sample = self
             .subscriber
             .receive()
-            .map_err(|e| TransportError::receive(SERVICE, e))?;
+            .map_err(|e| TransportError::receive(&self.service, e))?;
         Ok(sample.map(|sample| FrameSample { sample }))
     }
 
@@ -289,7 +324,7 @@ impl FrameSubscriber {
 
     /// Blocks until a frame arrives or `timeout` passes, then returns the newest.
     pub fn wait_latest(&self, timeout: Duration) -> Result<Option<FrameSample>, TransportError> {
-        super::wake::wait_latest(&self.listener, &self.wake_pending, timeout, SERVICE, || {
+        super::wake::wait_latest(&self.listener, &self.wake_pending, timeout, &self.service, || {
             self.latest()
         })
     }

@@ -31,7 +31,7 @@ mod wake;
 pub use error::TransportError;
 pub use event_loop::{run_event_loop, LoopExit, Wake};
 pub use frames::{FramePublisher, FrameSample, FrameSubscriber, LoanedFrame};
-pub use node::TeleopNode;
+pub use node::{TeleopNode, DOMAIN_ENV};
 pub use streams::{Stream, StreamPublisher, StreamSubscriber};
 
 /// The iceoryx2 service flavour every stream uses: inter-process shared memory.

@@ -2,15 +2,17 @@
 
 use super::{services, Ipc, TeleopNode, TransportError};
 use crate::arm::ArmStates;
+use crate::calibration::{CalibrationRequest, CalibrationStatus};
 use crate::command::ArmCommands;
 use crate::hands::HandPoses;
 use crate::message::{MessageError, MessageHeader};
+use crate::operator::OperatorStatus;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
-use std::cell::Cell;
+use std::cell::{Cell, RefCell};
 use std::fmt::Debug;
 use std::time::Duration;
 
@@ -46,6 +48,9 @@ impl_stream!(HandPoses, services::HANDS);
 impl_stream!(ArmCommands, services::COMMANDS);
 impl_stream!(ArmStates, services::ARM_STATE);
 impl_stream!(crate::control::SupervisorRequest, services::SUPERVISOR);
+impl_stream!(CalibrationRequest, services::CALIBRATION_REQUESTS);
+impl_stream!(CalibrationStatus, services::CALIBRATION_STATUS);
+impl_stream!(OperatorStatus, services::OPERATOR);
 
 fn open_service<T: Stream>(
     node: &TeleopNode,
@@ -106,6 +111,8 @@ pub struct StreamSubscriber<T: Stream> {
     subscriber: Subscriber<Ipc, T, ()>,
     listener: Listener<Ipc>,
     skipped: Cell<u64>,
+    rejected: Cell<u64>,
+    last_rejection: RefCell<Option<MessageError>>,
     wake_pending: Cell<bool>,
 }
 
@@ -133,6 +140,8 @@ impl<T: Stream> StreamSubscriber<T> {
             subscriber,
             listener,
             skipped: Cell::new(0),
+            rejected: Cell::new(0),
+            last_rejection: RefCell::new(None),
             wake_pending: Cell::new(false),
         })
     }
@@ -143,7 +152,8 @@ impl<T: Stream> StreamSubscriber<T> {
     }
 
     /// The next unread message, oldest first; `None` when none is waiting. A message that fails
-    /// validation is an error (the caller decides whether to go on).
+    /// validation is a [`TransportError::Rejected`] (counted in [`StreamSubscriber::rejected`]);
+    /// the caller decides whether to go on.
     pub fn next(&self) -> Result<Option<T>, TransportError> {
         match self
             .subscriber
@@ -152,17 +162,39 @@ impl<T: Stream> StreamSubscriber<T> {
         {
             Some(sample) => {
                 let msg = *sample.payload();
-                msg.validate()
-                    .map_err(|e| TransportError::receive(T::SERVICE, e))?;
+                if let Err(e) = msg.validate() {
+                    self.rejected.set(self.rejected.get() + 1);
+                    *self.last_rejection.borrow_mut() = Some(e.clone());
+                    return Err(TransportError::Rejected {
+                        service: T::SERVICE.to_owned(),
+                        source: e,
+                    });
+                }
                 Ok(Some(msg))
             }
             None => Ok(None),
         }
     }
 
-    /// The newest unread message, skipping older ones; `None` when none is waiting.
+    /// The newest valid unread message, skipping older ones and rejected ones (counted in
+    /// [`StreamSubscriber::rejected`]); `None` when none is waiting.
     pub fn latest(&self) -> Result<Option<T>, TransportError> {
-        super::wake::newest(&self.skipped, || self.next())
+        super::wake::newest(&self.skipped, || loop {
+            match self.next() {
+                Err(e) if e.is_rejection() => continue,
+                other => return other,
+            }
+        })
+    }
+
+    /// Messages rejected so far (they failed validation).
+    pub fn rejected(&self) -> u64 {
+        self.rejected.get()
+    }
+
+    /// Why the last rejected message was rejected.
+    pub fn last_rejection(&self) -> Option<MessageError> {
+        self.last_rejection.borrow().clone()
     }
 
     /// Blocks until a message arrives or `timeout` passes, then returns the newest.

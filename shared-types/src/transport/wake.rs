@@ -18,24 +18,22 @@ pub(crate) fn wait_readable(
     timeout: Duration,
     service: &str,
 ) -> Result<bool, TransportError> {
-    // SAFETY: the descriptor belongs to `listener`, which outlives this call; poll only reads it.
-    let fd = unsafe { listener.file_descriptor().native_handle() };
-    let mut pfd = libc::pollfd {
+    // SAFETY: the descriptor belongs to `listener`, which outlives this call; it is only
+    // borrowed for the poll below, never closed or kept.
+    let fd = unsafe { std::os::fd::BorrowedFd::borrow_raw(listener.file_descriptor().native_handle()) };
+    let mut fds = [rustix::event::PollFd::from_borrowed_fd(
         fd,
-        events: libc::POLLIN,
-        revents: 0,
+        rustix::event::PollFlags::IN,
+    )];
+    let timeout = rustix::event::Timespec {
+        tv_sec: timeout.as_secs().min(i64::MAX as u64) as i64,
+        tv_nsec: i64::from(timeout.subsec_nanos()),
     };
-    let ms = timeout.as_millis().min(i32::MAX as u128) as i32;
-    // SAFETY: `pfd` is one valid pollfd and we pass a count of 1.
-    let rc = unsafe { libc::poll(&mut pfd, 1, ms) };
-    if rc < 0 {
-        let err = std::io::Error::last_os_error();
-        if err.kind() == std::io::ErrorKind::Interrupted {
-            return Ok(false);
-        }
-        return Err(TransportError::receive(service, err));
+    match rustix::event::poll(&mut fds, Some(&timeout)) {
+        Ok(n) => Ok(n > 0),
+        Err(rustix::io::Errno::INTR) => Ok(false),
+        Err(e) => Err(TransportError::receive(service, std::io::Error::from(e))),
     }
-    Ok(rc > 0)
 }
 
 /// Consumes every pending wake-up of `listener` without blocking.

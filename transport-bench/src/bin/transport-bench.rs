@@ -95,13 +95,9 @@ fn pin_to_cpu(cpu: usize) {
     if cpus < 2 {
         return;
     }
-    // SAFETY: `set` is a zeroed cpu_set_t on the stack; CPU_SET writes inside it and
-    // sched_setaffinity only reads it.
-    unsafe {
-        let mut set: libc::cpu_set_t = std::mem::zeroed();
-        libc::CPU_SET(cpu % cpus, &mut set);
-        libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set);
-    }
+    let mut set = rustix::thread::CpuSet::new();
+    set.set(cpu % cpus);
+    let _ = rustix::thread::sched_setaffinity(None, &set);
 }
 
 fn frame_bytes() -> usize {
@@ -264,7 +260,14 @@ fn measure(kind: Kind, count: u64, domain: &str) -> Result<Vec<f64>> {
                 let publisher = StreamPublisher::<HandPoses>::new(&node)?;
                 let mut msg = HandPoses::default();
                 for seq in 1..=count {
-                    msg.header = shared_types::MessageHeader::new(seq, 0, Default::default());
+                    msg.header = shared_types::MessageHeader::new(
+                        shared_types::FrameId {
+                            epoch: 1,
+                            sequence: seq,
+                        },
+                        0,
+                        Default::default(),
+                    );
                     fill_pose(seq, &mut msg);
                     msg.header.stamps.set(Stage::Pose, monotonic_ns());
                     publisher.publish(&msg)?;

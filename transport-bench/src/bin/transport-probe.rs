@@ -54,7 +54,7 @@ fn run(cli: Cli) -> Result<()> {
 }
 
 fn publish(frames: u64, rate: f64) -> Result<()> {
-    if !(rate > 0.0) {
+    if rate.is_nan() || rate <= 0.0 {
         bail!("--rate must be positive, got {rate}");
     }
     let node = TeleopNode::new("transport-probe-pub")?;
@@ -71,7 +71,7 @@ fn publish(frames: u64, rate: f64) -> Result<()> {
             |c, d| fill_frame(seq, c, d),
         )?;
         sent += 1;
-        if sent % 100 == 0 {
+        if sent.is_multiple_of(100) {
             node.cleanup_dead_nodes();
         }
         let next = start + period.mul_f64(sent as f64);

@@ -1,12 +1,18 @@
 //! The MuJoCo simulation of one or two xArm7s, and what the controller needs from it: joint
-//! states, the grasp site's pose and Jacobian, gravity and Coriolis torques, motor torques.
+//! states, the grasp site's pose and Jacobian ([`ArmKinematics`]), gravity and Coriolis
+//! torques, motor torques, the task's objects.
 
-use crate::scene::{self, ArmPlacement, SceneKind};
+use super::scene::{self, ArmPlacement, SceneKind};
+use crate::kinematics::{Jacobian, Kinematics, DOF};
 use mujoco_rs::prelude::*;
-use nalgebra::{Matrix3, SMatrix, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+use shared_types::arm::ObjectPose;
 
-/// Arm joints.
-pub const DOF: usize = 7;
+/// Physics steps a restored simulation settles for (the gripper's passive joints, contacts).
+pub const SETTLE_STEPS: usize = 100;
+
+/// The gripper's drive joint when closed, radians (0 = open).
+pub const GRIPPER_CLOSED_RAD: f64 = 0.85;
 
 /// The simulation could not be started.
 #[derive(Debug, thiserror::Error)]
@@ -44,7 +50,7 @@ pub struct ArmIndex {
     pub torque: [f64; DOF],
     /// The two gripper motors.
     pub gripper: [usize; 2],
-    /// qpos address of the gripper's drive joint (0 open .. 0.85 closed).
+    /// qpos address of the gripper's drive joint (0 open .. [`GRIPPER_CLOSED_RAD`] closed).
     pub gripper_qpos: usize,
     /// The grasp site (between the fingers).
     pub site: usize,
@@ -58,8 +64,8 @@ pub struct Sim {
     pub scratch: MjData<Box<MjModel>>,
     /// The arms.
     pub arms: Vec<ArmIndex>,
-    /// The cube's qpos address (single-arm scene).
-    pub cube_qpos: Option<usize>,
+    /// qpos addresses of the task's free objects (the cube first), in the scene's order.
+    pub object_qpos: Vec<usize>,
 }
 
 fn id(model: &MjModel, kind: MjtObjBase, kind_name: &'static str, name: &str) -> Result<usize, SimError> {
@@ -136,9 +142,11 @@ impl Sim {
                 site,
             });
         }
-        let cube_qpos = model
-            .name_to_id(MjtObjBase::mjOBJ_JOINT, "cube_joint")
-            .map(|j| model.jnt_qposadr()[j] as usize);
+        let object_qpos: Vec<usize> = scene::OBJECT_JOINTS
+            .iter()
+            .filter_map(|name| model.name_to_id(MjtObjBase::mjOBJ_JOINT, name))
+            .map(|j| model.jnt_qposadr()[j] as usize)
+            .collect();
         let mut data = MjData::new(model);
         let scratch = MjData::new(load()?);
         for arm in &arms {
@@ -151,7 +159,7 @@ impl Sim {
             data,
             scratch,
             arms,
-            cube_qpos,
+            object_qpos,
         })
     }
 
@@ -184,14 +192,14 @@ impl Sim {
 
     /// Gripper opening, 0 open .. 1 closed.
     pub fn gripper(&self, arm: usize) -> f64 {
-        (self.data.qpos()[self.arms[arm].gripper_qpos] / 0.85).clamp(0.0, 1.0)
+        (self.data.qpos()[self.arms[arm].gripper_qpos] / GRIPPER_CLOSED_RAD).clamp(0.0, 1.0)
     }
 
     /// Applies joint torques (clamped to the motors' limits) and the gripper command, then steps.
     pub fn step(&mut self, torques: &[[f64; DOF]], gripper: &[f64]) {
         for (a, arm) in self.arms.iter().enumerate() {
-            for j in 0..DOF {
-                let t = torques[a][j].clamp(-arm.torque[j], arm.torque[j]);
+            for (j, torque) in torques[a].iter().enumerate() {
+                let t = torque.clamp(-arm.torque[j], arm.torque[j]);
                 self.data.ctrl_mut()[arm.motor[j]] = if t.is_finite() { t } else { 0.0 };
             }
             let g = if gripper[a] > 0.5 { 1.0 } else { -1.0 };
@@ -209,13 +217,70 @@ impl Sim {
 
     /// The cube's position in the world (single-arm scene).
     pub fn cube(&self) -> Option<Vector3<f64>> {
-        self.cube_qpos.map(|i| {
-            Vector3::new(
-                self.data.qpos()[i],
-                self.data.qpos()[i + 1],
-                self.data.qpos()[i + 2],
-            )
-        })
+        self.object_world(0).map(|(p, _)| p)
+    }
+
+    /// Object `i`'s pose in the world.
+    pub fn object_world(&self, i: usize) -> Option<(Vector3<f64>, [f64; 4])> {
+        let a = *self.object_qpos.get(i)?;
+        let q = self.data.qpos();
+        Some((
+            Vector3::new(q[a], q[a + 1], q[a + 2]),
+            [q[a + 3], q[a + 4], q[a + 5], q[a + 6]],
+        ))
+    }
+
+    /// The objects in arm 0's base frame.
+    pub fn objects(&self) -> Vec<ObjectPose> {
+        let base = Vector3::from(self.arms[0].placement.base);
+        let yaw = base_rotation(&self.arms[0]).inverse();
+        (0..self.object_qpos.len())
+            .filter_map(|i| self.object_world(i))
+            .map(|(p, [w, x, y, z])| {
+                let q = yaw * UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z));
+                ObjectPose {
+                    pos_m: (yaw * (p - base)).into(),
+                    quat_wxyz: [q.w, q.i, q.j, q.k],
+                }
+            })
+            .collect()
+    }
+
+    /// Puts the arms and objects where a previous run left them (its last published state):
+    /// joint positions, the gripper's drive joint, the objects' poses; velocities zero.
+    /// The gripper and the objects then settle for [`SETTLE_STEPS`] physics steps while the
+    /// arms are held exactly there (the state does not carry the gripper's passive joints).
+    pub fn restore(&mut self, joints: &[[f64; DOF + 1]], objects: &[ObjectPose], gripper: &[f64]) {
+        for (arm, q) in self.arms.iter().zip(joints) {
+            for (j, qj) in q.iter().take(DOF).enumerate() {
+                self.data.qpos_mut()[arm.qpos[j]] = qj.clamp(arm.range[j][0], arm.range[j][1]);
+            }
+            self.data.qpos_mut()[arm.gripper_qpos] = q[DOF].clamp(0.0, GRIPPER_CLOSED_RAD);
+        }
+        let base = Vector3::from(self.arms[0].placement.base);
+        let yaw = base_rotation(&self.arms[0]);
+        for (&a, o) in self.object_qpos.iter().zip(objects) {
+            let p = yaw * Vector3::from(o.pos_m) + base;
+            let [w, x, y, z] = o.quat_wxyz;
+            let q = yaw * UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z));
+            let qpos = self.data.qpos_mut();
+            qpos[a..a + 3].copy_from_slice(p.as_slice());
+            qpos[a + 3..a + 7].copy_from_slice(&[q.w, q.i, q.j, q.k]);
+        }
+        self.data.qvel_mut().iter_mut().for_each(|v| *v = 0.0);
+        self.data.forward();
+        let held: Vec<[f64; DOF]> = (0..self.arms.len()).map(|a| self.q(a)).collect();
+        let no_torque = vec![[0.0; DOF]; self.arms.len()];
+        for _ in 0..SETTLE_STEPS {
+            self.step(&no_torque, gripper);
+            for (arm, q) in self.arms.iter().zip(&held) {
+                for (j, qj) in q.iter().enumerate() {
+                    self.data.qpos_mut()[arm.qpos[j]] = *qj;
+                    self.data.qvel_mut()[arm.dof[j]] = 0.0;
+                }
+            }
+        }
+        self.data.forward();
     }
 
     /// Forward kinematics of an arm at `q` (other joints as they are now): the grasp site's pose
@@ -224,15 +289,15 @@ impl Sim {
         &mut self,
         arm: usize,
         q: &[f64; DOF],
-    ) -> (Vector3<f64>, UnitQuaternion<f64>, SMatrix<f64, 6, DOF>) {
+    ) -> (Vector3<f64>, UnitQuaternion<f64>, Jacobian) {
         let a = self.arms[arm].clone();
         let nq = self.data.qpos().len();
         for i in 0..nq {
             let v = self.data.qpos()[i];
             self.scratch.qpos_mut()[i] = v;
         }
-        for j in 0..DOF {
-            self.scratch.qpos_mut()[a.qpos[j]] = q[j];
+        for (adr, qj) in a.qpos.iter().zip(q) {
+            self.scratch.qpos_mut()[*adr] = *qj;
         }
         self.scratch.forward_kinematics();
         self.scratch.com_pos();
@@ -240,7 +305,7 @@ impl Sim {
         let (jp, jr) = self.scratch.jac_site(true, true, a.site);
         let nv = jp.len() / 3;
         let base_r = base_rotation(&a).inverse();
-        let mut jac = SMatrix::<f64, 6, DOF>::zeros();
+        let mut jac = Jacobian::zeros();
         for j in 0..DOF {
             let col = a.dof[j];
             let lin = base_r * Vector3::new(jp[col], jp[nv + col], jp[2 * nv + col]);
@@ -251,6 +316,25 @@ impl Sim {
             }
         }
         (p, r, jac)
+    }
+}
+
+/// One arm of the simulation as [`Kinematics`] (for inverse kinematics, on a scratch copy of
+/// the state that is never stepped).
+pub struct ArmKinematics<'a> {
+    /// The simulation.
+    pub sim: &'a mut Sim,
+    /// Which arm.
+    pub arm: usize,
+}
+
+impl Kinematics for ArmKinematics<'_> {
+    fn joint_limits(&self) -> [[f64; 2]; DOF] {
+        self.sim.arms[self.arm].range
+    }
+
+    fn forward(&mut self, q: &[f64; DOF]) -> (Vector3<f64>, UnitQuaternion<f64>, Jacobian) {
+        self.sim.kinematics(self.arm, q)
     }
 }
 

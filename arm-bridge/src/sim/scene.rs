@@ -43,6 +43,9 @@ pub enum SceneError {
     },
 }
 
+/// The free joints of the task objects, in the order the arm state reports them.
+pub const OBJECT_JOINTS: [&str; 1] = ["cube_joint"];
+
 /// Peak torques of the xArm7's joints, N m (its datasheet's figures, rounded).
 pub const JOINT_TORQUE_NM: [f64; 7] = [50.0, 50.0, 32.0, 32.0, 32.0, 20.0, 20.0];
 

@@ -1,0 +1,228 @@
+//! The command line of arm-bridge: its clap definitions (the doc comments are the help text)
+//! and what each subcommand runs.
+
+use crate::demos;
+use crate::gate::GateConfig;
+use crate::joint_controller::ControllerConfig;
+use crate::sim::scene::SceneKind;
+use anyhow::{bail, Context, Result};
+use clap::{Parser, Subcommand};
+use nalgebra::{UnitQuaternion, Vector3};
+use std::path::PathBuf;
+
+/// The command line.
+#[derive(Parser)]
+#[command(
+    version,
+    about = "rgbd-teleop arm bridge: a simulated xArm7 (MuJoCo) driven like its controller",
+    long_about = "rgbd-teleop arm bridge: end-effector commands in (rgbd-teleop/correspondence/commands), \
+    arm state out (rgbd-teleop/arm/state). Every command is checked first (NaN, absurd targets, the \
+    workspace box, a speed limit on targets); the arm holds on Hold commands and when commands go \
+    stale. The default backend simulates an xArm7 with its gripper in MuJoCo."
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+/// The subcommands.
+#[derive(Subcommand)]
+pub enum Command {
+    /// Go to a pose (base frame) headless and print where the arm ended up.
+    Goto {
+        /// Target x, metres.
+        #[arg(long, allow_hyphen_values = true)]
+        x: f64,
+        /// Target y, metres.
+        #[arg(long, allow_hyphen_values = true)]
+        y: f64,
+        /// Target z, metres.
+        #[arg(long, allow_hyphen_values = true)]
+        z: f64,
+        /// Orientation w,x,y,z (default: gripper pointing down).
+        #[arg(long, allow_hyphen_values = true)]
+        quat: Option<String>,
+        /// Gripper 0 (open) .. 1 (closed).
+        #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+        gripper: f64,
+        /// Give up after this many simulated seconds.
+        #[arg(long, default_value_t = 2.0, allow_hyphen_values = true)]
+        timeout: f64,
+    },
+    /// A scripted pick-and-place with no operator.
+    PickDemo,
+    /// Stream: take commands, step the simulated arm in real time, publish its state.
+    Run {
+        /// Two arms and a large container (the paper's two-arm task).
+        #[arg(long)]
+        dual: bool,
+        /// Model a vendor controller's latency: seconds to reach a new pose (the paper's
+        /// controller took 2-3 s); 0 = responsive.
+        #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+        latency: f64,
+        /// Continue from this arm state (JSON of the last published state, as the supervisor
+        /// saves it on a restart): joints, gripper, objects.
+        #[arg(long)]
+        restore: Option<PathBuf>,
+        /// Start with arm 0's end effector at x,y,z (base frame, metres; gripper down) instead
+        /// of the ready pose: where the task begins.
+        #[arg(long, allow_hyphen_values = true, value_parser = parse_point, conflicts_with = "restore")]
+        start_ee: Option<Vector3<f64>>,
+        /// Stop after this many seconds.
+        #[arg(long, allow_hyphen_values = true)]
+        seconds: Option<f64>,
+    },
+    /// Cost of one control period and the real-time factor.
+    Bench {
+        /// Control periods to time.
+        #[arg(long, default_value_t = 2000)]
+        periods: usize,
+        /// Also write the results as JSON.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
+}
+
+fn parse_point(s: &str) -> Result<Vector3<f64>, String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|p| p.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|e| e.to_string())?;
+    match v[..] {
+        [x, y, z] if v.iter().all(|c| c.is_finite()) => Ok(Vector3::new(x, y, z)),
+        _ => Err(format!("expected x,y,z (3 finite numbers, metres), got {s:?}")),
+    }
+}
+
+fn parse_quat(s: &str) -> Result<UnitQuaternion<f64>> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|p| p.trim().parse::<f64>())
+        .collect::<Result<_, _>>()?;
+    let [w, x, y, z] = v[..] else {
+        bail!("--quat takes w,x,y,z (4 numbers), got {}", v.len())
+    };
+    let n = (w * w + x * x + y * y + z * z).sqrt();
+    if !(n.is_finite() && (n - 1.0).abs() < 0.05) {
+        bail!("--quat must be a unit quaternion (norm {n:.3})");
+    }
+    Ok(UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+        w, x, y, z,
+    )))
+}
+
+/// Runs the subcommand `cli` names.
+pub fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Goto {
+            x,
+            y,
+            z,
+            quat,
+            gripper,
+            timeout,
+        } => {
+            if ![x, y, z, gripper, timeout].iter().all(|v| v.is_finite()) || !(0.0..=60.0).contains(&timeout)
+            {
+                bail!("the target must be finite numbers and --timeout 0..60 s");
+            }
+            let r = quat
+                .as_deref()
+                .map(parse_quat)
+                .transpose()?
+                .unwrap_or_else(demos::down);
+            let mut arm = demos::sim_bridge(
+                SceneKind::Single,
+                ControllerConfig::default(),
+                GateConfig::default(),
+            )?;
+            let result = demos::goto(&mut arm, Vector3::new(x, y, z), r, gripper, timeout);
+            println!("{}", serde_json::to_string(&result)?);
+        }
+        Command::PickDemo => {
+            println!(
+                "{}",
+                serde_json::to_string(&demos::pick_demo(ControllerConfig::default())?)?
+            );
+        }
+        Command::Run {
+            dual,
+            latency,
+            restore,
+            start_ee,
+            seconds,
+        } => {
+            if !(latency >= 0.0 && latency.is_finite() && latency <= 10.0) {
+                bail!("--latency must be 0..10 seconds, got {latency}");
+            }
+            if let Some(s) = seconds {
+                if !(s > 0.0 && s.is_finite()) {
+                    bail!("--seconds must be a positive number, got {s}");
+                }
+            }
+            let kind = if dual { SceneKind::Dual } else { SceneKind::Single };
+            let config = ControllerConfig {
+                latency_s: latency,
+                ..Default::default()
+            };
+            let mut bridge = demos::sim_bridge(kind, config, GateConfig::default())?;
+            if let Some(path) = restore {
+                let text = std::fs::read_to_string(&path)
+                    .with_context(|| format!("cannot read {}", path.display()))?;
+                let state: shared_types::arm::ArmStates = serde_json::from_str(&text).with_context(|| {
+                    format!("{} is not an arm state saved by the supervisor", path.display())
+                })?;
+                state
+                    .validate()
+                    .with_context(|| format!("{} holds an invalid arm state", path.display()))?;
+                if state.arm_count as usize != bridge.backend.controllers.len() {
+                    bail!(
+                        "{} is the state of {} arm(s), this scene has {}",
+                        path.display(),
+                        state.arm_count,
+                        bridge.backend.controllers.len()
+                    );
+                }
+                bridge.backend.restore(&state);
+                tracing::warn!(path = %path.display(), "continuing from the last published state");
+            }
+            if let Some(p) = start_ee {
+                let miss = bridge.backend.start_at(0, p);
+                anyhow::ensure!(
+                    miss < 0.01,
+                    "--start-ee {p:?} is {:.0} mm beyond the arm's reach",
+                    miss * 1e3
+                );
+            }
+            let node = shared_types::transport::TeleopNode::new("arm-bridge")?;
+            crate::node::run(&node, &mut bridge, seconds)?;
+        }
+        Command::Bench { periods, json } => {
+            let rows = crate::bench::period_cost(periods.max(1))?;
+            println!(
+                "{:<12} {:>10} {:>14} {:>12} {:>10}",
+                "scene", "period ms", "cost mean ms", "cost p99 ms", "realtime"
+            );
+            for r in &rows {
+                println!(
+                    "{:<12} {:>10.1} {:>14.3} {:>12.3} {:>9.1}x",
+                    r.scene, r.control_period_ms, r.cost_per_period_ms, r.cost_p99_ms, r.realtime_factor
+                );
+            }
+            if let Some(path) = json {
+                std::fs::write(&path, serde_json::to_string_pretty(&rows)? + "\n")?;
+            }
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn the_command_line_is_consistent() {
+        use clap::CommandFactory;
+        super::Cli::command().debug_assert();
+    }
+}

@@ -1,0 +1,19 @@
+//! What inverse kinematics and the joint controller need of an arm model: its joints' limits,
+//! and the end effector's pose and Jacobian at a joint configuration. The MuJoCo simulation
+//! provides it; so could a URDF model of a real arm.
+
+use nalgebra::{SMatrix, UnitQuaternion, Vector3};
+
+/// Arm joints (the xArm7 and the arms of its class).
+pub const DOF: usize = 7;
+
+/// The end effector's 6 x 7 Jacobian in the base frame, linear rows first.
+pub type Jacobian = SMatrix<f64, 6, DOF>;
+
+/// Forward kinematics of one arm.
+pub trait Kinematics {
+    /// Each joint's [lower, upper] limit, radians.
+    fn joint_limits(&self) -> [[f64; 2]; DOF];
+    /// The end effector's pose in the base frame and its Jacobian at joint positions `q`.
+    fn forward(&mut self, q: &[f64; DOF]) -> (Vector3<f64>, UnitQuaternion<f64>, Jacobian);
+}

@@ -1,0 +1,192 @@
+//! The simulated arm: the MuJoCo xArm7 scene ([`scene`], [`model`]) and one vendor-like joint
+//! controller per arm ([`crate::joint_controller`]), behind [`ArmBackend`]. [`SimArm::step`] is
+//! one control period, read top to bottom: each arm's controller turns its setpoint into joint
+//! commands (interpolation, inverse kinematics, speed and acceleration limits), then the physics
+//! runs its fixed steps with the PD torques and the gripper motors.
+
+pub mod model;
+pub mod scene;
+
+use crate::backend::{ArmBackend, BackendError, BackendState};
+use crate::gate::{Setpoint, Target};
+use crate::joint_controller::{ControllerConfig, JointController, Motion};
+use crate::kinematics::DOF;
+use model::{ArmKinematics, Sim, SimError, GRIPPER_CLOSED_RAD};
+use scene::SceneKind;
+use shared_types::arm::{ArmStates, ObjectPose, MAX_JOINTS};
+
+/// The simulation with its controllers.
+pub struct SimArm {
+    /// The physics.
+    pub sim: Sim,
+    /// One controller per arm.
+    pub controllers: Vec<JointController>,
+    gripper: Vec<f64>,
+    steps_per_control: usize,
+}
+
+impl SimArm {
+    /// Loads `kind` with controllers holding the ready pose.
+    pub fn new(kind: SceneKind, config: ControllerConfig) -> Result<Self, SimError> {
+        let sim = Sim::new(kind)?;
+        let controllers = (0..sim.arms.len())
+            .map(|a| {
+                let (position, rotation) = sim.ee_pose(a);
+                JointController::new(config, sim.q(a), Target { position, rotation })
+            })
+            .collect();
+        let steps = ((1.0 / config.control_hz) / sim.timestep()).round().max(1.0) as usize;
+        Ok(Self {
+            gripper: vec![0.0; sim.arms.len()],
+            sim,
+            controllers,
+            steps_per_control: steps,
+        })
+    }
+
+    /// Puts arm `arm`'s end effector at `position` (base frame, gripper down) before anything
+    /// runs: inverse kinematics from the ready pose, then the controller holds there. Returns
+    /// how far from `position` the arm could be put, metres.
+    pub fn start_at(&mut self, arm: usize, position: nalgebra::Vector3<f64>) -> f64 {
+        let down = crate::demos::down();
+        let q0 = self.sim.q(arm);
+        let sol = crate::ik::solve(
+            &mut ArmKinematics {
+                sim: &mut self.sim,
+                arm,
+            },
+            &q0,
+            &position,
+            &down,
+            200,
+        );
+        let joints: Vec<[f64; DOF + 1]> = (0..self.sim.arms.len())
+            .map(|a| {
+                let q = if a == arm { sol.q } else { self.sim.q(a) };
+                std::array::from_fn(|j| {
+                    if j < DOF {
+                        q[j]
+                    } else {
+                        self.sim.gripper(a) * GRIPPER_CLOSED_RAD
+                    }
+                })
+            })
+            .collect();
+        let objects = self.sim.objects();
+        let gripper: Vec<f64> = (0..self.sim.arms.len()).map(|a| self.sim.gripper(a)).collect();
+        self.sim.restore(&joints, &objects, &gripper);
+        let config = *self.controllers[arm].config();
+        let (p, r) = self.sim.ee_pose(arm);
+        self.controllers[arm] = JointController::new(
+            config,
+            self.sim.q(arm),
+            Target {
+                position: p,
+                rotation: r,
+            },
+        );
+        sol.position_error_m
+    }
+
+    /// Continues from a previous run's last published state: joints, gripper, objects; the
+    /// controllers hold there and the grippers keep their state.
+    pub fn restore(&mut self, state: &ArmStates) {
+        let joints: Vec<[f64; DOF + 1]> = state
+            .active()
+            .iter()
+            .map(|a| {
+                std::array::from_fn(|j| {
+                    if j < DOF {
+                        a.joint_pos_rad[j]
+                    } else {
+                        a.joint_pos_rad[DOF.min(MAX_JOINTS - 1)]
+                    }
+                })
+            })
+            .collect();
+        let gripper: Vec<f64> = state.active().iter().map(|a| f64::from(a.gripper)).collect();
+        self.sim.restore(&joints, state.objects(), &gripper);
+        let config = *self.controllers[0].config();
+        for (a, c) in self.controllers.iter_mut().enumerate() {
+            let (position, rotation) = self.sim.ee_pose(a);
+            *c = JointController::new(config, self.sim.q(a), Target { position, rotation });
+        }
+        for (g, a) in self.gripper.iter_mut().zip(state.active()) {
+            *g = f64::from(a.gripper).clamp(0.0, 1.0);
+        }
+    }
+}
+
+impl ArmBackend for SimArm {
+    fn name(&self) -> &'static str {
+        "sim"
+    }
+
+    fn arm_count(&self) -> usize {
+        self.controllers.len()
+    }
+
+    fn set(&mut self, arm: usize, setpoint: Setpoint, gripper: f64) {
+        let now = self.sim.time();
+        self.controllers[arm].set(setpoint, now);
+        self.gripper[arm] = gripper;
+    }
+
+    /// One control period.
+    fn step(&mut self) -> Result<(), BackendError> {
+        let now = self.sim.time();
+        // 1. Each controller: interpolated setpoint -> inverse kinematics -> limited joint command.
+        for (arm, c) in self.controllers.iter_mut().enumerate() {
+            let (ee, _) = self.sim.ee_pose(arm);
+            c.control(
+                &mut ArmKinematics {
+                    sim: &mut self.sim,
+                    arm,
+                },
+                &ee,
+                now,
+            );
+        }
+        // 2. The physics at its fixed step, PD torques recomputed at every step.
+        for _ in 0..self.steps_per_control {
+            let torques: Vec<[f64; DOF]> = self
+                .controllers
+                .iter()
+                .enumerate()
+                .map(|(a, c)| c.torques(&self.sim.q(a), &self.sim.qd(a), &self.sim.bias(a)))
+                .collect();
+            self.sim.step(&torques, &self.gripper);
+        }
+        Ok(())
+    }
+
+    fn state(&self, arm: usize) -> BackendState {
+        let (position, rotation) = self.sim.ee_pose(arm);
+        let mut joints = [0.0; MAX_JOINTS];
+        joints[..DOF].copy_from_slice(&self.sim.q(arm));
+        joints[DOF] = self.sim.gripper(arm) * GRIPPER_CLOSED_RAD;
+        let c = &self.controllers[arm];
+        BackendState {
+            ee: Target { position, rotation },
+            joints,
+            joint_count: DOF + 1,
+            gripper: self.sim.gripper(arm),
+            unreachable: c.motion() == Motion::Unreachable,
+            tracking_error_m: c.tracking_error_m(),
+            error_code: 0,
+            warning_code: 0,
+        }
+    }
+
+    fn time(&self) -> f64 {
+        self.sim.time()
+    }
+
+    fn period(&self) -> f64 {
+        self.steps_per_control as f64 * self.sim.timestep()
+    }
+
+    fn objects(&self) -> Vec<ObjectPose> {
+        self.sim.objects()
+    }
+}

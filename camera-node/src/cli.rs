@@ -1,0 +1,129 @@
+//! The command line of camera-node: its clap definitions (the doc comments are the help text)
+//! and what each subcommand runs.
+
+use crate::publish::PublishOptions;
+use crate::synthetic::operator::Performance;
+use crate::SourceSpec;
+use anyhow::{bail, Result};
+use clap::Parser;
+use shared_types::config::CameraSource;
+use std::path::PathBuf;
+
+/// The command line.
+#[derive(Parser)]
+#[command(
+    version,
+    about = "rgbd-teleop camera node: frames into shared memory (or files with --dump)",
+    long_about = "rgbd-teleop camera node: publishes RGB-D (or RGB) frames on \
+    rgbd-teleop/camera/frames, written in place in shared memory and stamped with their capture \
+    time and the camera's session. Sources: the scripted operator made of real hand photos \
+    (default, no camera needed), RealSense .bag recordings, the project's MCAP recordings, \
+    webcams. --dump and --record write files instead of publishing."
+)]
+pub struct Cli {
+    /// Where frames come from.
+    #[arg(long, value_enum, default_value_t = CameraSource::Synthetic)]
+    source: CameraSource,
+    /// Input file (recordings).
+    #[arg(long)]
+    file: Option<PathBuf>,
+    /// Stop after this many frames (0 = until the source ends, or forever with --loop).
+    #[arg(long, default_value_t = 0)]
+    frames: u64,
+    /// Write the frames as PNG files (and intrinsics.json, gt.jsonl) into this folder instead
+    /// of publishing them.
+    #[arg(long)]
+    dump: Option<PathBuf>,
+    /// Write the frames into an MCAP recording (Foxglove RawImage and CameraCalibration, zstd)
+    /// instead of publishing them.
+    #[arg(long, conflicts_with = "dump")]
+    record: Option<PathBuf>,
+    /// Publish at this rate (Hz) instead of the source's own.
+    #[arg(long, allow_negative_numbers = true)]
+    rate: Option<f64>,
+    /// Start again at the end of the source.
+    #[arg(long = "loop")]
+    looping: bool,
+    /// The camera delivers mirrored (selfie-view) images: marks every frame so, and pose-node
+    /// reads handedness accordingly.
+    #[arg(long)]
+    mirrored: bool,
+    /// How the synthetic operator performs: the fixed script, or following the calibration
+    /// wizard's prompts (then the task once calibrated).
+    #[arg(long, value_enum, default_value_t = Performance::Fixed)]
+    performance: Performance,
+    /// Webcam device for --source v4l2 (/dev/videoN or N).
+    #[arg(long, default_value = "0")]
+    device: String,
+    /// Webcam frame size WxH.
+    #[arg(long, default_value = "640x480", value_parser = parse_size)]
+    size: (u32, u32),
+    /// Seconds between log lines.
+    #[arg(long, default_value_t = 5.0, allow_negative_numbers = true)]
+    log_every: f64,
+}
+
+fn parse_size(s: &str) -> Result<(u32, u32), String> {
+    let (w, h) = s
+        .split_once('x')
+        .ok_or_else(|| format!("expected WIDTHxHEIGHT, got {s}"))?;
+    Ok((
+        w.parse().map_err(|e| format!("{e}"))?,
+        h.parse().map_err(|e| format!("{e}"))?,
+    ))
+}
+
+/// Runs the subcommand `cli` names.
+pub fn run(cli: Cli) -> Result<()> {
+    if let Some(rate) = cli.rate {
+        if !(rate > 0.0 && rate.is_finite() && rate <= 1000.0) {
+            bail!("--rate must be a number of frames per second in (0, 1000], got {rate}");
+        }
+    }
+    if !(cli.log_every > 0.0 && cli.log_every.is_finite()) {
+        bail!(
+            "--log-every must be a positive number of seconds, got {}",
+            cli.log_every
+        );
+    }
+    let mut source = crate::open(&SourceSpec {
+        source: cli.source,
+        file: cli.file.clone(),
+        device: cli.device.clone(),
+        size: cli.size,
+        performance: cli.performance,
+    })?;
+    let limit = if cli.frames == 0 { u64::MAX } else { cli.frames };
+    if let Some(dir) = &cli.dump {
+        let written = crate::dump::dump(source.as_mut(), limit, dir)?;
+        println!("{}", serde_json::json!({ "dumped": written, "dir": dir }));
+        return Ok(());
+    }
+    if let Some(path) = &cli.record {
+        let written = crate::dump::record(source.as_mut(), limit, path)?;
+        println!("{}", serde_json::json!({ "recorded": written, "file": path }));
+        return Ok(());
+    }
+    let node = shared_types::transport::TeleopNode::new("camera-node")?;
+    crate::publish::run(
+        &node,
+        source.as_mut(),
+        PublishOptions {
+            rate_hz: cli.rate,
+            looping: cli.looping,
+            max_frames: cli.frames,
+            log_every_s: cli.log_every.max(0.5),
+            mirrored: cli.mirrored,
+        },
+    )?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn the_command_line_is_consistent() {
+        use clap::CommandFactory;
+        super::Cli::command().debug_assert();
+    }
+}

@@ -1,0 +1,214 @@
+//! The command line of pose-node: its clap definitions (the doc comments are the help text)
+//! and what each subcommand runs.
+
+use crate::estimator::{Estimator, EstimatorConfig, Variant};
+use crate::models::ModelKind;
+use anyhow::{bail, Result};
+use clap::{Parser, Subcommand};
+use shared_types::frame::Intrinsics;
+use std::path::PathBuf;
+
+/// The command line.
+#[derive(Parser)]
+#[command(
+    version,
+    about = "rgbd-teleop pose node: 21 hand keypoints, handedness and the wrist in 3D",
+    long_about = "rgbd-teleop pose node: MediaPipe's hand pipeline (palm detector, landmark model) \
+    on ONNX Runtime. Per hand: 21 keypoints, handedness, the wrist's 3D position in the camera frame \
+    (from the depth image, or from the hand's apparent size in the monocular variant) and its \
+    orientation. `run` streams frames -> hand poses over shared memory."
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+/// The estimator's options, shared by the subcommands.
+#[derive(clap::Args, Clone)]
+pub struct EstimatorArgs {
+    /// Wrist depth from the depth image, or from the hand's apparent size (RGB only).
+    #[arg(long, value_enum, default_value_t = Variant::Depth)]
+    variant: Variant,
+    /// MediaPipe model pair: full (more accurate) or lite (faster).
+    #[arg(long, value_enum, default_value_t = ModelKind::Full)]
+    model: ModelKind,
+    /// Monocular variant: the operator's hand-size constant C (1 = the model's average hand;
+    /// calibrate it with `pose-node calibrate-mono`).
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    hand_size_c: f64,
+    /// Hands to look for.
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(1..=2))]
+    max_hands: u8,
+    /// Folder with the ONNX models (default: where scripts/setup.sh put them).
+    #[arg(long)]
+    models: Option<PathBuf>,
+    /// Inference threads per model. 1 (the default) leaves the other cores to the other
+    /// stages; on a 2-core machine 2 threads make the palm detector ~20% faster when idle.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=16))]
+    threads: u8,
+}
+
+impl EstimatorArgs {
+    /// The estimator's settings (frames are not mirrored unless said otherwise).
+    fn config(&self, mirrored: bool) -> Result<EstimatorConfig> {
+        if !(self.hand_size_c > 0.1 && self.hand_size_c < 10.0) {
+            bail!(
+                "--hand-size-c must be a positive factor near 1 (0.1..10), got {}",
+                self.hand_size_c
+            );
+        }
+        Ok(EstimatorConfig {
+            model: self.model,
+            variant: self.variant,
+            mirrored,
+            hand_size_c: self.hand_size_c,
+            max_hands: usize::from(self.max_hands),
+            track: true,
+            threads: usize::from(self.threads),
+        })
+    }
+}
+
+/// The subcommands.
+#[derive(Subcommand)]
+pub enum Command {
+    /// Stream: subscribe to camera frames, publish hand poses (stop with Ctrl-C). Whether a
+    /// frame is mirrored (and so which hand is which) comes from its header.
+    Run {
+        /// The estimator's options.
+        #[command(flatten)]
+        estimator: EstimatorArgs,
+        /// Seconds between rate/latency log lines.
+        #[arg(long, default_value_t = 5.0, allow_negative_numbers = true)]
+        log_every: f64,
+    },
+    /// Run one image file and print the hands as one JSON object.
+    Infer {
+        /// Colour image (PNG or JPEG).
+        #[arg(long)]
+        image: PathBuf,
+        /// Depth image registered to the colour image (16-bit PNG).
+        #[arg(long)]
+        depth: Option<PathBuf>,
+        /// Colour intrinsics fx,fy,cx,cy in pixels (default: a RealSense D435-like camera).
+        #[arg(long, value_parser = parse_intrinsics, allow_hyphen_values = true)]
+        intrinsics: Option<Intrinsics>,
+        /// Metres per depth unit.
+        #[arg(long, default_value_t = 0.001, allow_negative_numbers = true)]
+        depth_scale: f64,
+        /// The image is mirrored (a selfie view).
+        #[arg(long)]
+        mirrored: bool,
+        /// The estimator's options.
+        #[command(flatten)]
+        estimator: EstimatorArgs,
+    },
+    /// Compute the monocular constant C from an image and a depth image (or a known distance).
+    CalibrateMono {
+        /// Colour image with the operator's right hand.
+        #[arg(long)]
+        image: PathBuf,
+        /// Depth image registered to it.
+        #[arg(long, conflicts_with = "distance")]
+        depth: Option<PathBuf>,
+        /// Known distance from the camera to the wrist, metres.
+        #[arg(long, allow_negative_numbers = true)]
+        distance: Option<f64>,
+        /// Colour intrinsics fx,fy,cx,cy.
+        #[arg(long, value_parser = parse_intrinsics, allow_hyphen_values = true)]
+        intrinsics: Option<Intrinsics>,
+        /// Metres per depth unit.
+        #[arg(long, default_value_t = 0.001, allow_negative_numbers = true)]
+        depth_scale: f64,
+    },
+    /// Time the pipeline on real photos against MediaPipe's Python pipeline.
+    Bench {
+        /// Timed frames per image and model.
+        #[arg(long, default_value_t = 50)]
+        frames: usize,
+        /// Images (default: the opencv-doc hand photos the set-up installed).
+        images: Vec<PathBuf>,
+    },
+}
+
+fn parse_intrinsics(s: &str) -> Result<Intrinsics, String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|p| p.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|e| format!("{e}"))?;
+    let [fx, fy, cx, cy] = v[..] else {
+        return Err(format!("expected fx,fy,cx,cy (4 numbers), got {}", v.len()));
+    };
+    Ok(Intrinsics { fx, fy, cx, cy })
+}
+
+/// Runs the subcommand `cli` names.
+pub fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Run { estimator, log_every } => {
+            if !(log_every > 0.0 && log_every.is_finite()) {
+                bail!("--log-every must be a positive number of seconds, got {log_every}");
+            }
+            let mut est = Estimator::new(estimator.config(false)?, estimator.models.as_deref())?;
+            let node = shared_types::transport::TeleopNode::new(match estimator.variant {
+                Variant::Depth => "pose-node",
+                Variant::Mono => "pose-node-mono",
+            })?;
+            crate::node::run(
+                &node,
+                &mut est,
+                std::time::Duration::from_secs_f64(log_every.max(0.1)),
+            )?;
+            tracing::info!("pose-node stopped");
+        }
+        Command::Infer {
+            image,
+            depth,
+            intrinsics,
+            depth_scale,
+            mirrored,
+            estimator,
+        } => {
+            let out = crate::offline::infer(
+                estimator.config(mirrored)?,
+                estimator.models.as_deref(),
+                &image,
+                depth.as_deref(),
+                intrinsics,
+                depth_scale,
+            )?;
+            println!("{}", serde_json::to_string(&out)?);
+        }
+        Command::CalibrateMono {
+            image,
+            depth,
+            distance,
+            intrinsics,
+            depth_scale,
+        } => {
+            let out =
+                crate::offline::calibrate_mono(&image, depth.as_deref(), distance, intrinsics, depth_scale)?;
+            println!("{out}");
+        }
+        Command::Bench { frames, images } => {
+            let images = if images.is_empty() {
+                let dir = shared_types::paths::data_dir().join("photos");
+                vec![dir.join("handSrc.jpg"), dir.join("handDst.jpg")]
+            } else {
+                images
+            };
+            crate::bench::run(&images, frames.max(1))?;
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn the_command_line_is_consistent() {
+        use clap::CommandFactory;
+        super::Cli::command().debug_assert();
+    }
+}

@@ -1,0 +1,87 @@
+//! Choices that more than one process names: the camera source, the pose variant and model.
+//! One definition each, used by the stages' command lines (clap) and the supervisor's TOML
+//! configuration (serde), so `--variant mono` and `variant = "mono"` can never drift apart.
+
+use serde::{Deserialize, Serialize};
+
+/// Where the camera's frames come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum CameraSource {
+    /// The scripted operator made of real hand photos (no camera needed).
+    #[default]
+    Synthetic,
+    /// An Intel RealSense .bag recording, read by camera-node itself.
+    RealsenseBag,
+    /// One of the project's own MCAP recordings (`teleop record`, `camera-node --record`).
+    Mcap,
+    /// A webcam through V4L2, colour only: use the monocular pose variant.
+    V4l2,
+    /// A live Intel RealSense (or a .bag played through librealsense), by `scripts/realsense-camera`.
+    Realsense,
+}
+
+/// How the synthetic (scripted) operator performs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Performance {
+    /// The calibration strokes and the task on a fixed timeline, whatever the pipeline does.
+    #[default]
+    Fixed,
+    /// Stroke when the calibration wizard asks (as a person at the console would), then perform
+    /// the task once a calibration is in use.
+    FollowWizard,
+}
+
+/// How pose-node measures the wrist's distance.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum PoseVariant {
+    /// Deprojection from the depth image (RGB-D cameras).
+    #[default]
+    Depth,
+    /// From the hand's apparent size (RGB only; the paper's monocular variant).
+    Mono,
+}
+
+/// Which MediaPipe model pair pose-node runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum ModelKind {
+    /// palm_detection_full + hand_landmark_full (MediaPipe's model_complexity 1).
+    #[default]
+    Full,
+    /// palm_detection_lite + hand_landmark_lite (model_complexity 0).
+    Lite,
+}
+
+/// The name clap and serde both give a value (`PoseVariant::Mono` -> "mono").
+pub fn value_name<T: clap::ValueEnum>(value: &T) -> String {
+    value
+        .to_possible_value()
+        .map(|v| v.get_name().to_owned())
+        .unwrap_or_default()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::ValueEnum;
+
+    #[test]
+    fn clap_and_serde_spell_every_value_alike() {
+        for v in CameraSource::value_variants() {
+            let serde_name = serde_json::to_value(v).unwrap();
+            assert_eq!(serde_name, value_name(v).as_str());
+        }
+        for v in PoseVariant::value_variants() {
+            assert_eq!(serde_json::to_value(v).unwrap(), value_name(v).as_str());
+        }
+        for v in Performance::value_variants() {
+            assert_eq!(serde_json::to_value(v).unwrap(), value_name(v).as_str());
+        }
+        for v in ModelKind::value_variants() {
+            assert_eq!(serde_json::to_value(v).unwrap(), value_name(v).as_str());
+        }
+    }
+}

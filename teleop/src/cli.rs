@@ -1,0 +1,265 @@
+//! The command line of teleop: its clap definitions (the doc comments are the help text)
+//! and what each subcommand runs.
+
+use crate::config::TeleopConfig;
+use crate::supervise::RunOptions;
+use anyhow::Result;
+use clap::{Parser, Subcommand};
+use shared_types::config::PoseVariant;
+use shared_types::control::{RequestKind, SupervisorRequest};
+use shared_types::transport::{StreamPublisher, TeleopNode};
+use shared_types::Stage;
+use std::path::PathBuf;
+use std::time::Duration;
+
+/// The command line.
+#[derive(Parser)]
+#[command(
+    version,
+    about = "rgbd-teleop supervisor: one command runs camera, pose, correspondence and arm",
+    long_about = "rgbd-teleop supervisor: one command runs the four stages (camera, pose, correspondence, \
+    arm) as separate processes over shared memory, restarts any that dies, swaps the pose node, \
+    records every stream, benchmarks the pipeline, and drives the calibration wizard. \
+    RGBD_TELEOP_DOMAIN overrides the configuration's domain."
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+/// The subcommands.
+#[derive(Subcommand)]
+pub enum Command {
+    /// Run the pipeline with a live status line; Ctrl-C stops everything cleanly.
+    Run {
+        /// Pipeline settings (TOML; default: synthetic operator, depth pose, simulated arm).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Start with this pose variant.
+        #[arg(long, value_enum)]
+        pose: Option<PoseVariant>,
+        /// Operator-frame calibration for the correspondence.
+        #[arg(long)]
+        calibration: Option<PathBuf>,
+        /// Stop after this many seconds.
+        #[arg(long, allow_negative_numbers = true)]
+        seconds: Option<f64>,
+        /// Write one JSON status object per status period to this file.
+        #[arg(long)]
+        status_jsonl: Option<PathBuf>,
+        /// Also record every stream into this MCAP file.
+        #[arg(long)]
+        record: Option<PathBuf>,
+    },
+    /// Ask a running `teleop run` (same domain) to swap the pose node's variant.
+    Swap {
+        /// The stage: only `pose` can be swapped.
+        stage: Stage,
+        /// The variant to run.
+        #[arg(value_enum)]
+        variant: PoseVariant,
+        /// The pipeline's domain (default: RGBD_TELEOP_DOMAIN, else rgbd_teleop).
+        #[arg(long)]
+        domain: Option<String>,
+    },
+    /// Ask a running `teleop run` to restart one stage.
+    Restart {
+        /// camera, pose, correspondence or arm.
+        stage: Stage,
+        /// The pipeline's domain.
+        #[arg(long)]
+        domain: Option<String>,
+    },
+    /// Define the operator frame of a running pipeline with the calibration wizard, on this
+    /// terminal: move the right wrist along the robot's x, y and z when prompted.
+    Calibrate {
+        /// The pipeline's domain.
+        #[arg(long)]
+        domain: Option<String>,
+        /// Seconds of countdown before each stroke.
+        #[arg(long, default_value_t = 3.0, allow_negative_numbers = true)]
+        countdown: f64,
+        /// Seconds each stroke is recorded.
+        #[arg(long, default_value_t = 3.0, allow_negative_numbers = true)]
+        stroke_seconds: f64,
+        /// Accept every stroke that fits without asking.
+        #[arg(long)]
+        yes: bool,
+    },
+    /// The embedded demo: the scripted operator calibrates with the wizard and performs a task
+    /// through the whole pipeline into the simulated arm; records an MCAP and prints a summary.
+    Demo {
+        /// Pipeline settings (TOML).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Where to write the recording (default: in the run folder).
+        #[arg(long)]
+        record: Option<PathBuf>,
+    },
+    /// Run the pipeline and record every stream into an MCAP file.
+    Record {
+        /// The recording to write.
+        #[arg(long)]
+        out: PathBuf,
+        /// Pipeline settings (TOML).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Seconds to record.
+        #[arg(long, default_value_t = 10.0, allow_negative_numbers = true)]
+        seconds: f64,
+    },
+    /// Run the pipeline on the synthetic operator for both pose variants and report per-stage
+    /// latency, drops, CPU and memory.
+    Bench {
+        /// Seconds measured per variant (after a warm-up).
+        #[arg(long, default_value_t = 20.0, allow_negative_numbers = true)]
+        seconds: f64,
+        /// Also write the results as JSON.
+        #[arg(long)]
+        json: Option<PathBuf>,
+        /// Camera rate, Hz.
+        #[arg(long, default_value_t = 30.0, allow_negative_numbers = true)]
+        rate: f64,
+    },
+}
+
+fn domain(given: Option<String>) -> String {
+    given
+        .or_else(|| std::env::var(shared_types::transport::DOMAIN_ENV).ok())
+        .unwrap_or_else(|| "rgbd_teleop".into())
+}
+
+fn positive_seconds(s: f64) -> Result<f64> {
+    anyhow::ensure!(
+        s > 0.0 && s.is_finite(),
+        "--seconds must be a positive number of seconds, got {s}"
+    );
+    Ok(s)
+}
+
+/// Sends a request to the supervisor of `domain` (several times over 0.5 s: it handles it once).
+fn request(domain: &str, kind: RequestKind, stage: Option<Stage>) -> Result<()> {
+    let node = TeleopNode::in_domain("teleop-request", domain)?;
+    let publisher = StreamPublisher::<SupervisorRequest>::new(&node)?;
+    let msg = SupervisorRequest::new(kind, stage, shared_types::time::monotonic_ns());
+    for _ in 0..5 {
+        publisher.publish(&msg)?;
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    Ok(())
+}
+
+/// Runs the subcommand `cli` names.
+pub fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Run {
+            config,
+            pose,
+            calibration,
+            seconds,
+            status_jsonl,
+            record,
+        } => {
+            let mut config = TeleopConfig::load(config.as_deref())?;
+            if let Some(p) = pose {
+                config.pose.variant = p;
+            }
+            if calibration.is_some() {
+                config.correspondence.calibration = calibration;
+            }
+            let seconds = seconds.map(positive_seconds).transpose()?;
+            crate::supervise::run(
+                &config,
+                &RunOptions {
+                    seconds,
+                    record,
+                    status_jsonl,
+                },
+            )
+        }
+        Command::Record { out, config, seconds } => {
+            let config = TeleopConfig::load(config.as_deref())?;
+            let seconds = Some(positive_seconds(seconds)?);
+            crate::supervise::run(
+                &config,
+                &RunOptions {
+                    seconds,
+                    record: Some(out),
+                    status_jsonl: None,
+                },
+            )
+        }
+        Command::Demo { config, record } => {
+            let config = TeleopConfig::load(config.as_deref())?;
+            let record = record.unwrap_or_else(|| crate::run_dir("demo-recording").with_extension("mcap"));
+            if let Some(parent) = record.parent() {
+                std::fs::create_dir_all(parent)?;
+            }
+            let summary = crate::demo::run(config, &record, false)?;
+            println!("{}", serde_json::to_string_pretty(&summary)?);
+            Ok(())
+        }
+        Command::Swap {
+            stage,
+            variant,
+            domain: d,
+        } => {
+            anyhow::ensure!(
+                stage == Stage::Pose,
+                "only the pose stage can be swapped (got `{stage}`); `teleop restart {stage}` restarts it"
+            );
+            let d = domain(d);
+            let kind = if variant == PoseVariant::Mono {
+                RequestKind::SwapPoseMono
+            } else {
+                RequestKind::SwapPoseDepth
+            };
+            request(&d, kind, None)?;
+            println!(
+                "asked the supervisor of domain {d} to run the {} pose node",
+                shared_types::config::value_name(&variant)
+            );
+            Ok(())
+        }
+        Command::Restart { stage, domain: d } => {
+            let d = domain(d);
+            request(&d, RequestKind::RestartStage, Some(stage))?;
+            println!("asked the supervisor of domain {d} to restart the {stage} stage");
+            Ok(())
+        }
+        Command::Calibrate {
+            domain: d,
+            countdown,
+            stroke_seconds,
+            yes,
+        } => {
+            anyhow::ensure!((0.0..=30.0).contains(&countdown), "--countdown must be 0..30 s");
+            anyhow::ensure!(
+                (0.5..=30.0).contains(&stroke_seconds),
+                "--stroke-seconds must be 0.5..30 s"
+            );
+            let path = crate::calibrate::run(&domain(d), countdown, stroke_seconds, yes)?;
+            println!(
+                "calibration saved to {path} and in use; pass it to a later run with --calibration {path}"
+            );
+            Ok(())
+        }
+        Command::Bench { seconds, json, rate } => {
+            let results = crate::bench::run(seconds, rate)?;
+            if let Some(path) = json {
+                std::fs::write(&path, serde_json::to_string_pretty(&results)? + "\n")?;
+                println!("wrote {}", path.display());
+            }
+            Ok(())
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn the_command_line_is_consistent() {
+        use clap::CommandFactory;
+        super::Cli::command().debug_assert();
+    }
+}

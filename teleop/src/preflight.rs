@@ -1,0 +1,135 @@
+//! Refusing before launching: everything a stage would otherwise die of at start, checked by
+//! the supervisor first with one clear message (the configuration's numbers are checked when it
+//! loads): input files, the calibration, the hand models against the set-up's checksums, the
+//! native libraries.
+
+use crate::config::TeleopConfig;
+use sha2::{Digest, Sha256};
+use shared_types::calibration::Calibration;
+use shared_types::config::{value_name, CameraSource};
+use std::path::Path;
+
+/// Why the pipeline cannot start.
+#[derive(Debug, thiserror::Error)]
+pub enum PreflightError {
+    /// A file the configuration names is missing.
+    #[error("`{key}` names {path}, which does not exist")]
+    Missing {
+        /// The key.
+        key: &'static str,
+        /// The path.
+        path: String,
+    },
+    /// The calibration cannot be used.
+    #[error(transparent)]
+    Calibration(#[from] shared_types::calibration::CalibrationFileError),
+    /// A hand model does not match what the set-up converted.
+    #[error("the hand model {path} does not match the set-up's checksum (corrupt or replaced): delete {dir} and run scripts/setup.sh")]
+    Model {
+        /// The model file.
+        path: String,
+        /// Its folder.
+        dir: String,
+    },
+    /// Something the set-up installs is missing.
+    #[error(transparent)]
+    Install(#[from] shared_types::paths::MissingInstall),
+    /// correspondence-node refused its configuration.
+    #[error("correspondence-node refuses its configuration: {0}")]
+    Correspondence(String),
+    /// The RealSense camera process is not installed.
+    #[error("camera.source = \"realsense\" needs scripts/realsense-camera and its venv: run scripts/setup.sh ({0})")]
+    Realsense(String),
+}
+
+fn exists(key: &'static str, path: &Path) -> Result<(), PreflightError> {
+    if path.exists() {
+        Ok(())
+    } else {
+        Err(PreflightError::Missing {
+            key,
+            path: path.display().to_string(),
+        })
+    }
+}
+
+/// The SHA-256 of a file, hex.
+pub fn sha256_file(path: &Path) -> std::io::Result<String> {
+    let mut f = std::fs::File::open(path)?;
+    let mut h = Sha256::new();
+    std::io::copy(&mut f, &mut h)?;
+    Ok(format!("{:x}", h.finalize()))
+}
+
+/// Checks the hand models of the configured pair against the checksums the set-up recorded.
+fn check_models(model: shared_types::config::ModelKind) -> Result<(), PreflightError> {
+    let dir = shared_types::paths::models_dir();
+    let stamp = shared_types::paths::require(dir.join("STAMP"), "the converted hand models (STAMP)")?;
+    let text = std::fs::read_to_string(&stamp).unwrap_or_default();
+    let kind = value_name(&model);
+    for name in [
+        format!("palm_detection_{kind}.onnx"),
+        format!("hand_landmark_{kind}.onnx"),
+    ] {
+        let path = shared_types::paths::require(dir.join(&name), "a hand model")?;
+        let want = text
+            .lines()
+            .find(|l| l.ends_with(&format!("./{name}")))
+            .and_then(|l| l.split_whitespace().next());
+        let got = sha256_file(&path).ok();
+        if want.is_none() || got.as_deref() != want {
+            return Err(PreflightError::Model {
+                path: path.display().to_string(),
+                dir: dir.display().to_string(),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Everything checked before a process starts.
+pub fn check(config: &TeleopConfig) -> Result<(), PreflightError> {
+    if let Some(f) = &config.camera.file {
+        exists("camera.file", f)?;
+    }
+    if config.camera.source == CameraSource::Realsense {
+        let script = shared_types::paths::repo_scripts_dir().join("realsense-camera");
+        if !script.is_file() {
+            return Err(PreflightError::Realsense(format!(
+                "{} not found",
+                script.display()
+            )));
+        }
+        let python = shared_types::paths::home().join("venv-realsense/bin/python");
+        if !python.is_file() {
+            return Err(PreflightError::Realsense(format!(
+                "{} not found",
+                python.display()
+            )));
+        }
+    }
+    if let Some(c) = &config.correspondence.config {
+        exists("correspondence.config", c)?;
+        // the stage's own parser and checks, before the stage itself runs
+        let bin = crate::stages::bin_dir().map_err(|e| PreflightError::Correspondence(e.to_string()))?;
+        let out = std::process::Command::new(bin.join("correspondence-node"))
+            .arg("check")
+            .arg(format!("--config={}", c.display()))
+            .output()
+            .map_err(|e| PreflightError::Correspondence(e.to_string()))?;
+        if !out.status.success() {
+            let msg = String::from_utf8_lossy(&out.stderr);
+            let msg = msg
+                .trim()
+                .strip_prefix("correspondence-node: ")
+                .unwrap_or(msg.trim());
+            return Err(PreflightError::Correspondence(msg.to_owned()));
+        }
+    }
+    if let Some(cal) = &config.correspondence.calibration {
+        Calibration::load(cal)?;
+    }
+    shared_types::paths::require(shared_types::paths::onnxruntime_library(), "ONNX Runtime")?;
+    check_models(config.pose.model)?;
+    Ok(())
+}

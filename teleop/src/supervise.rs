@@ -1,0 +1,255 @@
+//! `teleop run` and `teleop record`: the supervisor's loop. It refuses a configuration that
+//! cannot work before starting anything, takes its domain's lock, starts the stages, restarts
+//! them with backoff (a restarted simulated arm continues from the last state it published),
+//! answers requests (swap the pose variant, restart a stage, stop), records if asked, and
+//! reports the pipeline every status period on the terminal and, if asked, as JSON lines.
+
+use crate::config::TeleopConfig;
+use crate::lock::DomainLock;
+use crate::monitor::{Counts, Monitor};
+use crate::record::Recorder;
+use crate::stages::{Pipeline, StageEvent};
+use crate::status::StatusReport;
+use shared_types::calibration::WizardPhase;
+use shared_types::config::PoseVariant;
+use shared_types::control::{RequestKind, SupervisorRequest};
+use shared_types::transport::{StreamSubscriber, TeleopNode};
+use shared_types::Stage;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+/// How to run.
+#[derive(Debug, Clone, Default)]
+pub struct RunOptions {
+    /// Stop after this many seconds.
+    pub seconds: Option<f64>,
+    /// Record every stream into this MCAP file.
+    pub record: Option<PathBuf>,
+    /// Write one JSON status object per status period here.
+    pub status_jsonl: Option<PathBuf>,
+}
+
+/// A running pipeline with its supervisor's state: what `run`, `record`, the demo and the
+/// console drive.
+pub struct Supervisor {
+    /// The transport node.
+    pub node: TeleopNode,
+    /// The stages.
+    pub pipeline: Pipeline,
+    /// What the streams say.
+    pub monitor: Monitor,
+    requests: StreamSubscriber<SupervisorRequest>,
+    handled: std::collections::VecDeque<u64>,
+    started: Instant,
+    last_status: (Instant, Counts),
+    _lock: DomainLock,
+}
+
+/// What one supervisor step saw.
+#[derive(Debug, Default)]
+pub struct StepOutcome {
+    /// Stage events (deaths, restarts, give-ups).
+    pub events: Vec<StageEvent>,
+    /// A status report, when a status period ended.
+    pub status: Option<StatusReport>,
+    /// A stop was requested (SIGINT/SIGTERM or a shutdown request).
+    pub stop: bool,
+}
+
+impl Supervisor {
+    /// Checks `config`, takes the domain, starts the stages; logs go to `run_dir`.
+    pub fn start(config: &TeleopConfig, run_dir: &Path) -> anyhow::Result<Self> {
+        crate::preflight::check(config)?;
+        let lock = DomainLock::acquire(&config.supervisor.domain)?;
+        let node = TeleopNode::in_domain("teleop", &config.supervisor.domain)?;
+        let requests = StreamSubscriber::<SupervisorRequest>::with_buffer(&node, 8)?;
+        let monitor = Monitor::new(&node)?;
+        let mut pipeline = Pipeline::new(config, run_dir)?;
+        pipeline.start()?;
+        Ok(Self {
+            node,
+            pipeline,
+            monitor,
+            requests,
+            handled: Default::default(),
+            started: Instant::now(),
+            last_status: (Instant::now(), Counts::default()),
+            _lock: lock,
+        })
+    }
+
+    /// Seconds since the stages started.
+    pub fn uptime_s(&self) -> f64 {
+        self.started.elapsed().as_secs_f64()
+    }
+
+    /// One step: wait up to `wait`, read the streams, look after the stages, answer requests,
+    /// and report when a status period ended.
+    pub fn step(&mut self, wait: Duration) -> anyhow::Result<StepOutcome> {
+        let mut out = StepOutcome::default();
+        if !self.node.sleep(wait) {
+            out.stop = true;
+            return Ok(out);
+        }
+        self.monitor.poll();
+        if let Some(w) = self.monitor.last_wizard {
+            if w.phase() == Ok(WizardPhase::Done) && !w.path.is_empty() {
+                // a restarted correspondence keeps the wizard's calibration
+                self.pipeline.state.calibration = Some(PathBuf::from(w.path.as_str()));
+            }
+        }
+        let last_state = self.monitor.last_state;
+        let run_dir = self.pipeline.run_dir().to_path_buf();
+        out.events = self.pipeline.poll(|stage, state| {
+            if stage == Stage::Arm {
+                state.arm_restore = last_state.and_then(|s| save_arm_state(&run_dir, &s));
+            }
+        })?;
+        while let Some(req) = next_request(&self.requests) {
+            if self.handled.contains(&req.request_id) {
+                continue;
+            }
+            self.handled.push_back(req.request_id);
+            if self.handled.len() > 64 {
+                self.handled.pop_front();
+            }
+            match req.kind() {
+                Ok(RequestKind::SwapPoseDepth) => self.swap(PoseVariant::Depth)?,
+                Ok(RequestKind::SwapPoseMono) => self.swap(PoseVariant::Mono)?,
+                Ok(RequestKind::RestartStage) => {
+                    if let Ok(stage) = req.stage() {
+                        let pid = self.pipeline.restart(stage)?;
+                        let program = &self.pipeline.process(stage).program.name;
+                        eprintln!("teleop: {program} restarted on request, pid {pid}");
+                    }
+                }
+                Ok(RequestKind::Shutdown) => out.stop = true,
+                Err(_) => {}
+            }
+        }
+        let dt = self.last_status.0.elapsed().as_secs_f64();
+        if dt >= self.pipeline.config().supervisor.status_every_s {
+            out.status = Some(StatusReport::new(
+                &self.monitor,
+                &self.pipeline,
+                &self.last_status.1,
+                self.uptime_s(),
+                dt,
+            ));
+            self.last_status = (Instant::now(), self.monitor.counts);
+        }
+        Ok(out)
+    }
+
+    /// Replaces the pose node with `variant`.
+    pub fn swap(&mut self, variant: PoseVariant) -> anyhow::Result<()> {
+        let pid = self.pipeline.swap_pose(variant)?;
+        eprintln!(
+            "teleop: pose node swapped to the {} variant, pid {pid}",
+            shared_types::config::value_name(&variant)
+        );
+        Ok(())
+    }
+}
+
+fn next_request(requests: &StreamSubscriber<SupervisorRequest>) -> Option<SupervisorRequest> {
+    loop {
+        match requests.next() {
+            Ok(r) => return r,
+            Err(e) if e.is_rejection() => continue,
+            Err(_) => return None,
+        }
+    }
+}
+
+/// Saves the arm's last published state for a restarted simulated arm to continue from.
+fn save_arm_state(run_dir: &Path, state: &shared_types::arm::ArmStates) -> Option<PathBuf> {
+    let path = run_dir.join("arm-restore.json");
+    let json = serde_json::to_string(state).ok()?;
+    std::fs::write(&path, json).ok()?;
+    Some(path)
+}
+
+/// Prints a stage event the way the terminal shows it.
+pub fn print_event(ev: &StageEvent) {
+    match ev {
+        StageEvent::Died {
+            program,
+            status,
+            last_error,
+            ..
+        } => {
+            eprintln!(
+                "teleop: {program} died ({status}); the arm holds meanwhile; its last log line: {last_error}"
+            )
+        }
+        StageEvent::Restarted { program, pid, .. } => eprintln!("teleop: {program} restarted, pid {pid}"),
+        StageEvent::GaveUp {
+            program,
+            failures,
+            last_error,
+            ..
+        } => eprintln!("teleop: {program} failed {failures} times in a row and is left down: {last_error}"),
+    }
+}
+
+/// `teleop run` / `teleop record`.
+pub fn run(config: &TeleopConfig, opts: &RunOptions) -> anyhow::Result<()> {
+    let dir = crate::run_dir("run");
+    let mut sup = Supervisor::start(config, &dir)?;
+    let mut recorder = opts
+        .record
+        .as_deref()
+        .map(|p| Recorder::new(&sup.node, p))
+        .transpose()?;
+    let mut jsonl = opts
+        .status_jsonl
+        .as_deref()
+        .map(|p| std::fs::File::create(p).map(std::io::BufWriter::new))
+        .transpose()?;
+    eprintln!(
+        "teleop: pipeline started (domain {}); stage logs in {}",
+        config.supervisor.domain,
+        dir.display()
+    );
+    for s in Stage::ALL {
+        let p = sup.pipeline.process(s);
+        eprintln!("teleop:   {:<20} pid {}", p.program.name, p.pid().unwrap_or(0));
+    }
+    if config.correspondence.calibration.is_none() {
+        eprintln!(
+            "teleop: no operator-frame calibration: the arm holds. Calibrate with `teleop calibrate` \
+             (RGBD_TELEOP_DOMAIN={}) while the pipeline runs, or in the console; then it is used at once.",
+            config.supervisor.domain
+        );
+    }
+    loop {
+        let out = sup.step(Duration::from_millis(20))?;
+        out.events.iter().for_each(print_event);
+        if let Some(r) = &mut recorder {
+            r.poll()?;
+        }
+        if let Some(status) = &out.status {
+            eprintln!("{}", status.line());
+            if let Some(f) = &mut jsonl {
+                writeln!(f, "{}", serde_json::to_string(status)?)?;
+                f.flush()?;
+            }
+        }
+        if out.stop {
+            eprintln!("teleop: stopping");
+            break;
+        }
+        if opts.seconds.is_some_and(|s| sup.uptime_s() >= s) {
+            break;
+        }
+    }
+    sup.pipeline.shutdown();
+    if let Some(r) = recorder {
+        let (path, n) = r.finish()?;
+        eprintln!("teleop: recorded {n} messages to {}", path.display());
+    }
+    eprintln!("teleop: all stages stopped");
+    Ok(())
+}
