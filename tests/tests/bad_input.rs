@@ -1,0 +1,280 @@
+//! Bad input is refused before anything starts, with a message that says what is wrong: the
+//! supervisor checks the whole configuration (numbers, paths, the calibration, the models'
+//! checksums) before it launches a process, and the stages check their own flags and files.
+
+use std::process::{Command, Output};
+use std::time::{Duration, Instant};
+use system_tests::{binary, scratch, Teleop};
+
+fn run(bin: &str, args: &[&str], env: &[(&str, &str)]) -> Output {
+    let mut c = Command::new(binary(bin));
+    c.args(args).env("RUST_LOG", "warn");
+    for (k, v) in env {
+        c.env(k, v);
+    }
+    c.output().unwrap()
+}
+
+/// Runs and expects a refusal (exit status 1; 2 for what clap refuses while parsing) with
+/// `needle` in the error, quickly and without a panic.
+fn refused(bin: &str, args: &[&str], env: &[(&str, &str)], needle: &str) {
+    let start = Instant::now();
+    let out = run(bin, args, env);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(matches!(out.status.code(), Some(1 | 2)), "{bin} {args:?}: {err}");
+    assert!(
+        err.contains(needle),
+        "{bin} {args:?}: expected {needle:?} in: {err}"
+    );
+    assert!(!err.contains("panicked"), "{bin} {args:?}: {err}");
+    assert!(
+        !err.contains("pipeline started"),
+        "{bin} {args:?}: refused only after starting: {err}"
+    );
+    assert!(
+        start.elapsed() < Duration::from_secs(20),
+        "{bin} {args:?} took {:?}",
+        start.elapsed()
+    );
+}
+
+#[test]
+fn a_configuration_that_cannot_work_is_refused_before_any_stage_starts() {
+    let dir = scratch("bad_config");
+    for (name, toml, needle) in [
+        ("rate_negative", "[camera]\nrate_hz = -30.0\n", "camera.rate_hz"),
+        ("rate_zero", "[camera]\nrate_hz = 0.0\n", "camera.rate_hz"),
+        ("rate_nan", "[camera]\nrate_hz = nan\n", "camera.rate_hz"),
+        ("latency", "[arm]\nlatency_s = -1.0\n", "arm.latency_s"),
+        ("threads_zero", "[pose]\nthreads = 0\n", "pose.threads"),
+        ("threads_many", "[pose]\nthreads = 1000\n", "pose.threads"),
+        (
+            "status",
+            "[supervisor]\nstatus_every_s = 0.0\n",
+            "supervisor.status_every_s",
+        ),
+        ("typo", "[pose]\nvarient = \"mono\"\n", "varient"),
+        ("variant", "[pose]\nvariant = \"stereo\"\n", "stereo"),
+        (
+            "bag",
+            "[camera]\nsource = \"realsense-bag\"\nfile = \"/nonexistent/take1.bag\"\n",
+            "/nonexistent/take1.bag, which does not exist",
+        ),
+        ("no_file", "[camera]\nsource = \"mcap\"\n", "camera.file"),
+    ] {
+        let path = dir.join(format!("{name}.toml"));
+        std::fs::write(&path, toml).unwrap();
+        let domain = format!("test_bad_{name}");
+        refused(
+            "teleop",
+            &["run", "--config", path.to_str().unwrap(), "--seconds", "5"],
+            &[("RGBD_TELEOP_DOMAIN", &domain)],
+            needle,
+        );
+    }
+    refused(
+        "teleop",
+        &["run", "--seconds", "-5"],
+        &[],
+        "--seconds must be a positive number",
+    );
+    refused(
+        "teleop",
+        &["run", "--seconds", "nan"],
+        &[],
+        "--seconds must be a positive number",
+    );
+    refused(
+        "teleop",
+        &["record", "--out", "/tmp/x.mcap", "--seconds", "0"],
+        &[],
+        "--seconds must be a positive number",
+    );
+    refused(
+        "teleop",
+        &["run", "--calibration", "/nonexistent/cal.json", "--seconds", "5"],
+        &[],
+        "cannot read the calibration /nonexistent/cal.json",
+    );
+}
+
+#[test]
+fn a_corrupt_hand_model_is_refused_against_the_set_up_checksums() {
+    let real = shared_types::paths::home();
+    let home = scratch("corrupt_model_home");
+    for entry in ["onnxruntime-1.31.1", "data", "assets"] {
+        std::os::unix::fs::symlink(real.join(entry), home.join(entry)).unwrap();
+    }
+    let models = home.join("models");
+    std::fs::create_dir_all(&models).unwrap();
+    for f in std::fs::read_dir(real.join("models")).unwrap() {
+        let f = f.unwrap().path();
+        std::fs::copy(&f, models.join(f.file_name().unwrap())).unwrap();
+    }
+    let victim = models.join("hand_landmark_full.onnx");
+    let mut bytes = std::fs::read(&victim).unwrap();
+    let mid = bytes.len() / 2;
+    bytes[mid] ^= 0xFF;
+    std::fs::write(&victim, bytes).unwrap();
+    refused(
+        "teleop",
+        &["run", "--seconds", "5"],
+        &[
+            ("RGBD_TELEOP_HOME", home.to_str().unwrap()),
+            ("RGBD_TELEOP_DOMAIN", "test_bad_model"),
+        ],
+        "hand_landmark_full.onnx does not match the set-up's checksum",
+    );
+}
+
+#[test]
+fn the_stages_refuse_bad_flags_and_files_with_what_is_wrong() {
+    // negative numbers are values, not flags, and are refused as values
+    refused(
+        "camera-node",
+        &[
+            "--source",
+            "synthetic",
+            "--rate",
+            "-30",
+            "--frames",
+            "1",
+            "--dump",
+            "/tmp/x",
+        ],
+        &[],
+        "--rate must be",
+    );
+    refused(
+        "camera-node",
+        &["--source=synthetic", "--rate=nan", "--frames=1", "--dump=/tmp/x"],
+        &[],
+        "--rate must be",
+    );
+    refused("camera-node", &["--source", "realsense-bag"], &[], "needs --file");
+    refused(
+        "arm-bridge",
+        &["run", "--latency", "-1", "--seconds", "1"],
+        &[],
+        "--latency must be",
+    );
+    refused(
+        "arm-bridge",
+        &["run", "--start-ee", "0.3,nan,0.1", "--seconds", "1"],
+        &[],
+        "expected x,y,z",
+    );
+    refused(
+        "arm-bridge",
+        &["run", "--start-ee", "3,0,0", "--seconds", "1"],
+        &[],
+        "beyond the arm's reach",
+    );
+    // intrinsics that cannot describe the image
+    let photo = shared_types::paths::data_dir().join("photos/handSrc.jpg");
+    let photo = photo.to_str().unwrap();
+    refused(
+        "pose-node",
+        &["infer", "--image", photo, "--intrinsics", "600,600,900,240"],
+        &[],
+        "outside the 640x480 image",
+    );
+    refused(
+        "pose-node",
+        &["infer", "--image", photo, "--intrinsics", "1e30,1e30,320,240"],
+        &[],
+        "not a lens's focal length",
+    );
+    refused(
+        "pose-node",
+        &["infer", "--image", photo, "--depth-scale", "-0.001"],
+        &[],
+        "--depth-scale must be",
+    );
+    // an image that declares 20000 x 20000 pixels is refused before it is decoded
+    let dir = scratch("bad_images");
+    let bomb = dir.join("bomb.png");
+    let mut png = b"\x89PNG\r\n\x1a\n\x00\x00\x00\x0dIHDR".to_vec();
+    png.extend_from_slice(&20000u32.to_be_bytes());
+    png.extend_from_slice(&20000u32.to_be_bytes());
+    png.extend_from_slice(&[1, 0, 0, 0, 0, 0, 0, 0, 0]);
+    png.resize(1 << 20, 0);
+    std::fs::write(&bomb, png).unwrap();
+    refused(
+        "pose-node",
+        &["infer", "--image", bomb.to_str().unwrap()],
+        &[],
+        "20000x20000: larger than 4096x4096",
+    );
+}
+
+#[test]
+fn a_stage_that_keeps_dying_is_restarted_with_backoff_then_left_down_with_its_error() {
+    let dir = scratch("dying_stage");
+    let config = dir.join("teleop.toml");
+    std::fs::write(
+        &config,
+        "[camera]\nsource = \"v4l2\"\ndevice = \"/dev/video97\"\n[supervisor]\ndomain = \"test_dying\"\nrestart_delay_s = 0.1\nmax_failures = 3\nstatus_every_s = 0.5\n",
+    )
+    .unwrap();
+    let status = dir.join("status.jsonl");
+    let mut run = Teleop::start(&[
+        "run",
+        "--config",
+        config.to_str().unwrap(),
+        "--status-jsonl",
+        status.to_str().unwrap(),
+        "--seconds",
+        "12",
+    ]);
+    let line = run
+        .wait_for(
+            "failed 3 times in a row and is left down",
+            Duration::from_secs(15),
+        )
+        .unwrap_or_else(|| panic!("the dying camera was not given up on: {:?}", run.seen));
+    assert!(
+        line.contains("no camera at /dev/video97"),
+        "the last error is shown: {line}"
+    );
+    let restarts: Vec<&String> = run
+        .seen
+        .iter()
+        .filter(|l| l.contains("camera-node restarted"))
+        .collect();
+    assert_eq!(restarts.len(), 3, "{:?}", run.seen);
+    let code = run.child.wait().unwrap();
+    assert!(code.success());
+    let last: serde_json::Value =
+        serde_json::from_str(std::fs::read_to_string(&status).unwrap().lines().last().unwrap()).unwrap();
+    assert_eq!(last["stages"]["camera"]["health"], "down", "{last}");
+    assert!(
+        last["stages"]["camera"]["last_error"]
+            .as_str()
+            .unwrap()
+            .contains("no camera at /dev/video97"),
+        "{last}"
+    );
+    assert_eq!(last["stages"]["pose"]["health"], "running", "{last}");
+}
+
+#[test]
+fn the_domain_comes_from_rgbd_teleop_domain_and_a_second_supervisor_is_refused() {
+    let mut first = Teleop::start_with_env(
+        &["run", "--seconds", "30"],
+        &[("RGBD_TELEOP_DOMAIN", "test_env_domain")],
+    );
+    let started = first
+        .wait_for("pipeline started", Duration::from_secs(15))
+        .unwrap_or_else(|| panic!("the first supervisor starts: {:?}", first.seen));
+    assert!(started.contains("domain test_env_domain"), "{started}");
+    refused(
+        "teleop",
+        &["run", "--seconds", "5"],
+        &[("RGBD_TELEOP_DOMAIN", "test_env_domain")],
+        &format!(
+            "another supervisor (pid {}) is running the pipeline on domain `test_env_domain`",
+            first.child.id()
+        ),
+    );
+}

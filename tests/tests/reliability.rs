@@ -1,0 +1,311 @@
+//! Restarting anything without a jump or a lie, and dying with the supervisor. Under
+//! `teleop run` with a calibration, each stage is killed with SIGKILL in turn: the arm applies
+//! commands at the camera rate again within 2 s each time, the status stays right across the
+//! restart, and the recorded end effector never moves faster than it did before any kill. Then
+//! the supervisor itself is killed with SIGKILL: no stage survives it, and a new run on the same
+//! domain starts cleanly.
+
+use camera_node::synthetic::script::Script;
+use rustix::process::Signal;
+use shared_types::arm::ArmStates;
+use shared_types::transport::{StreamSubscriber, TeleopNode};
+use shared_types::Stage;
+use std::path::Path;
+use std::process::Command;
+use std::time::{Duration, Instant};
+use system_tests::{alive, binary, kill, pid_in, scratch, Teleop};
+
+/// A calibration of the scripted operator from its strokes' ground truth.
+fn calibration(dir: &Path) -> std::path::PathBuf {
+    let script = Script::new();
+    let strokes: Vec<Vec<[f64; 3]>> = script
+        .strokes
+        .iter()
+        .map(|s| {
+            (0..60)
+                .map(|i| {
+                    let f = i as f64 / 59.0;
+                    std::array::from_fn(|k| s.from[k] + (s.to[k] - s.from[k]) * f)
+                })
+                .collect()
+        })
+        .collect();
+    let samples = dir.join("strokes.json");
+    std::fs::write(
+        &samples,
+        serde_json::json!({ "x": strokes[0], "y": strokes[1], "z": strokes[2] }).to_string(),
+    )
+    .unwrap();
+    let cal = dir.join("calibration.json");
+    let out = Command::new(binary("correspondence-node"))
+        .args(["calibrate", "--samples"])
+        .arg(&samples)
+        .arg("--out")
+        .arg(&cal)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    cal
+}
+
+/// Follows the arm's applied-command counter across arm restarts (a new arm counts from 0), on
+/// a thread of its own so that every state is seen when it is published.
+struct Applied {
+    /// (CLOCK_MONOTONIC ns when seen, total applied so far)
+    history: std::sync::Arc<std::sync::Mutex<Vec<(u64, u64)>>>,
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+}
+
+impl Applied {
+    fn watch(domain: &'static str) -> Self {
+        let history = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let (h, s) = (history.clone(), stop.clone());
+        std::thread::spawn(move || {
+            let node = TeleopNode::in_domain("test-observer", domain).unwrap();
+            let sub = StreamSubscriber::<ArmStates>::with_buffer(&node, 64).unwrap();
+            let (mut last, mut total) = (None, 0u64);
+            while !s.load(std::sync::atomic::Ordering::Relaxed) {
+                if let Ok(Some(st)) = sub.wait_latest(Duration::from_millis(20)) {
+                    let now = st.counts.applied;
+                    total += match last {
+                        Some(l) if now >= l => now - l,
+                        Some(_) => now,
+                        None => 0,
+                    };
+                    last = Some(now);
+                    h.lock()
+                        .unwrap()
+                        .push((shared_types::time::monotonic_ns(), total));
+                }
+            }
+        });
+        Self { history, stop }
+    }
+
+    /// The first applied command after `since_ns` from which at least 12 commands are applied
+    /// within 0.5 s (24 Hz: the camera's 30 Hz with a margin), waiting up to `timeout`.
+    fn recovered_after(&self, since_ns: u64, timeout: Duration) -> Option<Duration> {
+        let deadline = Instant::now() + timeout + Duration::from_millis(700);
+        while Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(50));
+            let history = self.history.lock().unwrap();
+            let after: Vec<(u64, u64)> = history.iter().copied().filter(|(t, _)| *t >= since_ns).collect();
+            let Some(&(_, base)) = after.first() else { continue };
+            // the first moment the count rises after the kill, then 12 more within 0.5 s
+            for (i, &(t0, n0)) in after.iter().enumerate() {
+                if n0 <= base {
+                    continue;
+                }
+                let burst = after[i..]
+                    .iter()
+                    .take_while(|(t, _)| t - t0 <= 500_000_000)
+                    .last();
+                if burst.is_some_and(|&(_, n1)| n1 - n0 >= 12) {
+                    return Some(Duration::from_nanos(t0 - since_ns));
+                }
+            }
+        }
+        None
+    }
+}
+
+impl Drop for Applied {
+    fn drop(&mut self) {
+        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    }
+}
+
+/// The end effector's speeds from a recording's /robot/state, as (log time, m/s): its
+/// displacement over 100 ms of the controller's clock (a jump shows at any window; a window
+/// much shorter than a camera frame measures the pose noise, not the motion), within one arm
+/// session (the controller's clock increasing).
+fn ee_speeds(recording: &Path) -> Vec<(u64, f64)> {
+    const WINDOW_NS: u64 = 100_000_000;
+    let mut reader = recording::RecordingReader::open(recording).unwrap();
+    let mut session: Vec<(u64, [f64; 3])> = Vec::new();
+    let mut out = Vec::new();
+    while let Some(msg) = reader.next_message().unwrap() {
+        if &*msg.topic != recording::topics::ROBOT_STATE {
+            continue;
+        }
+        let v: serde_json::Value = serde_json::from_slice(&msg.data).unwrap();
+        let t = v["controller_time_ns"].as_u64().unwrap();
+        let p: Vec<f64> = v["arms"][0]["ee_pos_m"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect();
+        let p = [p[0], p[1], p[2]];
+        if session.last().is_some_and(|(t0, _)| t <= *t0) {
+            session.clear(); // a new arm session
+        }
+        session.push((t, p));
+        let Some(&(t0, p0)) = session.iter().rev().find(|(ti, _)| t - ti >= WINDOW_NS) else {
+            continue;
+        };
+        let d = ((p[0] - p0[0]).powi(2) + (p[1] - p0[1]).powi(2) + (p[2] - p0[2]).powi(2)).sqrt();
+        out.push((msg.log_time_ns, d / ((t - t0) as f64 / 1e9)));
+        if session.len() > 64 {
+            session.drain(..32);
+        }
+    }
+    out
+}
+
+#[test]
+fn every_stage_restarts_without_a_jump_and_nothing_survives_the_supervisor() {
+    let domain = "test_reliability";
+    let dir = scratch("reliability");
+    let cal = calibration(&dir);
+    let config = dir.join("teleop.toml");
+    std::fs::write(
+        &config,
+        format!("[supervisor]\ndomain = \"{domain}\"\nrestart_delay_s = 0.2\nstatus_every_s = 0.5\n"),
+    )
+    .unwrap();
+    let status = dir.join("status.jsonl");
+    let rec = dir.join("run.mcap");
+    let applied = Applied::watch(domain);
+    let mut run = Teleop::start(&[
+        "run",
+        "--config",
+        config.to_str().unwrap(),
+        "--calibration",
+        cal.to_str().unwrap(),
+        "--status-jsonl",
+        status.to_str().unwrap(),
+        "--record",
+        rec.to_str().unwrap(),
+        "--seconds",
+        "120",
+    ]);
+    let mut pids = [
+        ("camera-node", 0u32),
+        ("pose-node", 0),
+        ("correspondence-node", 0),
+        ("arm-bridge", 0),
+    ];
+    for (program, pid) in &mut pids {
+        *pid = run.pid(program);
+    }
+    // A full pass of the task before anything is killed: the arm's normal motion.
+    let start = shared_types::time::monotonic_ns();
+    assert!(
+        applied.recovered_after(start, Duration::from_secs(20)).is_some(),
+        "the pipeline runs: {:?}",
+        run.seen
+    );
+    std::thread::sleep(Duration::from_secs(14));
+    let first_kill_ns = shared_types::time::monotonic_ns();
+    for (i, stage) in Stage::ALL.iter().enumerate() {
+        let (program, pid) = pids[i];
+        let from = run.seen.len();
+        run.drain();
+        kill(pid, Signal::KILL);
+        let killed = shared_types::time::monotonic_ns();
+        let line = run
+            .wait_for_after(from, &format!("{program} restarted"), Duration::from_secs(5))
+            .unwrap_or_else(|| panic!("{program} was not restarted: {:?}", &run.seen[from..]));
+        pids[i].1 = pid_in(&line);
+        let back = applied
+            .recovered_after(killed, Duration::from_secs(2))
+            .unwrap_or_else(|| {
+                panic!("after killing {stage}, the arm did not apply commands at the camera rate within 2 s")
+            });
+        eprintln!(
+            "{stage}: commands applied at the camera rate again {:.2} s after the kill",
+            back.as_secs_f64()
+        );
+        assert!(back <= Duration::from_secs(2), "{stage}: {back:?}");
+        std::thread::sleep(Duration::from_secs(3));
+    }
+    // The status, period by period, across the restarts.
+    run.drain();
+    let lines: Vec<serde_json::Value> = std::fs::read_to_string(&status)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let last = lines.last().expect("status lines");
+    for stage in Stage::ALL {
+        assert_eq!(last["stages"][stage.name()]["restarts"], 1, "{stage}: {last}");
+        assert_eq!(last["stages"][stage.name()]["alive"], true, "{stage}: {last}");
+    }
+    assert!(
+        last["stages"]["camera"]["rate_hz"].as_f64().unwrap() > 20.0,
+        "{last}"
+    );
+    assert!(last["arm_applied_hz"].as_f64().unwrap() > 20.0, "{last}");
+    assert!(
+        last["end_to_end_ms"]["p50"].as_f64().is_some(),
+        "latency is measured after a camera restart: {last}"
+    );
+    assert_eq!(last["arm_rejected_hz"], 0.0, "{last}");
+
+    // The supervisor dies: so does every stage, and the domain is free again.
+    run.signal(Signal::KILL);
+    let _ = run.child.wait();
+    let gone = Instant::now();
+    while pids.iter().any(|(_, p)| alive(*p)) && gone.elapsed() < Duration::from_secs(5) {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    for (program, pid) in pids {
+        assert!(!alive(pid), "{program} (pid {pid}) survived its supervisor");
+    }
+    eprintln!(
+        "every stage stopped {:.2} s after the supervisor was killed",
+        gone.elapsed().as_secs_f64()
+    );
+    let mut again = Teleop::start(&[
+        "run",
+        "--config",
+        config.to_str().unwrap(),
+        "--calibration",
+        cal.to_str().unwrap(),
+        "--seconds",
+        "6",
+    ]);
+    let restarted = shared_types::time::monotonic_ns();
+    assert!(
+        applied
+            .recovered_after(restarted, Duration::from_secs(8))
+            .is_some(),
+        "a new run on the same domain drives the arm: {:?}",
+        again.seen
+    );
+    let status = again.child.wait().unwrap();
+    again.drain();
+    assert!(status.success(), "{:?}", again.seen);
+    assert!(
+        again.seen.iter().any(|l| l.contains("all stages stopped")),
+        "{:?}",
+        again.seen
+    );
+
+    // The recording (cut short by the killed supervisor): never faster than before the kills.
+    // The task's own speed varies by some 20% from pass to pass (pose noise, where in the
+    // task each restart lands); a jump is several times faster (the old correspondence restart
+    // stepped at 356 mm/s against a normal 86 mm/s).
+    let speeds = ee_speeds(&rec);
+    let before: f64 = speeds
+        .iter()
+        .filter(|(t, _)| *t < first_kill_ns)
+        .map(|(_, v)| *v)
+        .fold(0.0, f64::max);
+    let after: f64 = speeds
+        .iter()
+        .filter(|(t, _)| *t >= first_kill_ns)
+        .map(|(_, v)| *v)
+        .fold(0.0, f64::max);
+    eprintln!(
+        "end-effector peak speed: {:.3} m/s before the kills, {:.3} m/s after",
+        before, after
+    );
+    assert!(before > 0.02, "the arm moved before the kills: {before} m/s");
+    assert!(
+        after <= before * 1.25 + 0.005,
+        "a restart made the arm move faster ({after:.3} m/s) than it normally does ({before:.3} m/s)"
+    );
+}
