@@ -131,3 +131,42 @@ fn truncated_and_corrupt_recordings_are_refused_cleanly() {
         Err(SourceError::Open { .. })
     ));
 }
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig { cases: 48, ..Default::default() })]
+
+    /// Fuzzing the bag reader with mutations of the real librealsense recording: whatever the
+    /// damage, it returns frames or a clear error, never a panic.
+    #[test]
+    fn a_mutated_librealsense_recording_never_panics_the_reader(
+        flips in proptest::collection::vec((0.0f64..1.0, proptest::prelude::any::<u8>()), 1..24),
+        cut in proptest::option::of(0.0f64..1.0),
+    ) {
+        let (path, _) = recording();
+        let mut bytes = std::fs::read(&path).unwrap();
+        for (at, x) in &flips {
+            let i = ((*at * bytes.len() as f64) as usize).min(bytes.len() - 1);
+            bytes[i] ^= x | 1;
+        }
+        if let Some(c) = cut {
+            bytes.truncate((c * bytes.len() as f64) as usize);
+        }
+        let p = std::env::temp_dir().join(format!("fuzz_bag_{}.bag", std::process::id()));
+        std::fs::write(&p, &bytes).unwrap();
+        let result = std::panic::catch_unwind(|| -> Result<usize, SourceError> {
+            let mut bag = RealSenseBag::open(&p)?;
+            let f = bag.format();
+            let (mut c, mut d) = (vec![0u8; f.color_bytes()], vec![0u16; f.pixels()]);
+            let mut n = 0;
+            while bag.next_frame(&mut c, f.has_depth.then_some(&mut d[..]))?.is_some() {
+                n += 1;
+            }
+            Ok(n)
+        });
+        match result {
+            Ok(Ok(_)) => {}
+            Ok(Err(e)) => proptest::prop_assert!(!e.to_string().is_empty()),
+            Err(_) => proptest::prop_assert!(false, "the bag reader panicked on {flips:?} cut {cut:?}"),
+        }
+    }
+}

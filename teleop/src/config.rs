@@ -295,6 +295,35 @@ mod tests {
         assert!(err.contains("stereo"), "{err}");
     }
 
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig { cases: 256, ..Default::default() })]
+
+        /// The configuration reader takes any mutation of the documented configuration: a
+        /// configuration that validates, or a clear error; never a panic.
+        #[test]
+        fn any_mutation_of_the_readme_config_is_read_or_refused(
+            edits in proptest::collection::vec((0.0f64..1.0, proptest::prelude::any::<char>()), 1..6),
+        ) {
+            let readme = include_str!("../README.md");
+            let start = readme.find("```toml\n").unwrap() + 8;
+            let end = start + readme[start..].find("```").unwrap();
+            let mut text: Vec<char> = readme[start..end].chars().collect();
+            for (at, c) in &edits {
+                let i = ((*at * text.len() as f64) as usize).min(text.len() - 1);
+                text[i] = *c;
+            }
+            let text: String = text.into_iter().collect();
+            let outcome = std::panic::catch_unwind(|| {
+                toml::from_str::<TeleopConfig>(&text).map_err(|e| e.to_string()).and_then(|c| c.validate().map_err(|e| e.to_string()))
+            });
+            match outcome {
+                Ok(Ok(())) => {}
+                Ok(Err(e)) => proptest::prop_assert!(!e.is_empty()),
+                Err(_) => proptest::prop_assert!(false, "the config reader panicked on {text:?}"),
+            }
+        }
+    }
+
     #[test]
     fn numbers_that_cannot_work_are_refused_before_anything_starts() {
         for (toml, key) in [
