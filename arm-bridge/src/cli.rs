@@ -4,6 +4,7 @@
 use crate::demos;
 use crate::gate::GateConfig;
 use crate::joint_controller::ControllerConfig;
+use crate::sim::render::RenderConfig;
 use crate::sim::scene::SceneKind;
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
@@ -68,6 +69,20 @@ pub enum Command {
         /// of the ready pose: where the task begins.
         #[arg(long, allow_hyphen_values = true, value_parser = parse_point, conflicts_with = "restore")]
         start_ee: Option<Vector3<f64>>,
+        /// Render the wrist and tripod cameras and publish them
+        /// (rgbd-teleop/robot/{wrist,tripod}/frames).
+        #[arg(long)]
+        render: bool,
+        /// Size of the rendered images, WxH.
+        #[arg(long, default_value = "320x240", value_parser = shared_types::cli::parse_size)]
+        render_size: (u32, u32),
+        /// Frames per second of each rendered camera.
+        #[arg(long, default_value_t = 12.0, allow_hyphen_values = true)]
+        render_rate: f64,
+        /// Triangles per mesh, at most, in the rendered copy of the scene (0: gym-xarm's full
+        /// meshes, ~40 ms a frame on the CPU).
+        #[arg(long, default_value_t = crate::sim::render::RENDER_MAX_FACES)]
+        render_mesh_faces: usize,
         /// Stop after this many seconds.
         #[arg(long, allow_hyphen_values = true)]
         seconds: Option<f64>,
@@ -151,6 +166,10 @@ pub fn run(cli: Cli) -> Result<()> {
             latency,
             restore,
             start_ee,
+            render,
+            render_size,
+            render_rate,
+            render_mesh_faces,
             seconds,
         } => {
             if !(latency >= 0.0 && latency.is_finite() && latency <= 10.0) {
@@ -195,23 +214,53 @@ pub fn run(cli: Cli) -> Result<()> {
                     miss * 1e3
                 );
             }
+            if render {
+                let config = RenderConfig {
+                    width: render_size.0,
+                    height: render_size.1,
+                    rate_hz: render_rate,
+                    mesh_faces: render_mesh_faces,
+                };
+                config
+                    .validate()
+                    .map_err(|e| anyhow::anyhow!("--render-size/--render-rate: {e}"))?;
+                bridge.backend.render_cameras(config);
+            }
             let node = shared_types::transport::TeleopNode::new("arm-bridge")?;
             crate::node::run(&node, &mut bridge, seconds)?;
         }
         Command::Bench { periods, json } => {
             let rows = crate::bench::period_cost(periods.max(1))?;
             println!(
-                "{:<12} {:>10} {:>14} {:>12} {:>10}",
+                "{:<30} {:>10} {:>14} {:>12} {:>10}",
                 "scene", "period ms", "cost mean ms", "cost p99 ms", "realtime"
             );
             for r in &rows {
                 println!(
-                    "{:<12} {:>10.1} {:>14.3} {:>12.3} {:>9.1}x",
+                    "{:<30} {:>10.1} {:>14.3} {:>12.3} {:>9.1}x",
                     r.scene, r.control_period_ms, r.cost_per_period_ms, r.cost_p99_ms, r.realtime_factor
                 );
             }
+            let render = crate::bench::render_cost(5.0)?;
+            println!("\none arm paced at its control rate for 5 s, two cameras at 320x240, 12 Hz:");
+            println!(
+                "{:<26} {:>13} {:>13} {:>11} {:>16} {:>11}",
+                "cameras", "period p50 ms", "period p99 ms", "rendered/s", "CPU ms/snapshot", "render CPU"
+            );
+            for r in &render {
+                println!(
+                    "{:<26} {:>13.3} {:>13.3} {:>11.1} {:>16.1} {:>10.0}%",
+                    r.cameras,
+                    r.cost_p50_ms,
+                    r.cost_p99_ms,
+                    r.rendered_hz,
+                    r.cpu_ms_per_snapshot,
+                    r.render_cpu_percent
+                );
+            }
             if let Some(path) = json {
-                std::fs::write(&path, serde_json::to_string_pretty(&rows)? + "\n")?;
+                let v = serde_json::json!({ "period_cost": rows, "render_cost": render });
+                std::fs::write(&path, serde_json::to_string_pretty(&v)? + "\n")?;
             }
         }
     }

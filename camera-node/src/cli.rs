@@ -56,21 +56,26 @@ pub struct Cli {
     #[arg(long, default_value = "0")]
     device: String,
     /// Webcam frame size WxH.
-    #[arg(long, default_value = "640x480", value_parser = parse_size)]
+    #[arg(long, default_value = "640x480", value_parser = shared_types::cli::parse_size)]
     size: (u32, u32),
+    /// Which frame stream to publish: the operator camera (the pipeline's input) or a
+    /// robot-space camera the console shows (a real arm's wrist or tripod camera).
+    #[arg(long, value_enum, default_value_t = Stream::Operator)]
+    stream: Stream,
     /// Seconds between log lines.
     #[arg(long, default_value_t = 5.0, allow_negative_numbers = true)]
     log_every: f64,
 }
 
-fn parse_size(s: &str) -> Result<(u32, u32), String> {
-    let (w, h) = s
-        .split_once('x')
-        .ok_or_else(|| format!("expected WIDTHxHEIGHT, got {s}"))?;
-    Ok((
-        w.parse().map_err(|e| format!("{e}"))?,
-        h.parse().map_err(|e| format!("{e}"))?,
-    ))
+/// A frame stream.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum Stream {
+    /// rgbd-teleop/camera/frames: the operator camera.
+    Operator,
+    /// rgbd-teleop/robot/wrist/frames: the camera on the robot's wrist.
+    Wrist,
+    /// rgbd-teleop/robot/tripod/frames: the camera over the workspace.
+    Tripod,
 }
 
 /// Runs the subcommand `cli` names.
@@ -114,6 +119,11 @@ pub fn run(cli: Cli) -> Result<()> {
             max_frames: cli.frames,
             log_every_s: cli.log_every.max(0.5),
             mirrored: cli.mirrored,
+            service: match cli.stream {
+                Stream::Operator => shared_types::transport::services::FRAMES,
+                Stream::Wrist => shared_types::transport::services::ROBOT_WRIST_FRAMES,
+                Stream::Tripod => shared_types::transport::services::ROBOT_TRIPOD_FRAMES,
+            },
         },
     )?;
     Ok(())

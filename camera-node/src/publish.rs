@@ -25,6 +25,8 @@ pub struct PublishOptions {
     pub log_every_s: f64,
     /// Mark the frames mirrored (a selfie-view camera), whatever the source says.
     pub mirrored: bool,
+    /// The frame stream to publish on (`services::FRAMES` for the operator camera).
+    pub service: &'static str,
 }
 
 /// What the scripted operator's frame says, as its stream message.
@@ -64,8 +66,8 @@ impl FeedbackPorts {
 
 /// Publishes until the source ends (without `looping`), `max_frames`, or SIGINT/SIGTERM.
 pub fn run(node: &TeleopNode, source: &mut dyn FrameSource, opts: PublishOptions) -> anyhow::Result<u64> {
-    let mut publisher =
-        FramePublisher::new(node, source.format())?.with_mirrored(opts.mirrored || source.mirrored());
+    let mut publisher = FramePublisher::on(node, opts.service, source.format())?
+        .with_mirrored(opts.mirrored || source.mirrored());
     let operator = StreamPublisher::<OperatorStatus>::new(node)?;
     let feedback = if source.wants_feedback() {
         Some(FeedbackPorts {

@@ -4,6 +4,20 @@
 
 use std::fmt::Display;
 
+/// Parses an image size given on a command line as `WIDTHxHEIGHT` (e.g. `640x480`); a value
+/// parser for clap.
+pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
+    let (w, h) = s
+        .split_once('x')
+        .ok_or_else(|| format!("expected WIDTHxHEIGHT (e.g. 640x480), got {s:?}"))?;
+    let dim = |v: &str| match v.parse::<u32>() {
+        Ok(0) => Err(format!("{s:?}: a size of 0 has no pixels")),
+        Ok(n) => Ok(n),
+        Err(e) => Err(format!("{s:?}: {v:?} is not a number of pixels ({e})")),
+    };
+    Ok((dim(w)?, dim(h)?))
+}
+
 /// Sets up logging, ties the process to its supervisor (when it has one), runs `run`, and exits
 /// 1 with the error chain if it fails.
 pub fn run_main<E: Display>(name: &str, default_filter: &str, run: impl FnOnce() -> Result<(), E>) {

@@ -162,6 +162,9 @@ impl FrameFormat {
 pub const FLAG_HAS_DEPTH: u32 = 1;
 /// Flag bit: the colour image is mirrored left-right (a selfie view), as some webcams deliver it.
 pub const FLAG_MIRRORED: u32 = 2;
+/// Flag bit: [`FrameHeader::base_from_camera`] holds the camera's pose in arm 0's base frame
+/// (robot-space cameras).
+pub const FLAG_POSE_KNOWN: u32 = 4;
 
 /// The typed header of a frame sample (an iceoryx2 user header).
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
@@ -189,10 +192,13 @@ pub struct FrameHeader {
     pub intrinsics: Intrinsics,
     /// Metres per depth unit (0.001 for a RealSense in its default mode); 0 without depth.
     pub depth_scale_m: f64,
-    /// [`FLAG_HAS_DEPTH`], [`FLAG_MIRRORED`].
+    /// [`FLAG_HAS_DEPTH`], [`FLAG_MIRRORED`], [`FLAG_POSE_KNOWN`].
     pub flags: u32,
     /// Reserved, 0.
     pub reserved: u32,
+    /// With [`FLAG_POSE_KNOWN`]: the optical frame's pose (x right, y down, z forward) in arm 0's
+    /// base frame, [x, y, z (metres), qw, qx, qy, qz].
+    pub base_from_camera: [f64; 7],
 }
 
 impl FrameHeader {
@@ -208,6 +214,13 @@ impl FrameHeader {
     /// Whether the colour image is mirrored left-right.
     pub fn mirrored(&self) -> bool {
         self.flags & FLAG_MIRRORED != 0
+    }
+
+    /// The camera's pose in arm 0's base frame, when known: ([x, y, z], [qw, qx, qy, qz]).
+    pub fn camera_pose(&self) -> Option<([f64; 3], [f64; 4])> {
+        let p = self.base_from_camera;
+        (self.flags & FLAG_POSE_KNOWN != 0 && p.iter().all(|v| v.is_finite()))
+            .then_some(([p[0], p[1], p[2]], [p[3], p[4], p[5], p[6]]))
     }
 
     /// The frame's identity.

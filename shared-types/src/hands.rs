@@ -51,6 +51,31 @@ pub fn keypoint_distance_in_hand_sizes<T: Copy + Into<f64>>(
     (size > 1.0 && d.is_finite()).then(|| d / size)
 }
 
+/// The bones of the fingers, as pairs of MediaPipe keypoints (wrist to each finger's base,
+/// then along the finger): what a drawing of the hand joins, the pieces a gesture bends.
+pub const FINGER_BONES: [(usize, usize); 20] = [
+    (0, 1),
+    (1, 2),
+    (2, 3),
+    (3, 4),
+    (0, 5),
+    (5, 6),
+    (6, 7),
+    (7, 8),
+    (5, 9),
+    (9, 10),
+    (10, 11),
+    (11, 12),
+    (9, 13),
+    (13, 14),
+    (14, 15),
+    (15, 16),
+    (13, 17),
+    (17, 18),
+    (18, 19),
+    (19, 20),
+];
+
 /// The palm segments whose lengths measure the hand: wrist to each MCP, and index MCP to pinky MCP.
 pub const PALM_SEGMENTS: [(usize, usize); 5] = [
     (kp::WRIST, kp::INDEX_MCP),

@@ -4,7 +4,9 @@
 //! commands (interpolation, inverse kinematics, speed and acceleration limits), then the physics
 //! runs its fixed steps with the PD torques and the gripper motors.
 
+pub mod decimate;
 pub mod model;
+pub mod render;
 pub mod scene;
 
 use crate::backend::{ArmBackend, BackendError, BackendState};
@@ -23,6 +25,7 @@ pub struct SimArm {
     pub controllers: Vec<JointController>,
     gripper: Vec<f64>,
     steps_per_control: usize,
+    renderer: Option<render::Renderer>,
 }
 
 impl SimArm {
@@ -41,7 +44,30 @@ impl SimArm {
             sim,
             controllers,
             steps_per_control: steps,
+            renderer: None,
         })
+    }
+
+    /// Snapshots the cameras rendered so far (0 without rendering).
+    pub fn frames_rendered(&self) -> u64 {
+        self.renderer.as_ref().map_or(0, |r| r.rendered())
+    }
+
+    /// CPU time spent rendering so far, seconds (0 without rendering).
+    pub fn render_cpu_s(&self) -> f64 {
+        self.renderer.as_ref().map_or(0.0, |r| r.cpu_s())
+    }
+
+    /// Renders the wrist and tripod cameras on a thread of their own and publishes them.
+    pub fn render_cameras(&mut self, config: render::RenderConfig) {
+        let placement = &self.sim.arms[0].placement;
+        let base = render::BaseFrame {
+            position: placement.base,
+            yaw: placement.yaw_deg.to_radians(),
+        };
+        let cameras = render::cameras(&placement.prefix);
+        render::limit_rasteriser_threads();
+        self.renderer = Some(render::Renderer::spawn(self.sim.kind, cameras, base, config));
     }
 
     /// Puts arm `arm`'s end effector at `position` (base frame, gripper down) before anything
@@ -156,6 +182,10 @@ impl ArmBackend for SimArm {
                 .map(|(a, c)| c.torques(&self.sim.q(a), &self.sim.qd(a), &self.sim.bias(a)))
                 .collect();
             self.sim.step(&torques, &self.gripper);
+        }
+        // 3. The robot-space cameras, now and then, off this thread.
+        if let Some(r) = &mut self.renderer {
+            r.offer(self.sim.data.qpos());
         }
         Ok(())
     }

@@ -66,6 +66,8 @@ pub struct Sim {
     pub arms: Vec<ArmIndex>,
     /// qpos addresses of the task's free objects (the cube first), in the scene's order.
     pub object_qpos: Vec<usize>,
+    /// The scene (a renderer loads its own, coarser copy of it).
+    pub kind: SceneKind,
 }
 
 fn id(model: &MjModel, kind: MjtObjBase, kind_name: &'static str, name: &str) -> Result<usize, SimError> {
@@ -160,6 +162,7 @@ impl Sim {
             scratch,
             arms,
             object_qpos,
+            kind,
         })
     }
 

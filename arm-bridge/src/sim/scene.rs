@@ -3,6 +3,7 @@
 //! controller) and its gripper's own motors; a table with graspable cubes; for two arms, a large
 //! container between them. Contact physics alone decides whether an object is held.
 
+use super::decimate;
 use std::path::{Path, PathBuf};
 
 /// Where an arm stands, and its name prefix in the model.
@@ -67,6 +68,21 @@ fn arm_body(xarm: &str) -> Option<&str> {
     Some(&xarm[start..end])
 }
 
+/// The camera on the wrist, as MJCF inside link7.
+pub const WRIST_CAMERA: &str = r#"<camera name="wrist" pos="0.075 0 0.02" xyaxes="-1 0 0 0 1 0" fovy="80"/>"#;
+
+/// Materials of the floor and table as the cameras see them (physics ignores them).
+const VIEW_MATERIALS: &str = r#"<texture name="view_floor" type="2d" builtin="checker" rgb1="0.33 0.35 0.38" rgb2="0.25 0.27 0.30" width="256" height="256"/>
+<material name="view_floor_mat" texture="view_floor" texrepeat="10 10" specular="0" reflectance="0"/>
+<material name="view_table_mat" specular="0.1" shininess="0.1" reflectance="0" rgba="0.62 0.52 0.41 1"/>"#;
+
+/// `body` with [`WRIST_CAMERA`] inside link7.
+fn with_wrist_camera(body: &str) -> Option<String> {
+    let start = body.find("<body name=\"link7\"")?;
+    let end = start + body[start..].find('>')? + 1;
+    Some(format!("{}\n{WRIST_CAMERA}{}", &body[..end], &body[end..]))
+}
+
 /// Prefixes the names and name references of one arm so two arms can share a model.
 fn prefixed(body: &str, prefix: &str) -> String {
     if prefix.is_empty() {
@@ -88,8 +104,67 @@ fn read(path: &Path, what: &'static str) -> Result<String, SceneError> {
     })
 }
 
+/// How detailed the meshes of a scene are.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MeshDetail {
+    /// gym-xarm's meshes as they are (the physics).
+    Full,
+    /// Each mesh clustered down to at most this many triangles, inline (the rendered cameras).
+    Coarse {
+        /// Triangles per mesh, at most.
+        max_faces: usize,
+    },
+}
+
+/// The smallest cell the coarse meshes are clustered on, metres.
+const COARSE_MIN_CELL_M: f32 = 0.003;
+
+/// `assets` with every `<mesh name=".." file=".."/>` replaced by its coarse copy, inline.
+fn coarse_meshes(assets: &str, mesh_dir: &Path, max_faces: usize) -> Result<String, SceneError> {
+    let attr = |el: &str, name: &str| {
+        let key = format!("{name}=\"");
+        let a = el.find(&key)? + key.len();
+        Some(el[a..a + el[a..].find('"')?].to_owned())
+    };
+    let mut out = String::with_capacity(assets.len());
+    let mut rest = assets;
+    while let Some(start) = rest.find("<mesh ") {
+        let Some(len) = rest[start..].find("/>") else {
+            break;
+        };
+        let el = &rest[start..start + len + 2];
+        out.push_str(&rest[..start]);
+        match (attr(el, "name"), attr(el, "file")) {
+            (Some(name), Some(file)) if !el.contains("scale=") => {
+                let path = mesh_dir.join(&file);
+                let bytes = std::fs::read(&path).map_err(|e| SceneError::Asset {
+                    path: path.display().to_string(),
+                    what: "mesh",
+                    reason: e.to_string(),
+                })?;
+                let triangles = decimate::parse_binary_stl(&bytes).map_err(|e| SceneError::Asset {
+                    path: path.display().to_string(),
+                    what: "mesh",
+                    reason: e.to_string(),
+                })?;
+                let mesh = decimate::decimate(&triangles, max_faces, COARSE_MIN_CELL_M);
+                out.push_str(&mesh.to_mjcf(&name));
+            }
+            _ => out.push_str(el),
+        }
+        rest = &rest[start + len + 2..];
+    }
+    out.push_str(rest);
+    Ok(out)
+}
+
 /// The MJCF of a scene, as one string (meshes referenced by absolute path).
 pub fn build(kind: SceneKind) -> Result<(String, Vec<ArmPlacement>), SceneError> {
+    build_with(kind, MeshDetail::Full)
+}
+
+/// The MJCF of a scene with meshes of `detail`.
+pub fn build_with(kind: SceneKind, detail: MeshDetail) -> Result<(String, Vec<ArmPlacement>), SceneError> {
     let dir = assets_dir();
     let shared_path = dir.join("shared.xml");
     let xarm_path = dir.join("xarm.xml");
@@ -105,6 +180,25 @@ pub fn build(kind: SceneKind) -> Result<(String, Vec<ArmPlacement>), SceneError>
     let defaults =
         between(&shared, "<default>", "</default>").ok_or_else(|| asset_err(&shared_path, "shared.xml"))?;
     let body = arm_body(&xarm).ok_or_else(|| asset_err(&xarm_path, "xarm.xml"))?;
+    let mesh_dir = dir.join("mesh");
+    let assets = match detail {
+        MeshDetail::Full => assets.to_owned(),
+        MeshDetail::Coarse { max_faces } => coarse_meshes(assets, &mesh_dir, max_faces)?,
+    };
+    // gym-xarm's skybox is black and its table pure white: the rendered views need a sky to
+    // tell the arm from, and a table that a wrist camera looking down does not saturate on.
+    let assets = format!(
+        "{}\n{VIEW_MATERIALS}",
+        assets.replacen(
+            r#"builtin="gradient" rgb1="0.0 0.0 0.0" rgb2="0.0 0.0 0.0""#,
+            r#"builtin="gradient" rgb1="0.50 0.55 0.62" rgb2="0.10 0.11 0.13""#,
+            1
+        )
+    );
+    // The wrist camera: on the gripper's side, looking along the fingers at the grasp point
+    // (a camera looks along its -z; link7's +z points out of the gripper).
+    let body = with_wrist_camera(body).ok_or_else(|| asset_err(&xarm_path, "xarm.xml"))?;
+    let body = body.as_str();
     let placements = match kind {
         SceneKind::Single => vec![ArmPlacement {
             prefix: String::new(),
@@ -162,7 +256,7 @@ pub fn build(kind: SceneKind) -> Result<(String, Vec<ArmPlacement>), SceneError>
     let objects = match kind {
         SceneKind::Single => r#"
     <body pos="1.5 0.075 0.3425" name="table0">
-      <geom name="tablegeom0" size="0.3 0.6 0.2" type="box" material="table_mat" friction="1 1 1"/>
+      <geom name="tablegeom0" size="0.3 0.6 0.2" type="box" material="view_table_mat" friction="1 1 1"/>
     </body>
     <body name="cube" pos="1.405 0.3 0.5675">
       <freejoint name="cube_joint"/>
@@ -171,7 +265,7 @@ pub fn build(kind: SceneKind) -> Result<(String, Vec<ArmPlacement>), SceneError>
             .to_owned(),
         SceneKind::Dual => r#"
     <body pos="1.5 0.28 0.3425" name="table0">
-      <geom name="tablegeom0" size="0.35 0.9 0.2" type="box" material="table_mat" friction="1 1 1"/>
+      <geom name="tablegeom0" size="0.35 0.9 0.2" type="box" material="view_table_mat" friction="1 1 1"/>
     </body>
     <body name="container" pos="1.45 0.28 0.5425">
       <geom name="container_bottom" type="box" size="0.25 0.25 0.005" pos="0 0 0.005" material="pedestal_mat"/>
@@ -182,16 +276,21 @@ pub fn build(kind: SceneKind) -> Result<(String, Vec<ArmPlacement>), SceneError>
     </body>"#
             .to_owned(),
     };
-    let mesh_dir = dir.join("mesh");
     let xml = format!(
         r#"<mujoco model="rgbd-teleop {kind:?}">
   <compiler angle="radian" coordinate="local" meshdir="{mesh}"/>
   <option timestep="0.002" integrator="implicitfast" cone="elliptic" impratio="10"/>
   <size nconmax="2000" njmax="1000"/>
+  <visual>
+    <global offwidth="1280" offheight="720"/>
+    <!-- rendered on the CPU (Mesa's llvmpipe): no shadows, no multisampling -->
+    <quality shadowsize="0" offsamples="0"/>
+    <headlight ambient="0.25 0.25 0.25" diffuse="0.35 0.35 0.35" specular="0.1 0.1 0.1"/>
+  </visual>
   <asset>{assets}</asset>
   <default>{defaults}</default>
   <worldbody>
-    <geom name="floor" pos="1.2 0 0" size="5 5 1" type="plane" condim="3" material="floor_mat"/>
+    <geom name="floor" pos="1.2 0 0" size="5 5 1" type="plane" condim="3" material="view_floor_mat"/>
     <light directional="true" pos="0 0 3" dir="0.2 0.2 -0.9" diffuse="0.6 0.6 0.6"/>
     <camera name="tripod" pos="2.4 0.28 1.3" xyaxes="0 1 0 -0.5 0 0.86" fovy="55"/>
     {objects}

@@ -5,7 +5,8 @@
 //! The joint angles are solved by least squares so the tip lands a small gap from the target
 //! tip; intermediate pinch amounts scale the angles.
 
-use super::sprite::{Sprite, BONES};
+use super::sprite::Sprite;
+use shared_types::hands::FINGER_BONES as BONES;
 
 /// A finger chain: base joint, two middle joints, tip (MediaPipe indices).
 pub type Chain = [usize; 4];

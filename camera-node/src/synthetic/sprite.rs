@@ -4,33 +4,8 @@
 use crate::source::SourceError;
 use opencv::core::{Mat, MatTraitConst, MatTraitConstManual, Point, Rect, Scalar, Vector, CV_8UC1};
 use opencv::imgproc;
-use shared_types::hands::hand_size_px;
+use shared_types::hands::{hand_size_px, FINGER_BONES as BONES};
 use std::path::Path;
-
-/// The hand's bones (MediaPipe keypoint pairs): drawn as sure foreground when seeding GrabCut,
-/// and the pieces a gesture moves.
-pub const BONES: [(usize, usize); 20] = [
-    (0, 1),
-    (1, 2),
-    (2, 3),
-    (3, 4),
-    (0, 5),
-    (5, 6),
-    (6, 7),
-    (7, 8),
-    (5, 9),
-    (9, 10),
-    (10, 11),
-    (11, 12),
-    (9, 13),
-    (13, 14),
-    (14, 15),
-    (15, 16),
-    (13, 17),
-    (17, 18),
-    (18, 19),
-    (19, 20),
-];
 
 /// A hand sprite.
 #[derive(Clone, PartialEq)]

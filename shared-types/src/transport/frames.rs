@@ -4,7 +4,9 @@
 //! ([`services::ROBOT_WRIST_FRAMES`], [`services::ROBOT_TRIPOD_FRAMES`]).
 
 use super::{services, Ipc, TeleopNode, TransportError};
-use crate::frame::{FrameFormat, FrameHeader, FrameView, Intrinsics, FLAG_HAS_DEPTH, FLAG_MIRRORED};
+use crate::frame::{
+    FrameFormat, FrameHeader, FrameView, Intrinsics, FLAG_HAS_DEPTH, FLAG_MIRRORED, FLAG_POSE_KNOWN,
+};
 use crate::message::{Stage, StageStamps, MESSAGE_VERSION};
 use crate::time::monotonic_ns;
 use iceoryx2::port::listener::Listener;
@@ -56,6 +58,7 @@ pub struct FramePublisher {
     format: FrameFormat,
     camera_id: u32,
     mirrored: bool,
+    pose: Option<[f64; 7]>,
     epoch: u64,
     sequence: u64,
     service: String,
@@ -91,6 +94,7 @@ impl FramePublisher {
             format,
             camera_id: 0,
             mirrored: false,
+            pose: None,
             epoch: new_epoch(),
             sequence: 0,
             service: service.to_owned(),
@@ -107,6 +111,12 @@ impl FramePublisher {
     pub fn with_mirrored(mut self, mirrored: bool) -> Self {
         self.mirrored = mirrored;
         self
+    }
+
+    /// Sets the camera's pose in arm 0's base frame for the next frames (robot-space cameras):
+    /// [x, y, z, qw, qx, qy, qz] of the optical frame.
+    pub fn set_pose(&mut self, pose: Option<[f64; 7]>) {
+        self.pose = pose;
     }
 
     /// The format this publisher sends.
@@ -190,6 +200,9 @@ impl FramePublisher {
         if self.mirrored {
             flags |= FLAG_MIRRORED;
         }
+        if self.pose.is_some() {
+            flags |= FLAG_POSE_KNOWN;
+        }
         let mut stamps = StageStamps::default();
         stamps.set(Stage::Camera, monotonic_ns());
         *frame.sample.user_header_mut() = FrameHeader {
@@ -205,6 +218,7 @@ impl FramePublisher {
             depth_scale_m: if self.format.has_depth { depth_scale_m } else { 0.0 },
             flags,
             reserved: 0,
+            base_from_camera: self.pose.unwrap_or_default(),
         };
         frame
             .sample
