@@ -117,13 +117,13 @@ pub fn run(
                     let commands = if wizard.is_active() {
                         // The right hand is calibrating: it must not drive the arm.
                         teleop.lose_all();
-                        teleop.hold()
+                        teleop.hold_seeing(&msg)
                     } else if !teleop.knows_arms() {
                         if waiting_reported.is_none_or(|w| w.elapsed() > Duration::from_secs(5)) {
                             tracing::warn!("no arm state yet: holding until the arm says where it is");
                             waiting_reported = Some(Instant::now());
                         }
-                        teleop.hold()
+                        teleop.hold_seeing(&msg)
                     } else {
                         let step = teleop.step(&msg, t);
                         for e in teleop.take_events() {

@@ -239,12 +239,26 @@ impl Teleop {
         }
     }
 
-    /// Hold commands for every arm (no calibration yet, calibrating, no fresh poses).
+    /// Hold commands for every arm (no calibration yet, no fresh poses).
     pub fn hold(&self) -> Vec<ArmCommand> {
+        self.hold_inner(None)
+    }
+
+    /// Hold commands for every arm while `poses` come in (calibrating, waiting for the arm):
+    /// each says honestly whether its hand is seen, though it drives nothing.
+    pub fn hold_seeing(&self, poses: &HandPoses) -> Vec<ArmCommand> {
+        self.hold_inner(Some(poses))
+    }
+
+    fn hold_inner(&self, poses: Option<&HandPoses>) -> Vec<ArmCommand> {
         let id = self.frame.as_ref().map_or(0, |f| f.id);
         self.arms
             .iter()
-            .map(|a| a.command(CommandMode::Hold, self.config.frame, false, false, id))
+            .enumerate()
+            .map(|(i, a)| {
+                let seen = poses.is_some_and(|p| wrist(if i == 0 { &p.right } else { &p.left }).is_some());
+                a.command(CommandMode::Hold, self.config.frame, false, seen, id)
+            })
             .collect()
     }
 

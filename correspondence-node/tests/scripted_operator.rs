@@ -267,6 +267,16 @@ fn without_a_calibration_the_arm_is_told_to_hold() {
 }
 
 #[test]
+fn a_hold_while_calibrating_still_says_whether_the_hand_is_seen() {
+    let teleop = Teleop::new(Config::default(), None);
+    let seen = teleop.hold_seeing(&poses(Some(hand([0.0, 0.0, 0.6], 1.0, 1.5)), None));
+    assert_eq!((seen[0].mode, seen[0].tracking), (CommandMode::Hold as u8, 1));
+    let unseen = teleop.hold_seeing(&poses(None, Some(hand([0.0, 0.0, 0.6], 1.0, 1.5))));
+    assert_eq!((unseen[0].mode, unseen[0].tracking), (CommandMode::Hold as u8, 0));
+    assert_eq!(teleop.hold()[0].tracking, 0);
+}
+
+#[test]
 fn in_dual_arm_mode_each_hand_drives_its_own_arm_at_a_fixed_alpha() {
     let mut rng = Rng::new(7);
     let p = Vector3::new(0.0, 0.0, 0.7);
