@@ -57,8 +57,9 @@ pub const ARM0_EE: &str = "arm0_ee";
 /// The Cartesian operator frame.
 pub const OPERATOR_FRAME_ID: &str = "operator_frame";
 
-/// Every topic a full recording (`teleop record`, `teleop demo`) holds, in the README's order.
-pub const TOPICS: [Topic; 11] = [
+/// Every topic a full recording (`teleop record`, `teleop demo`) holds, in the README's order
+/// (the robot cameras' when they are rendered or a camera-node publishes them).
+pub const TOPICS: [Topic; 13] = [
     Topic {
         name: CAMERA_COLOR,
         encoding: Encoding::Foxglove("foxglove.RawImage"),
@@ -113,5 +114,15 @@ pub const TOPICS: [Topic; 11] = [
         name: OPERATOR_FRAME,
         encoding: Encoding::Foxglove("foxglove.FrameTransform"),
         what: "camera -> Cartesian operator frame, per calibration",
+    },
+    Topic {
+        name: ROBOT_WRIST_COLOR,
+        encoding: Encoding::Foxglove("foxglove.RawImage"),
+        what: "the robot's wrist camera, rgb8 (rendered in simulation)",
+    },
+    Topic {
+        name: ROBOT_TRIPOD_COLOR,
+        encoding: Encoding::Foxglove("foxglove.RawImage"),
+        what: "the robot's tripod camera, rgb8 (rendered in simulation)",
     },
 ];

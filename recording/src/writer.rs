@@ -385,10 +385,7 @@ fn topic_encoding(topic: &str) -> Encoding {
         .iter()
         .find(|t| t.name == topic)
         .map(|t| t.encoding)
-        .unwrap_or(match topic {
-            ROBOT_WRIST_COLOR | ROBOT_TRIPOD_COLOR => Encoding::Foxglove("foxglove.RawImage"),
-            _ => Encoding::Json,
-        })
+        .unwrap_or(Encoding::Json)
 }
 
 fn foxglove_schema(name: &str) -> foxglove::Schema {

@@ -3,7 +3,7 @@
 //! the operator frame each time a new calibration comes into use.
 
 use crate::monitor::Trip;
-use recording::topics::LATENCY;
+use recording::topics::{LATENCY, ROBOT_TRIPOD_COLOR, ROBOT_WRIST_COLOR};
 use recording::McapWriter;
 use shared_types::arm::ArmStates;
 use shared_types::calibration::{Calibration, CalibrationStatus};
@@ -11,7 +11,7 @@ use shared_types::command::ArmCommands;
 use shared_types::hands::HandPoses;
 use shared_types::sequence::SequenceTracker;
 use shared_types::time::monotonic_ns;
-use shared_types::transport::{FrameSubscriber, StreamSubscriber, TeleopNode};
+use shared_types::transport::{services, FrameSubscriber, StreamSubscriber, TeleopNode};
 use std::path::{Path, PathBuf};
 
 /// A recorder attached to the streams.
@@ -19,6 +19,7 @@ pub struct Recorder {
     out: McapWriter,
     path: PathBuf,
     frames: FrameSubscriber,
+    robot_views: [(FrameSubscriber, &'static str); 2],
     hands: StreamSubscriber<HandPoses>,
     commands: StreamSubscriber<ArmCommands>,
     states: StreamSubscriber<ArmStates>,
@@ -34,6 +35,16 @@ impl Recorder {
             out: McapWriter::create(path, 0.001)?,
             path: path.to_path_buf(),
             frames: FrameSubscriber::with_buffer(node, 4)?,
+            robot_views: [
+                (
+                    FrameSubscriber::on(node, services::ROBOT_WRIST_FRAMES, 4)?,
+                    ROBOT_WRIST_COLOR,
+                ),
+                (
+                    FrameSubscriber::on(node, services::ROBOT_TRIPOD_FRAMES, 4)?,
+                    ROBOT_TRIPOD_COLOR,
+                ),
+            ],
             hands: StreamSubscriber::with_buffer(node, 64)?,
             commands: StreamSubscriber::with_buffer(node, 64)?,
             states: StreamSubscriber::with_buffer(node, 64)?,
@@ -53,6 +64,13 @@ impl Recorder {
         while let Some(sample) = self.frames.next()? {
             if let Ok(view) = sample.view() {
                 self.out.write_frame(&view, view.header.capture_time_ns)?;
+            }
+        }
+        for (sub, topic) in &self.robot_views {
+            while let Some(sample) = sub.next()? {
+                if let Ok(view) = sample.view() {
+                    self.out.write_color(topic, &view, view.header.capture_time_ns)?;
+                }
             }
         }
         while let Some(h) = valid(&self.hands)? {
