@@ -11,6 +11,8 @@ use shared_types::Stage;
 use std::time::{Duration, Instant};
 
 /// Runs the benchmark; returns the JSON it also prints as a table.
+/// Each variant with the console closed, and the depth variant once more with the console
+/// open (its views drawn and encoded as for a browser watching).
 pub fn run(seconds: f64, rate: f64) -> anyhow::Result<serde_json::Value> {
     anyhow::ensure!(
         seconds > 0.0 && seconds.is_finite(),
@@ -21,26 +23,37 @@ pub fn run(seconds: f64, rate: f64) -> anyhow::Result<serde_json::Value> {
         "--rate must be in (0, 120] Hz, got {rate}"
     );
     let mut results = serde_json::Map::new();
-    for variant in [PoseVariant::Depth, PoseVariant::Mono] {
-        let name = value_name(&variant);
+    for (variant, console_open) in [
+        (PoseVariant::Depth, false),
+        (PoseVariant::Mono, false),
+        (PoseVariant::Depth, true),
+    ] {
+        let name = if console_open {
+            format!("{}+console", value_name(&variant))
+        } else {
+            value_name(&variant)
+        };
+        let console = console_open.then(|| std::net::SocketAddr::from(([127, 0, 0, 1], 0)));
         let mut config = TeleopConfig::default();
         config.pose.variant = variant;
         config.camera.rate_hz = Some(rate);
         config.camera.performance = Performance::Fixed;
-        config.supervisor.domain = format!("bench_{name}");
+        config.supervisor.domain = format!("bench_{}", name.replace('+', "_"));
         config.supervisor.restart = false;
         let dir = crate::run_dir(&format!("bench-{name}"));
-        let mut sup = Supervisor::start(&config, &dir)?;
+        let mut sup = Supervisor::start(&config, &dir, console)?;
         // Warm-up: models load, the first palm detections run.
         let warm = Instant::now();
         while warm.elapsed() < Duration::from_secs(5) {
             sup.step(Duration::from_millis(50))?;
         }
         sup.monitor.reset();
+        // the four stages, then the supervisor itself (its console, when open)
         let sample = |sup: &Supervisor| -> Vec<Option<(f64, f64)>> {
             Stage::ALL
                 .iter()
                 .map(|s| sup.pipeline.pid(*s).and_then(crate::procstat::sample))
+                .chain([crate::procstat::sample(std::process::id())])
                 .collect()
         };
         let cpu0 = sample(&sup);
@@ -48,6 +61,9 @@ pub fn run(seconds: f64, rate: f64) -> anyhow::Result<serde_json::Value> {
         let mut trips: Vec<Trip> = Vec::new();
         let mut seen = 0;
         while t0.elapsed().as_secs_f64() < seconds {
+            if let Some(c) = &sup.console {
+                c.watch();
+            }
             let out = sup.step(Duration::from_millis(50))?;
             anyhow::ensure!(!out.stop, "interrupted");
             for ev in out.events {
@@ -98,10 +114,14 @@ pub fn run(seconds: f64, rate: f64) -> anyhow::Result<serde_json::Value> {
             c.arm_dropped
         );
         let mut procs = serde_json::Map::new();
-        for (i, s) in Stage::ALL.iter().enumerate() {
+        let programs: Vec<String> = Stage::ALL
+            .iter()
+            .map(|s| sup.pipeline.process(*s).program.name.clone())
+            .chain(["teleop".to_owned()])
+            .collect();
+        for (i, program) in programs.into_iter().enumerate() {
             if let (Some((c0, _)), Some((c1, rss))) = (cpu0[i], cpu1[i]) {
                 let cpu = 100.0 * (c1 - c0) / wall;
-                let program = sup.pipeline.process(*s).program.name.clone();
                 println!("{name:<6}   {program:<20} CPU {cpu:>5.1}%  peak RSS {rss:>6.1} MiB");
                 procs.insert(
                     program,

@@ -50,6 +50,10 @@ pub enum Command {
         /// Also record every stream into this MCAP file.
         #[arg(long)]
         record: Option<PathBuf>,
+        /// Serve the console here (`off`: none). Loopback by default; give 0.0.0.0:7070 to
+        /// reach it from another machine (anyone who can reach it can drive the arm).
+        #[arg(long, default_value = "127.0.0.1:7070", value_parser = parse_console)]
+        console: Console,
     },
     /// Ask a running `teleop run` (same domain) to swap the pose node's variant.
     Swap {
@@ -95,6 +99,14 @@ pub enum Command {
         /// Where to write the recording (default: in the run folder).
         #[arg(long)]
         record: Option<PathBuf>,
+        /// Serve the console here (`off`: none). Loopback by default; give 0.0.0.0:7070 to
+        /// reach it from another machine (anyone who can reach it can drive the arm).
+        #[arg(long, default_value = "127.0.0.1:7070", value_parser = parse_console)]
+        console: Console,
+        /// Write a contact sheet (PNG: the operator and tripod views side by side, every few
+        /// seconds of the demo) here.
+        #[arg(long)]
+        video: Option<PathBuf>,
     },
     /// Run the pipeline and record every stream into an MCAP file.
     Record {
@@ -121,6 +133,19 @@ pub enum Command {
         #[arg(long, default_value_t = 30.0, allow_negative_numbers = true)]
         rate: f64,
     },
+}
+
+/// Where to serve the console, or nowhere.
+#[derive(Debug, Clone, Copy)]
+pub struct Console(pub Option<std::net::SocketAddr>);
+
+fn parse_console(s: &str) -> Result<Console, String> {
+    if s == "off" {
+        return Ok(Console(None));
+    }
+    s.parse()
+        .map(|a| Console(Some(a)))
+        .map_err(|e| format!("expected IP:PORT (e.g. 127.0.0.1:7070) or off: {e}"))
 }
 
 fn domain(given: Option<String>) -> String {
@@ -159,6 +184,7 @@ pub fn run(cli: Cli) -> Result<()> {
             seconds,
             status_jsonl,
             record,
+            console,
         } => {
             let mut config = TeleopConfig::load(config.as_deref())?;
             if let Some(p) = pose {
@@ -174,6 +200,7 @@ pub fn run(cli: Cli) -> Result<()> {
                     seconds,
                     record,
                     status_jsonl,
+                    console: console.0,
                 },
             )
         }
@@ -186,16 +213,28 @@ pub fn run(cli: Cli) -> Result<()> {
                     seconds,
                     record: Some(out),
                     status_jsonl: None,
+                    console: None,
                 },
             )
         }
-        Command::Demo { config, record } => {
+        Command::Demo {
+            config,
+            record,
+            console,
+            video,
+        } => {
             let config = TeleopConfig::load(config.as_deref())?;
             let record = record.unwrap_or_else(|| crate::run_dir("demo-recording").with_extension("mcap"));
             if let Some(parent) = record.parent() {
                 std::fs::create_dir_all(parent)?;
             }
-            let summary = crate::demo::run(config, &record, false)?;
+            if let Some(v) = &video {
+                anyhow::ensure!(
+                    v.extension().is_some_and(|e| e == "png"),
+                    "--video writes a contact sheet as PNG (MP4 is not built yet): give a .png path"
+                );
+            }
+            let summary = crate::demo::run(config, &record, false, console.0, video.as_deref())?;
             println!("{}", serde_json::to_string_pretty(&summary)?);
             Ok(())
         }

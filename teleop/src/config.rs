@@ -79,7 +79,7 @@ pub struct CorrespondenceConfig {
 }
 
 /// arm-bridge's settings.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ArmConfig {
     /// Model a slow vendor controller, seconds to reach a pose (0 = responsive).
@@ -87,6 +87,24 @@ pub struct ArmConfig {
     /// Simulation: start with the end effector here (base frame, metres; gripper down)
     /// instead of the ready pose.
     pub start_ee_m: Option<[f64; 3]>,
+    /// Simulation: render the wrist and tripod cameras (for the console and the recording).
+    pub render: bool,
+    /// Their size, [width, height] pixels.
+    pub render_size: [u32; 2],
+    /// Their frame rate, Hz.
+    pub render_rate_hz: f64,
+}
+
+impl Default for ArmConfig {
+    fn default() -> Self {
+        Self {
+            latency_s: 0.0,
+            start_ee_m: None,
+            render: true,
+            render_size: [320, 240],
+            render_rate_hz: 12.0,
+        }
+    }
 }
 
 /// The supervisor's own settings.
@@ -247,6 +265,15 @@ impl TeleopConfig {
                 return Err(value("arm.start_ee_m", p, "a point within 2 m of the base"));
             }
         }
+        let [w, h] = self.arm.render_size;
+        if !((16..=1280).contains(&w) && (16..=720).contains(&h)) {
+            return Err(value(
+                "arm.render_size",
+                self.arm.render_size,
+                "16..1280 x 16..720 pixels",
+            ));
+        }
+        positive("arm.render_rate_hz", self.arm.render_rate_hz, 60.0)?;
         let a = self.arm.latency_s;
         if !(a.is_finite() && (0.0..=10.0).contains(&a)) {
             return Err(value("arm.latency_s", a, "0..10 seconds"));

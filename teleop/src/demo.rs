@@ -68,8 +68,15 @@ pub struct DemoSummary {
     pub phases: Vec<String>,
 }
 
-/// Runs the demo; writes the recording to `record`.
-pub fn run(mut config: TeleopConfig, record: &Path, quiet: bool) -> anyhow::Result<DemoSummary> {
+/// Runs the demo; writes the recording to `record`, serves the console on `console` and
+/// writes a contact sheet to `video`.
+pub fn run(
+    mut config: TeleopConfig,
+    record: &Path,
+    quiet: bool,
+    console: Option<std::net::SocketAddr>,
+    video: Option<&Path>,
+) -> anyhow::Result<DemoSummary> {
     config.camera.source = CameraSource::Synthetic;
     config.camera.file = None;
     config.camera.looping = false;
@@ -84,13 +91,16 @@ pub fn run(mut config: TeleopConfig, record: &Path, quiet: bool) -> anyhow::Resu
         std::fs::write(&path, DEMO_CORRESPONDENCE)?;
         config.correspondence.config = Some(path);
     }
-    let mut sup = Supervisor::start(&config, &dir)?;
+    let mut sup = Supervisor::start(&config, &dir, console)?;
     let hands = StreamSubscriber::<HandPoses>::with_buffer(&sup.node, 64)?;
     let commands = StreamSubscriber::<ArmCommands>::with_buffer(&sup.node, 64)?;
     let operator = StreamSubscriber::<OperatorStatus>::with_buffer(&sup.node, 64)?;
     let wizard_status = StreamSubscriber::<CalibrationStatus>::with_buffer(&sup.node, 16)?;
     let mut wizard = WizardClient::new(&sup.node)?;
     let mut recorder = Recorder::new(&sup.node, record)?;
+    let mut sheet = video
+        .map(|_| crate::contact_sheet::ContactSheet::new(&sup.node))
+        .transpose()?;
     let say = |s: String| {
         if !quiet {
             eprintln!("teleop demo: {s}");
@@ -137,6 +147,9 @@ pub fn run(mut config: TeleopConfig, record: &Path, quiet: bool) -> anyhow::Resu
             run.drive_wizard(&w, &mut wizard, sup.monitor.counts.poses, &say)?;
         }
         run.arm(&sup.monitor);
+        if let Some(s) = &mut sheet {
+            s.poll();
+        }
         anyhow::ensure!(
             start.elapsed() < DEMO_TIMEOUT,
             "the demo did not finish in {} s; see {}",
@@ -152,6 +165,10 @@ pub fn run(mut config: TeleopConfig, record: &Path, quiet: bool) -> anyhow::Resu
     }
     sup.pipeline.shutdown();
     recorder.finish()?;
+    if let (Some(s), Some(path)) = (sheet, video) {
+        s.write(path)?;
+        say(format!("contact sheet written to {}", path.display()));
+    }
     let trips = sup.monitor.trips();
     let lat = |f: &dyn Fn(&crate::monitor::Trip) -> f64| {
         percentiles(&trips, f)

@@ -8,6 +8,8 @@ pub mod bench;
 pub mod calibrate;
 pub mod cli;
 pub mod config;
+pub mod console;
+pub mod contact_sheet;
 pub mod demo;
 pub mod lock;
 pub mod monitor;

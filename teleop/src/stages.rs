@@ -118,6 +118,12 @@ pub fn stage_args(stage: Stage, c: &TeleopConfig, state: &RunState) -> Vec<Strin
                 a.push("--dual".into());
             }
             opt(&mut a, "latency", &c.arm.latency_s);
+            if c.arm.render {
+                a.push("--render".into());
+                let [w, h] = c.arm.render_size;
+                a.push(format!("--render-size={w}x{h}"));
+                opt(&mut a, "render-rate", &c.arm.render_rate_hz);
+            }
             if let Some(p) = &state.arm_restore {
                 opt(&mut a, "restore", &p.display());
             } else if let Some([x, y, z]) = c.arm.start_ee_m {

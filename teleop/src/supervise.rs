@@ -5,11 +5,14 @@
 //! reports the pipeline every status period on the terminal and, if asked, as JSON lines.
 
 use crate::config::TeleopConfig;
+use crate::console::state::ConsoleState;
+use crate::console::{Console, ConsoleCommand};
 use crate::lock::DomainLock;
 use crate::monitor::{Counts, Monitor};
 use crate::record::Recorder;
 use crate::stages::{Pipeline, StageEvent};
 use crate::status::StatusReport;
+use crate::wizard_client::WizardClient;
 use shared_types::calibration::WizardPhase;
 use shared_types::config::PoseVariant;
 use shared_types::control::{RequestKind, SupervisorRequest};
@@ -22,6 +25,8 @@ use std::time::{Duration, Instant};
 /// How to run.
 #[derive(Debug, Clone, Default)]
 pub struct RunOptions {
+    /// Serve the console here (`None`: no console).
+    pub console: Option<std::net::SocketAddr>,
     /// Stop after this many seconds.
     pub seconds: Option<f64>,
     /// Record every stream into this MCAP file.
@@ -43,6 +48,10 @@ pub struct Supervisor {
     handled: std::collections::VecDeque<u64>,
     started: Instant,
     last_status: (Instant, Counts),
+    /// The console, when served.
+    pub console: Option<Console>,
+    console_state: ConsoleState,
+    wizard: WizardClient,
     _lock: DomainLock,
 }
 
@@ -58,11 +67,29 @@ pub struct StepOutcome {
 }
 
 impl Supervisor {
-    /// Checks `config`, takes the domain, starts the stages; logs go to `run_dir`.
-    pub fn start(config: &TeleopConfig, run_dir: &Path) -> anyhow::Result<Self> {
+    /// Checks `config`, takes the domain, starts the stages (and the console on `console`);
+    /// logs go to `run_dir`.
+    pub fn start(
+        config: &TeleopConfig,
+        run_dir: &Path,
+        console: Option<std::net::SocketAddr>,
+    ) -> anyhow::Result<Self> {
         crate::preflight::check(config)?;
         let lock = DomainLock::acquire(&config.supervisor.domain)?;
         let node = TeleopNode::in_domain("teleop", &config.supervisor.domain)?;
+        let console = console.and_then(
+            |addr| match Console::start(addr, &config.supervisor.domain, 10.0) {
+                Ok(c) => {
+                    eprintln!("teleop: console on http://{}", c.addr());
+                    Some(c)
+                }
+                Err(e) => {
+                    eprintln!("teleop: {e}; running without it");
+                    None
+                }
+            },
+        );
+        let wizard = WizardClient::new(&node)?;
         let requests = StreamSubscriber::<SupervisorRequest>::with_buffer(&node, 8)?;
         let monitor = Monitor::new(&node)?;
         let mut pipeline = Pipeline::new(config, run_dir)?;
@@ -75,6 +102,9 @@ impl Supervisor {
             handled: Default::default(),
             started: Instant::now(),
             last_status: (Instant::now(), Counts::default()),
+            console,
+            console_state: ConsoleState::default(),
+            wizard,
             _lock: lock,
         })
     }
@@ -139,7 +169,38 @@ impl Supervisor {
             ));
             self.last_status = (Instant::now(), self.monitor.counts);
         }
+        self.serve_console(out.status.as_ref())?;
         Ok(out)
+    }
+
+    /// Hands the console the state, and does what its buttons ask.
+    fn serve_console(&mut self, fresh: Option<&StatusReport>) -> anyhow::Result<()> {
+        let Some(console) = &self.console else {
+            return Ok(());
+        };
+        let commands = console.commands();
+        if let Some(state) = self
+            .console_state
+            .update(&self.monitor, &self.pipeline, fresh, self.started)
+        {
+            console.update(state);
+        }
+        for c in commands {
+            match c {
+                ConsoleCommand::Swap(v) => self.swap(v)?,
+                ConsoleCommand::Restart(stage) => {
+                    let pid = self.pipeline.restart(stage)?;
+                    eprintln!(
+                        "teleop: {} restarted from the console, pid {pid}",
+                        self.pipeline.process(stage).program.name
+                    );
+                }
+                ConsoleCommand::Wizard(action) => {
+                    self.wizard.send(action, 0.0, 0.0)?;
+                }
+            }
+        }
+        Ok(())
     }
 
     /// Replaces the pose node with `variant`.
@@ -197,7 +258,7 @@ pub fn print_event(ev: &StageEvent) {
 /// `teleop run` / `teleop record`.
 pub fn run(config: &TeleopConfig, opts: &RunOptions) -> anyhow::Result<()> {
     let dir = crate::run_dir("run");
-    let mut sup = Supervisor::start(config, &dir)?;
+    let mut sup = Supervisor::start(config, &dir, opts.console)?;
     let mut recorder = opts
         .record
         .as_deref()

@@ -118,6 +118,64 @@ impl Drop for Teleop {
     }
 }
 
+/// `GET path` from the HTTP server at `addr`: (status code, body).
+pub fn http_get(addr: &str, path: &str) -> std::io::Result<(u16, Vec<u8>)> {
+    use std::io::{Read, Write};
+    let mut s = std::net::TcpStream::connect(addr)?;
+    s.set_read_timeout(Some(Duration::from_secs(10)))?;
+    write!(
+        s,
+        "GET {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\r\n"
+    )?;
+    let mut raw = Vec::new();
+    s.read_to_end(&mut raw)?;
+    let split = raw
+        .windows(4)
+        .position(|w| w == b"\r\n\r\n")
+        .ok_or_else(|| std::io::Error::other("no HTTP header"))?;
+    let head = String::from_utf8_lossy(&raw[..split]).into_owned();
+    let status = head.split(' ').nth(1).and_then(|c| c.parse().ok()).unwrap_or(0);
+    let body = raw[split + 4..].to_vec();
+    // chunked bodies (axum streams some): join the chunks
+    if head.to_ascii_lowercase().contains("transfer-encoding: chunked") {
+        let mut out = Vec::new();
+        let mut rest = &body[..];
+        while let Some(eol) = rest.windows(2).position(|w| w == b"\r\n") {
+            let n = usize::from_str_radix(String::from_utf8_lossy(&rest[..eol]).trim(), 16).unwrap_or(0);
+            if n == 0 || rest.len() < eol + 2 + n {
+                break;
+            }
+            out.extend_from_slice(&rest[eol + 2..eol + 2 + n]);
+            rest = &rest[(eol + 4 + n).min(rest.len())..];
+        }
+        return Ok((status, out));
+    }
+    Ok((status, body))
+}
+
+/// The Python of the set-up's test tools (mcap, playwright).
+pub fn tools_python() -> PathBuf {
+    let python = std::env::var_os("RGBD_TELEOP_HOME")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| {
+            PathBuf::from(std::env::var("HOME").unwrap_or_default()).join(".cache/rgbd-teleop")
+        })
+        .join("venv-tools/bin/python");
+    assert!(
+        python.is_file(),
+        "{} missing: run scripts/setup.sh",
+        python.display()
+    );
+    python
+}
+
+/// A script of tests/console.
+pub fn console_script(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("console")
+        .join(name)
+}
+
 /// Sends `signal` to process `pid`.
 pub fn kill(pid: u32, signal: rustix::process::Signal) {
     if let Some(pid) = rustix::process::Pid::from_raw(pid as i32) {
@@ -138,4 +196,21 @@ pub fn pid_in(line: &str) -> u32 {
         .next()
         .and_then(|p| p.parse().ok())
         .unwrap_or_else(|| panic!("no pid in {line:?}"))
+}
+
+/// The mean and standard deviation of an image's bytes.
+pub fn image_stats(rgb: &[u8]) -> (f64, f64) {
+    let n = rgb.len() as f64;
+    let mean = rgb.iter().map(|v| f64::from(*v)).sum::<f64>() / n;
+    let var = rgb.iter().map(|v| (f64::from(*v) - mean).powi(2)).sum::<f64>() / n;
+    (mean, var.sqrt())
+}
+
+/// The mean absolute difference of two images' bytes (of the same size).
+pub fn image_difference(a: &[u8], b: &[u8]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (f64::from(*x) - f64::from(*y)).abs())
+        .sum::<f64>()
+        / a.len() as f64
 }

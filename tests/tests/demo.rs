@@ -14,6 +14,8 @@ use std::process::Command;
 fn the_demo_moves_the_cube_and_its_recording_replays_to_the_same_hands() {
     let record = std::env::temp_dir().join("teleop_demo_test.mcap");
     let config = std::env::temp_dir().join("teleop_demo_test.toml");
+    let sheet = std::env::temp_dir().join("teleop_demo_test_sheet.png");
+    let _ = std::fs::remove_file(&sheet);
     std::fs::write(&config, "[supervisor]\ndomain = \"test_demo\"\n").unwrap();
     let out = Command::new(system_tests::binary("teleop"))
         .args([
@@ -22,6 +24,10 @@ fn the_demo_moves_the_cube_and_its_recording_replays_to_the_same_hands() {
             config.to_str().unwrap(),
             "--record",
             record.to_str().unwrap(),
+            "--console",
+            "off",
+            "--video",
+            sheet.to_str().unwrap(),
         ])
         .env("RUST_LOG", "warn")
         .output()
@@ -52,6 +58,35 @@ fn the_demo_moves_the_cube_and_its_recording_replays_to_the_same_hands() {
         alphas.contains(&0.02),
         "the lowered left hand switched to fine alpha: {alphas:?}"
     );
+
+    // The contact sheet: pairs of operator view and tripod view, every few seconds, in two
+    // columns; the operator moves and the arm moves between the first and the last pair.
+    let img = pose_node::image::load_rgb(&sheet).unwrap_or_else(|e| panic!("the contact sheet: {e}"));
+    assert_eq!(img.width, 1280, "two columns of operator + tripod pairs");
+    let rows = img.height / 240;
+    assert!(
+        rows >= 4 && img.height.is_multiple_of(240),
+        "{}x{}",
+        img.width,
+        img.height
+    );
+    let tile = |row: usize, col: usize, half: usize| -> Vec<u8> {
+        let mut out = Vec::new();
+        for y in row * 240..(row + 1) * 240 {
+            let x0 = col * 640 + half * 320;
+            let start = (y * 1280 + x0) * 3;
+            out.extend_from_slice(&img.data[start..start + 320 * 3]);
+        }
+        out
+    };
+    for half in [0, 1] {
+        let (first, last) = (tile(0, 0, half), tile(rows - 2, 0, half));
+        let (mean, sd) = system_tests::image_stats(&last);
+        assert!(sd > 10.0 && mean > 10.0, "half {half} looks blank: {mean} {sd}");
+        let d = system_tests::image_difference(&first, &last);
+        assert!(d > 1.0, "half {half} did not change over the demo: {d}");
+    }
+    let _ = std::fs::remove_file(&sheet);
 
     // A third-party reader: every topic is there.
     let python = shared_types::paths::home().join("venv-tools/bin/python");

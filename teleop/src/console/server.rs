@@ -1,0 +1,183 @@
+//! The console's web server (axum on a single-threaded tokio runtime of its own): the page, the
+//! HTTP API and the WebSocket.
+//!
+//! - `GET /` the page; `GET /api/state` the state (JSON); `GET /api/view/{operator,wrist,tripod}.jpg`
+//!   the latest view;
+//! - `POST /api/swap/{depth,mono}`, `POST /api/restart/{camera,pose,correspondence,arm}`,
+//!   `POST /api/wizard/{start,accept,redo,cancel}`: the buttons;
+//! - `GET /ws`: the state as text messages (5 per second) and each view as a binary message
+//!   (one byte, its index in [`super::views::VIEWS`], then the JPEG) as it is drawn; a slow
+//!   browser gets the newest only.
+
+use super::views::VIEWS;
+use super::{ConsoleCommand, Shared};
+use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
+use axum::extract::{Path, State};
+use axum::http::{header, StatusCode};
+use axum::response::{Html, IntoResponse, Response};
+use axum::routing::{get, post};
+use axum::Router;
+use shared_types::calibration::WizardAction;
+use shared_types::config::PoseVariant;
+use shared_types::Stage;
+use std::sync::atomic::Ordering;
+use std::sync::Arc;
+use std::time::Duration;
+
+const INDEX: &str = include_str!("index.html");
+
+/// Serves until `shared.stop`.
+pub fn serve(listener: std::net::TcpListener, shared: Arc<Shared>) {
+    let rt = match tokio::runtime::Builder::new_current_thread().enable_all().build() {
+        Ok(rt) => rt,
+        Err(e) => {
+            tracing::error!(error = %e, "console off: no async runtime");
+            return;
+        }
+    };
+    rt.block_on(async move {
+        let listener = match tokio::net::TcpListener::from_std(listener) {
+            Ok(l) => l,
+            Err(e) => {
+                tracing::error!(error = %e, "console off");
+                return;
+            }
+        };
+        let stop = shared.clone();
+        let app = Router::new()
+            .route("/", get(|| async { Html(INDEX) }))
+            .route("/api/state", get(state))
+            .route("/api/view/{name}", get(view))
+            .route("/api/swap/{variant}", post(swap))
+            .route("/api/restart/{stage}", post(restart))
+            .route("/api/wizard/{action}", post(wizard))
+            .route("/ws", get(ws))
+            .with_state(shared);
+        let shutdown = async move {
+            while !stop.stop.load(Ordering::Relaxed) {
+                tokio::time::sleep(Duration::from_millis(100)).await;
+            }
+        };
+        if let Err(e) = axum::serve(listener, app).with_graceful_shutdown(shutdown).await {
+            tracing::error!(error = %e, "console stopped");
+        }
+    });
+}
+
+async fn state(State(s): State<Arc<Shared>>) -> Response {
+    let body = s.state.borrow().clone();
+    ([(header::CONTENT_TYPE, "application/json")], body.to_string()).into_response()
+}
+
+async fn view(State(s): State<Arc<Shared>>, Path(name): Path<String>) -> Response {
+    let Some(i) = VIEWS.iter().position(|v| name == format!("{v}.jpg")) else {
+        return (
+            StatusCode::NOT_FOUND,
+            format!("no view {name}: operator.jpg, wrist.jpg or tripod.jpg"),
+        )
+            .into_response();
+    };
+    s.last_view_request_ns
+        .store(shared_types::time::monotonic_ns(), Ordering::Relaxed);
+    let mut rx = s.views[i].subscribe();
+    // the views are drawn only while someone looks: wait a moment for the first one
+    let now = rx.borrow().clone();
+    let jpeg = match now {
+        Some(j) => Some(j),
+        None => tokio::time::timeout(Duration::from_secs(3), rx.wait_for(|v| v.is_some()))
+            .await
+            .ok()
+            .and_then(|r| r.ok().and_then(|v| v.clone())),
+    };
+    match jpeg {
+        Some(j) => (
+            [
+                (header::CONTENT_TYPE, "image/jpeg"),
+                (header::CACHE_CONTROL, "no-store"),
+            ],
+            j.to_vec(),
+        )
+            .into_response(),
+        None => (
+            StatusCode::SERVICE_UNAVAILABLE,
+            format!("no {name} frames yet (is that camera running?)"),
+        )
+            .into_response(),
+    }
+}
+
+fn send(s: &Shared, c: ConsoleCommand) -> Response {
+    s.command(c);
+    (StatusCode::ACCEPTED, format!("{c:?}")).into_response()
+}
+
+async fn swap(State(s): State<Arc<Shared>>, Path(variant): Path<String>) -> Response {
+    match variant.as_str() {
+        "depth" => send(&s, ConsoleCommand::Swap(PoseVariant::Depth)),
+        "mono" => send(&s, ConsoleCommand::Swap(PoseVariant::Mono)),
+        _ => (StatusCode::BAD_REQUEST, "the pose variant is depth or mono").into_response(),
+    }
+}
+
+async fn restart(State(s): State<Arc<Shared>>, Path(stage): Path<String>) -> Response {
+    match stage.parse::<Stage>() {
+        Ok(stage) => send(&s, ConsoleCommand::Restart(stage)),
+        Err(e) => (StatusCode::BAD_REQUEST, e).into_response(),
+    }
+}
+
+async fn wizard(State(s): State<Arc<Shared>>, Path(action): Path<String>) -> Response {
+    let action = match action.as_str() {
+        "start" => WizardAction::Start,
+        "accept" => WizardAction::Accept,
+        "redo" => WizardAction::Redo,
+        "cancel" => WizardAction::Cancel,
+        _ => {
+            return (
+                StatusCode::BAD_REQUEST,
+                "the wizard's actions are start, accept, redo, cancel",
+            )
+                .into_response()
+        }
+    };
+    send(&s, ConsoleCommand::Wizard(action))
+}
+
+async fn ws(State(s): State<Arc<Shared>>, upgrade: WebSocketUpgrade) -> Response {
+    upgrade.on_upgrade(move |socket| client(socket, s))
+}
+
+async fn send_view(
+    socket: &mut WebSocket,
+    i: usize,
+    rx: &mut tokio::sync::watch::Receiver<Option<Arc<Vec<u8>>>>,
+) -> bool {
+    let jpeg = rx.borrow_and_update().clone();
+    let Some(j) = jpeg else { return true };
+    let mut msg = Vec::with_capacity(j.len() + 1);
+    msg.push(i as u8);
+    msg.extend_from_slice(&j);
+    socket.send(Message::Binary(msg.into())).await.is_ok()
+}
+
+async fn client(mut socket: WebSocket, s: Arc<Shared>) {
+    s.clients.fetch_add(1, Ordering::Relaxed);
+    let [mut v0, mut v1, mut v2] = [0, 1, 2].map(|i| s.views[i].subscribe());
+    let mut tick = tokio::time::interval(Duration::from_millis(200));
+    loop {
+        let ok = tokio::select! {
+            _ = tick.tick() => {
+                let state = s.state.borrow().clone();
+                socket.send(Message::Text(state.to_string().into())).await.is_ok()
+            }
+            r = v0.changed() => r.is_ok() && send_view(&mut socket, 0, &mut v0).await,
+            r = v1.changed() => r.is_ok() && send_view(&mut socket, 1, &mut v1).await,
+            r = v2.changed() => r.is_ok() && send_view(&mut socket, 2, &mut v2).await,
+            incoming = socket.recv() => !matches!(incoming, Some(Ok(Message::Close(_))) | None | Some(Err(_))),
+        };
+        if !ok || s.stop.load(Ordering::Relaxed) {
+            break;
+        }
+    }
+    s.clients.fetch_sub(1, Ordering::Relaxed);
+}
