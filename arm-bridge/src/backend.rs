@@ -45,6 +45,9 @@ pub trait ArmBackend {
     fn arm_count(&self) -> usize;
     /// Gives an arm its setpoint (checked by the gate) and its gripper command (0..1).
     fn set(&mut self, arm: usize, setpoint: Setpoint, gripper: f64);
+    /// The capture time (CLOCK_MONOTONIC ns) of the frame the last command derives from: a
+    /// real arm's driver measures how long a command takes to leave for the arm.
+    fn command_captured(&mut self, _capture_ns: u64) {}
     /// Runs one control period (the simulation steps; a real arm's driver sends the setpoint).
     fn step(&mut self) -> Result<(), BackendError>;
     /// An arm's state after the last period.

@@ -1,14 +1,19 @@
 //! The command line of arm-bridge: its clap definitions (the doc comments are the help text)
 //! and what each subcommand runs.
 
+use crate::backend::ArmBackend;
 use crate::demos;
 use crate::gate::GateConfig;
 use crate::joint_controller::ControllerConfig;
 use crate::sim::render::RenderConfig;
 use crate::sim::scene::SceneKind;
+use crate::xarm::client::{XArm, XArmConfig};
+use crate::xarm::controller::SimController;
+use crate::xarm::server::ServeConfig;
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use nalgebra::{UnitQuaternion, Vector3};
+use shared_types::config::ArmBackendKind;
 use std::path::PathBuf;
 
 /// The command line.
@@ -52,9 +57,19 @@ pub enum Command {
     },
     /// A scripted pick-and-place with no operator.
     PickDemo,
-    /// Stream: take commands, step the simulated arm in real time, publish its state.
+    /// Stream: take commands, drive the arm (the simulation, or a real xArm), publish its state.
     Run {
-        /// Two arms and a large container (the paper's two-arm task).
+        /// Which arm: the MuJoCo simulation, or a UFACTORY xArm over its controller's TCP
+        /// protocol (servo mode; the same command gate as the simulation).
+        #[arg(long, value_enum, default_value = "sim")]
+        backend: ArmBackendKind,
+        /// xArm: the controller's address (its IP in UFACTORY Studio).
+        #[arg(long, required_if_eq("backend", "xarm"))]
+        host: Option<String>,
+        /// xArm: added to the vendor's ports (502, 30001-30003); 0 for a real arm.
+        #[arg(long, default_value_t = 0)]
+        port_offset: u16,
+        /// Two arms and a large container (the paper's two-arm task; simulation only).
         #[arg(long)]
         dual: bool,
         /// Model a vendor controller's latency: seconds to reach a new pose (the paper's
@@ -83,6 +98,30 @@ pub enum Command {
         /// meshes, ~40 ms a frame on the CPU).
         #[arg(long, default_value_t = crate::sim::render::RENDER_MAX_FACES)]
         render_mesh_faces: usize,
+        /// Stop after this many seconds.
+        #[arg(long, allow_hyphen_values = true)]
+        seconds: Option<f64>,
+    },
+    /// Serve the simulated arm behind the xArm controller's protocol (control on 502, reports
+    /// on 30001-30003, each plus --port-offset), so the vendor's SDK or `run --backend xarm`
+    /// can drive it as they would drive the robot.
+    ServeXarm {
+        /// Address to listen on (loopback by default).
+        #[arg(long, default_value = "127.0.0.1")]
+        bind: String,
+        /// Added to every port (502 needs root).
+        #[arg(long, default_value_t = 0)]
+        port_offset: u16,
+        /// Start with the end effector at x,y,z (base frame, metres; gripper down).
+        #[arg(long, allow_hyphen_values = true, value_parser = parse_point)]
+        start_ee: Option<Vector3<f64>>,
+        /// Render the wrist and tripod cameras and publish them, as `run --render` does.
+        #[arg(long)]
+        render: bool,
+        /// Write what happened (servo frames taken, where the arm and the objects ended) as
+        /// JSON here on exit.
+        #[arg(long)]
+        json: Option<PathBuf>,
         /// Stop after this many seconds.
         #[arg(long, allow_hyphen_values = true)]
         seconds: Option<f64>,
@@ -127,6 +166,13 @@ fn parse_quat(s: &str) -> Result<UnitQuaternion<f64>> {
     )))
 }
 
+fn check_seconds(seconds: Option<f64>) -> Result<()> {
+    match seconds {
+        Some(s) if !(s > 0.0 && s.is_finite()) => bail!("--seconds must be a positive number, got {s}"),
+        _ => Ok(()),
+    }
+}
+
 /// Runs the subcommand `cli` names.
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
@@ -162,6 +208,84 @@ pub fn run(cli: Cli) -> Result<()> {
             );
         }
         Command::Run {
+            backend: ArmBackendKind::Xarm,
+            host,
+            port_offset,
+            dual,
+            latency,
+            restore,
+            start_ee,
+            render,
+            seconds,
+            ..
+        } => {
+            if dual || latency != 0.0 || restore.is_some() || start_ee.is_some() || render {
+                bail!("--dual, --latency, --restore, --start-ee and --render are simulation options; a real xArm has its own state and cameras");
+            }
+            check_seconds(seconds)?;
+            let config = XArmConfig {
+                host: host.unwrap_or_default(),
+                port_offset,
+                ..Default::default()
+            };
+            let arm = XArm::connect(config)?;
+            let mut bridge = crate::bridge::Bridge::new(arm, GateConfig::default());
+            let node = shared_types::transport::TeleopNode::new("arm-bridge")?;
+            crate::node::run(&node, &mut bridge, seconds)?;
+        }
+        Command::ServeXarm {
+            bind,
+            port_offset,
+            start_ee,
+            render,
+            json,
+            seconds,
+        } => {
+            check_seconds(seconds)?;
+            let mut arm = crate::sim::SimArm::new(SceneKind::Single, ControllerConfig::default())?;
+            if let Some(p) = start_ee {
+                let miss = arm.start_at(0, p);
+                anyhow::ensure!(
+                    miss < 0.01,
+                    "--start-ee {p:?} is {:.0} mm beyond the arm's reach",
+                    miss * 1e3
+                );
+            }
+            if render {
+                arm.render_cameras(RenderConfig::default());
+            }
+            let cube0 = arm.sim.cube();
+            let node = shared_types::transport::TeleopNode::new("serve-xarm")?;
+            let start = std::time::Instant::now();
+            let config = ServeConfig {
+                bind,
+                port_offset,
+                ..Default::default()
+            };
+            let done = crate::xarm::server::serve(SimController::new(arm), &config, || {
+                node.raw().wait(std::time::Duration::ZERO).is_ok()
+                    && seconds.is_none_or(|s| start.elapsed().as_secs_f64() < s)
+            })?;
+            let c = done.lock().unwrap_or_else(|p| p.into_inner());
+            let s = c.arm.state(0);
+            let cube = c.arm.sim.cube();
+            let summary = serde_json::json!({
+                "servo_frames": c.servo_frames(),
+                "ee_m": [s.ee.position.x, s.ee.position.y, s.ee.position.z],
+                "gripper": s.gripper,
+                "cube_moved_m": cube.zip(cube0).map(|(a, b)| (a - b).norm()),
+                "unknown_registers": c.unknown_registers(),
+            });
+            println!("{summary}");
+            if let Some(path) = json {
+                std::fs::write(&path, format!("{summary}\n"))
+                    .with_context(|| format!("cannot write {}", path.display()))?;
+            }
+        }
+        Command::Run {
+            backend: ArmBackendKind::Sim,
+            host: _,
+            port_offset: _,
             dual,
             latency,
             restore,
@@ -175,11 +299,7 @@ pub fn run(cli: Cli) -> Result<()> {
             if !(latency >= 0.0 && latency.is_finite() && latency <= 10.0) {
                 bail!("--latency must be 0..10 seconds, got {latency}");
             }
-            if let Some(s) = seconds {
-                if !(s > 0.0 && s.is_finite()) {
-                    bail!("--seconds must be a positive number, got {s}");
-                }
-            }
+            check_seconds(seconds)?;
             let kind = if dual { SceneKind::Dual } else { SceneKind::Single };
             let config = ControllerConfig {
                 latency_s: latency,

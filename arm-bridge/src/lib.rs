@@ -3,7 +3,8 @@
 //! the arm ([`backend::ArmBackend`]). The default backend is a MuJoCo simulation of an xArm7
 //! with its gripper ([`sim`]) driven the way the vendor's controller does it
 //! ([`joint_controller`]: interpolated Cartesian setpoints, inverse kinematics ([`ik`]) on any
-//! [`kinematics::Kinematics`], joint limits, PD with gravity compensation). [`node`] wires a
+//! [`kinematics::Kinematics`], joint limits, PD with gravity compensation); [`xarm`] drives a
+//! real xArm over UFACTORY's protocol and serves the simulation behind it. [`node`] wires a
 //! [`bridge::Bridge`] to the streams.
 #![warn(missing_docs)]
 
@@ -18,3 +19,4 @@ pub mod joint_controller;
 pub mod kinematics;
 pub mod node;
 pub mod sim;
+pub mod xarm;

@@ -53,6 +53,7 @@ pub fn run<B: ArmBackend>(
             };
             match commands.wait_latest(wait) {
                 Ok(Some(msg)) => {
+                    bridge.backend.command_captured(msg.header.capture_time_ns);
                     for (i, cmd) in msg.active().iter().enumerate().take(bridge.backend.arm_count()) {
                         if let Err(e) = bridge.command(i, cmd, msg.header.frame_sequence) {
                             let n = bridge.counts().rejected;

@@ -21,6 +21,17 @@ pub enum CameraSource {
     Realsense,
 }
 
+/// Which arm arm-bridge drives.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum ArmBackendKind {
+    /// The MuJoCo simulation of an xArm7 with its gripper.
+    #[default]
+    Sim,
+    /// A UFACTORY xArm (or `arm-bridge serve-xarm`) over its controller's TCP protocol.
+    Xarm,
+}
+
 /// How the synthetic (scripted) operator performs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
@@ -78,6 +89,9 @@ mod tests {
             assert_eq!(serde_json::to_value(v).unwrap(), value_name(v).as_str());
         }
         for v in Performance::value_variants() {
+            assert_eq!(serde_json::to_value(v).unwrap(), value_name(v).as_str());
+        }
+        for v in ArmBackendKind::value_variants() {
             assert_eq!(serde_json::to_value(v).unwrap(), value_name(v).as_str());
         }
         for v in ModelKind::value_variants() {

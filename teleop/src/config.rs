@@ -4,7 +4,7 @@
 //! process starts.
 
 use serde::{Deserialize, Serialize};
-use shared_types::config::{CameraSource, ModelKind, Performance, PoseVariant};
+use shared_types::config::{ArmBackendKind, CameraSource, ModelKind, Performance, PoseVariant};
 use std::path::{Path, PathBuf};
 
 /// The camera stage's settings.
@@ -23,6 +23,8 @@ pub struct CameraConfig {
     pub mirrored: bool,
     /// Webcam device for `v4l2` (`/dev/videoN` or N).
     pub device: String,
+    /// `realsense`: the device's serial number (default: the first RealSense found).
+    pub serial: Option<String>,
     /// How the synthetic operator performs.
     pub performance: Performance,
 }
@@ -36,6 +38,7 @@ impl Default for CameraConfig {
             looping: true,
             mirrored: false,
             device: "0".into(),
+            serial: None,
             performance: Performance::FollowWizard,
         }
     }
@@ -82,6 +85,13 @@ pub struct CorrespondenceConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ArmConfig {
+    /// Which arm: "sim" (the MuJoCo xArm7) or "xarm" (a UFACTORY xArm over its TCP protocol).
+    pub backend: ArmBackendKind,
+    /// xarm: the controller's address (the control box's IP, e.g. "192.168.1.222").
+    pub xarm_host: Option<String>,
+    /// xarm: added to the vendor's ports (502, 30001-30003); 0 for a real arm, another value
+    /// for `arm-bridge serve-xarm --port-offset`.
+    pub xarm_port_offset: u16,
     /// Model a slow vendor controller, seconds to reach a pose (0 = responsive).
     pub latency_s: f64,
     /// Simulation: start with the end effector here (base frame, metres; gripper down)
@@ -98,6 +108,9 @@ pub struct ArmConfig {
 impl Default for ArmConfig {
     fn default() -> Self {
         Self {
+            backend: ArmBackendKind::Sim,
+            xarm_host: None,
+            xarm_port_offset: 0,
             latency_s: 0.0,
             start_ee_m: None,
             render: true,
@@ -274,6 +287,22 @@ impl TeleopConfig {
             ));
         }
         positive("arm.render_rate_hz", self.arm.render_rate_hz, 60.0)?;
+        if self.arm.backend == ArmBackendKind::Xarm {
+            if self.arm.xarm_host.as_deref().is_none_or(|h| h.trim().is_empty()) {
+                return Err(value(
+                    "arm.xarm_host",
+                    "(none)",
+                    "the xArm controller's address, e.g. \"192.168.1.222\"",
+                ));
+            }
+            if self.correspondence.dual_arm {
+                return Err(value(
+                    "correspondence.dual_arm",
+                    true,
+                    "false with arm.backend = \"xarm\" (one xArm per arm-bridge)",
+                ));
+            }
+        }
         let a = self.arm.latency_s;
         if !(a.is_finite() && (0.0..=10.0).contains(&a)) {
             return Err(value("arm.latency_s", a, "0..10 seconds"));

@@ -30,7 +30,7 @@ alpha_coarse = 0.6
 
 /// Where the simulated arm starts: just above and beside the cube (which is at (0.315, 0.02,
 /// -0.0875) in the arm's base frame); the correspondence continues from there.
-const DEMO_START_EE_M: [f64; 3] = [0.264, -0.006, -0.0475];
+pub const DEMO_START_EE_M: [f64; 3] = [0.264, -0.006, -0.0475];
 
 /// Countdown before each stroke in the demo, seconds (a person gets the default 3 s).
 const DEMO_COUNTDOWN_S: f64 = 1.5;

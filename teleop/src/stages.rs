@@ -5,7 +5,7 @@
 //! a grace period). Each stage's log goes to its own file in the run folder.
 
 use crate::config::TeleopConfig;
-use shared_types::config::{value_name, CameraSource, PoseVariant};
+use shared_types::config::{value_name, ArmBackendKind, CameraSource, PoseVariant};
 use shared_types::process::SUPERVISOR_PID_ENV;
 use shared_types::Stage;
 use std::fs::File;
@@ -72,6 +72,9 @@ pub fn stage_args(stage: Stage, c: &TeleopConfig, state: &RunState) -> Vec<Strin
             if let Some(r) = c.camera.rate_hz {
                 opt(&mut a, "fps", &r.round());
             }
+            if let Some(s) = &c.camera.serial {
+                opt(&mut a, "serial", s);
+            }
         }
         Stage::Camera => {
             opt(&mut a, "source", &value_name(&c.camera.source));
@@ -111,6 +114,13 @@ pub fn stage_args(stage: Stage, c: &TeleopConfig, state: &RunState) -> Vec<Strin
             if c.correspondence.dual_arm {
                 a.push("--dual-arm".into());
             }
+        }
+        Stage::Arm if c.arm.backend == ArmBackendKind::Xarm => {
+            // A real arm keeps its own state: no restore, no start pose, no rendering.
+            a.push("run".into());
+            opt(&mut a, "backend", &value_name(&c.arm.backend));
+            opt(&mut a, "host", &c.arm.xarm_host.as_deref().unwrap_or_default());
+            opt(&mut a, "port-offset", &c.arm.xarm_port_offset);
         }
         Stage::Arm => {
             a.push("run".into());

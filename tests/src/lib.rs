@@ -171,9 +171,30 @@ pub fn tools_python() -> PathBuf {
 
 /// A script of tests/console.
 pub fn console_script(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("console")
-        .join(name)
+    test_script("console", name)
+}
+
+/// A script of the tests folder `dir` (tests/console, tests/xarm).
+pub fn test_script(dir: &str, name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(dir).join(name)
+}
+
+/// Runs a script of the test tools' Python (`tests/<dir>/<name> ARGS`) and parses the JSON of
+/// its last line of standard output; panics with its output when it fails.
+pub fn run_tools_script(dir: &str, name: &str, args: &[&str]) -> serde_json::Value {
+    let out = Command::new(tools_python())
+        .arg(test_script(dir, name))
+        .args(args)
+        .output()
+        .expect("the tools' python runs");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{name} failed:\n{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let last = stdout.lines().rev().find(|l| l.starts_with('{')).unwrap_or("");
+    serde_json::from_str(last).unwrap_or_else(|e| panic!("{name} printed no JSON line ({e}):\n{stdout}"))
 }
 
 /// Sends `signal` to process `pid`.

@@ -198,14 +198,19 @@ impl Sim {
         (self.data.qpos()[self.arms[arm].gripper_qpos] / GRIPPER_CLOSED_RAD).clamp(0.0, 1.0)
     }
 
-    /// Applies joint torques (clamped to the motors' limits) and the gripper command, then steps.
+    /// Applies joint torques (clamped to the motors' limits) and the gripper command (its
+    /// target opening, 0 open .. 1 closed: the gripper's motors push toward it at full force
+    /// until they are within a few percent, as a position-controlled gripper does), then steps.
     pub fn step(&mut self, torques: &[[f64; DOF]], gripper: &[f64]) {
+        const GRIPPER_GAIN: f64 = 10.0;
+        let measured: Vec<f64> = (0..self.arms.len()).map(|a| self.gripper(a)).collect();
         for (a, arm) in self.arms.iter().enumerate() {
             for (j, torque) in torques[a].iter().enumerate() {
                 let t = torque.clamp(-arm.torque[j], arm.torque[j]);
                 self.data.ctrl_mut()[arm.motor[j]] = if t.is_finite() { t } else { 0.0 };
             }
-            let g = if gripper[a] > 0.5 { 1.0 } else { -1.0 };
+            let g = (GRIPPER_GAIN * (gripper[a] - measured[a])).clamp(-1.0, 1.0);
+            let g = if g.is_finite() { g } else { 0.0 };
             self.data.ctrl_mut()[arm.gripper[0]] = g;
             self.data.ctrl_mut()[arm.gripper[1]] = g;
         }
