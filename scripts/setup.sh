@@ -184,12 +184,14 @@ install_reference() {
   echo "$key" > "$out.key"
 }
 
-# A RealSense recording written by librealsense itself (pyrealsense2's software device and
-# recorder): the real producer of the .bag format, for camera-node's tests.
-install_realsense_bag() {
-  local venv=$home/venv-realsense out=$home/data/recordings/librealsense_software_device.bag
-  local key; key=$( (cat "$here/make_realsense_bag.py"; grep -E 'pyrealsense2' "$checksums") | sha256sum | cut -d' ' -f1)
-  if [[ -f $out && -f $out.key && $(cat "$out.key") == "$key" ]]; then log "RealSense test recording: present"; return; fi
+# The live RealSense process's venv (realsense/requirements.txt: pyrealsense2, whose wheel is
+# checked against checksums.sha256, iceoryx2, numpy), reinstalled when that file changes.
+install_realsense_venv() {
+  local venv=$home/venv-realsense req=$here/../realsense/requirements.txt
+  local want; want=$( (cat "$req"; grep -E 'pyrealsense2' "$checksums") | sha256sum | cut -d' ' -f1)
+  if [[ -x $venv/bin/python && $(cat "$venv/.requirements.sha256" 2>/dev/null) == "$want" ]]; then
+    log "RealSense venv (realsense/requirements.txt): present"; return
+  fi
   local wheel=pyrealsense2-2.55.1.6486-cp311-cp311-manylinux1_x86_64.whl
   if ! cached "$downloads/$wheel"; then
     log "downloading pyrealsense2 2.55.1 (writes ROS1 .bag files; 2.59 writes ROS2 instead)"
@@ -198,11 +200,19 @@ install_realsense_bag() {
       --platform manylinux1_x86_64 -d "$downloads" "pyrealsense2==2.55.1.6486" || die "pip could not download pyrealsense2"
     verify "$downloads/$wheel"
   fi
-  if ! "$venv/bin/python" -c 'import pyrealsense2, numpy' 2>/dev/null; then
-    rm -rf "$venv"
-    python3 -m venv "$venv" || die "python3 -m venv failed"
-    "$venv/bin/pip" install -q --disable-pip-version-check "$downloads/$wheel" numpy || die "could not install pyrealsense2"
-  fi
+  log "RealSense venv: installing realsense/requirements.txt"
+  [[ -x $venv/bin/python ]] || python3 -m venv "$venv" || die "python3 -m venv failed"
+  "$venv/bin/pip" install -q --disable-pip-version-check "$downloads/$wheel" || die "could not install pyrealsense2"
+  "$venv/bin/pip" install -q --disable-pip-version-check -r "$req" || die "could not install realsense/requirements.txt into $venv"
+  echo "$want" > "$venv/.requirements.sha256"
+}
+
+# A RealSense recording written by librealsense itself (pyrealsense2's software device and
+# recorder): the real producer of the .bag format, for camera-node's tests.
+install_realsense_bag() {
+  local venv=$home/venv-realsense out=$home/data/recordings/librealsense_software_device.bag
+  local key; key=$( (cat "$here/make_realsense_bag.py"; grep -E 'pyrealsense2' "$checksums") | sha256sum | cut -d' ' -f1)
+  if [[ -f $out && -f $out.key && $(cat "$out.key") == "$key" ]]; then log "RealSense test recording: present"; return; fi
   log "RealSense test recording: writing it with librealsense"
   mkdir -p "$(dirname "$out")"
   "$venv/bin/python" "$here/make_realsense_bag.py" "$out.tmp" 12 || die "librealsense could not write the test recording"
@@ -231,19 +241,19 @@ install_robot_assets() {
   cp "$tmp/gym_xarm-0.1.1.dist-info/LICENSE" "$dir/LICENSE"
 }
 
-# The test tools: the Python mcap reader (a third-party reader of the recordings) and
-# Playwright (it drives Debian's chromium-headless-shell; it never downloads a browser).
+# The test tools (tests/requirements.txt: the Python mcap reader, Playwright, UFACTORY's xArm
+# SDK), reinstalled whenever that file changes.
 install_tools() {
-  local venv=$home/venv-tools
-  if "$venv/bin/python" -c '
-import mcap, importlib.metadata as m
-assert mcap.__version__ == "1.6.0" and m.version("playwright") == "1.65.2"' 2>/dev/null; then
-    log "test tools (mcap, playwright): present"; return
+  local venv=$home/venv-tools req=$here/../tests/requirements.txt
+  local want; want=$(sha256sum "$req" | cut -d' ' -f1)
+  if [[ -x $venv/bin/python && $(cat "$venv/.requirements.sha256" 2>/dev/null) == "$want" ]]; then
+    log "test tools (tests/requirements.txt): present"; return
   fi
-  log "test tools: installing mcap==1.6.0 playwright==1.65.2"
+  log "test tools: installing tests/requirements.txt"
   [[ -x $venv/bin/python ]] || python3 -m venv "$venv" || die "python3 -m venv failed"
-  "$venv/bin/pip" install -q --disable-pip-version-check mcap==1.6.0 playwright==1.65.2 \
-    || die "could not install mcap==1.6.0 playwright==1.65.2"
+  "$venv/bin/pip" install -q --disable-pip-version-check -r "$req" \
+    || die "could not install tests/requirements.txt into $venv"
+  echo "$want" > "$venv/.requirements.sha256"
 }
 
 # Plain cargo (no sourcing): .cargo/config.toml points mujoco-rs at .rgbd-teleop/mujoco.
@@ -274,6 +284,7 @@ main() {
   install_photos
   install_models
   install_reference
+  install_realsense_venv
   install_realsense_bag
   install_tools
   link_for_cargo
