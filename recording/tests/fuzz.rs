@@ -7,11 +7,15 @@ use shared_types::frame::{FrameHeader, FrameView, Intrinsics, FLAG_HAS_DEPTH};
 use shared_types::hands::HandPoses;
 use std::path::PathBuf;
 
+/// The recording every case starts from, written once per test process (the tests run in
+/// parallel: none may read it half written).
 fn real_recording() -> PathBuf {
+    static PATH: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+    PATH.get_or_init(write_real_recording).clone()
+}
+
+fn write_real_recording() -> PathBuf {
     let path = std::env::temp_dir().join(format!("fuzz_source_{}.mcap", std::process::id()));
-    if path.exists() {
-        return path;
-    }
     let (w, h) = (64u32, 48u32);
     let mut out = McapWriter::create(&path, 0.001).unwrap();
     for i in 0..8u64 {
