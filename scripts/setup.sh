@@ -22,7 +22,7 @@ OPENCV_DOC_VERSION=4.6.0+dfsg-12
 PIP_PLATFORM=(--only-binary=:all: --no-deps --python-version 3.11 --implementation cp --abi cp311
   --platform manylinux_2_28_x86_64 --platform manylinux_2_27_x86_64)
 APT_PACKAGES=(libopencv-dev clang libclang-dev python3-venv unzip ca-certificates
-  libegl1 libegl-mesa0 libgl1-mesa-dri chromium-headless-shell)
+  libegl1 libegl-mesa0 libgl1-mesa-dri chromium-headless-shell ffmpeg)
 
 log() { printf '\033[1msetup:\033[0m %s\n' "$*" >&2; }
 die() { printf 'setup: error: %s\n' "$*" >&2; exit 1; }

@@ -120,6 +120,12 @@ pub enum Command {
         #[arg(long, default_value_t = 10.0, allow_negative_numbers = true)]
         seconds: f64,
     },
+    /// Turn recordings into a dataset.
+    Export {
+        /// The dataset format.
+        #[command(subcommand)]
+        format: ExportFormat,
+    },
     /// Run the pipeline on the synthetic operator for both pose variants and report per-stage
     /// latency, drops, CPU and memory.
     Bench {
@@ -132,6 +138,28 @@ pub enum Command {
         /// Camera rate, Hz.
         #[arg(long, default_value_t = 30.0, allow_negative_numbers = true)]
         rate: f64,
+    },
+}
+
+/// The dataset formats `teleop export` writes.
+#[derive(Subcommand)]
+pub enum ExportFormat {
+    /// A LeRobot v3 dataset: each recording one episode (the span while the operator drove the
+    /// arm), resampled to --fps; observation.state (joints, end-effector pose, gripper), action
+    /// (the commanded target pose and gripper), every recorded camera as an H.264 video.
+    Lerobot {
+        /// The dataset folder to create (it must not exist, or be empty).
+        #[arg(long)]
+        out: PathBuf,
+        /// Frames per second of the dataset.
+        #[arg(long, default_value_t = 30)]
+        fps: u32,
+        /// The task the episodes perform (LeRobot's language instruction).
+        #[arg(long, default_value = "teleoperated manipulation")]
+        task: String,
+        /// The recordings (MCAP, from `teleop record`, `teleop run --record` or `teleop demo`).
+        #[arg(required = true)]
+        recordings: Vec<PathBuf>,
     },
 }
 
@@ -203,6 +231,24 @@ pub fn run(cli: Cli) -> Result<()> {
                     console: console.0,
                 },
             )
+        }
+        Command::Export {
+            format:
+                ExportFormat::Lerobot {
+                    out,
+                    fps,
+                    task,
+                    recordings,
+                },
+        } => {
+            let options = lerobot_export::ExportOptions {
+                fps,
+                task,
+                ..Default::default()
+            };
+            let summary = lerobot_export::export(&recordings, &out, &options)?;
+            println!("{}", serde_json::to_string_pretty(&summary)?);
+            Ok(())
         }
         Command::Record { out, config, seconds } => {
             let config = TeleopConfig::load(config.as_deref())?;

@@ -278,3 +278,66 @@ fn the_domain_comes_from_rgbd_teleop_domain_and_a_second_supervisor_is_refused()
         ),
     );
 }
+
+#[test]
+fn the_export_refuses_what_makes_no_dataset() {
+    let dir = scratch("export_bad");
+    // a real recording (written by the recorder's writer) in which nobody drove the arm
+    let held = dir.join("held.mcap");
+    let mut w = recording::McapWriter::create(&held, 0.001).unwrap();
+    let mut cmds = shared_types::command::ArmCommands {
+        arm_count: 1,
+        ..Default::default()
+    };
+    let (fw, fh) = (64u32, 48u32);
+    let color = vec![128u8; (fw * fh * 3) as usize];
+    for i in 0..30u64 {
+        let t = 1_000_000_000 + i * 33_000_000;
+        cmds.header.capture_time_ns = t;
+        w.write_commands(&cmds, t).unwrap();
+        let header = shared_types::frame::FrameHeader {
+            version: shared_types::MESSAGE_VERSION,
+            sequence: i + 1,
+            width: fw,
+            height: fh,
+            intrinsics: shared_types::frame::Intrinsics::d435_like(fw, fh),
+            ..Default::default()
+        };
+        let view = shared_types::frame::FrameView {
+            header: &header,
+            color: &color,
+            depth: None,
+        };
+        w.write_frame(&view, t).unwrap();
+    }
+    w.finish().unwrap();
+    let full = dir.join("full");
+    std::fs::create_dir_all(&full).unwrap();
+    std::fs::write(full.join("something"), "x").unwrap();
+    let out = |name: &str| dir.join(name).to_str().unwrap().to_owned();
+    let held = held.to_str().unwrap();
+    refused(
+        "teleop",
+        &["export", "lerobot", "--out", full.to_str().unwrap(), held],
+        &[],
+        "exists and is not empty",
+    );
+    refused(
+        "teleop",
+        &["export", "lerobot", "--out", &out("a"), "--fps", "0", held],
+        &[],
+        "--fps must be 1..240",
+    );
+    refused(
+        "teleop",
+        &["export", "lerobot", "--out", &out("b"), "/nonexistent/take.mcap"],
+        &[],
+        "/nonexistent/take.mcap",
+    );
+    refused(
+        "teleop",
+        &["export", "lerobot", "--out", &out("c"), held],
+        &[],
+        "no command drove the arm",
+    );
+}

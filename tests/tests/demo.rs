@@ -189,4 +189,57 @@ print(json.dumps(counts))
         same as f64 >= 0.9 * compared as f64,
         "{same}/{compared} replayed frames within 1 px of the recorded hand"
     );
+
+    // The recording as a LeRobot v3 dataset: lerobot-doctor passes it with warnings as
+    // failures, and it reads back (pyarrow, pandas, PyAV) to the recording's own commands and
+    // arm states.
+    let dataset = system_tests::scratch("demo_lerobot").join("dataset");
+    let out = Command::new(system_tests::binary("teleop"))
+        .args([
+            "export",
+            "lerobot",
+            "--fps",
+            "30",
+            "--task",
+            "pick up the cube",
+            "--out",
+        ])
+        .arg(&dataset)
+        .arg(&record)
+        .env("RUST_LOG", "warn")
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(summary["episodes"], 1, "{summary}");
+    assert_eq!(
+        summary["videos"],
+        serde_json::json!([
+            "observation.images.operator",
+            "observation.images.wrist",
+            "observation.images.tripod"
+        ])
+    );
+    let doctor = Command::new(shared_types::paths::home().join("venv-tools/bin/lerobot-doctor"))
+        .args(["check"])
+        .arg(&dataset)
+        .args(["--ci", "--fail-on", "warn"])
+        .env("HF_HUB_OFFLINE", "1")
+        .output()
+        .unwrap();
+    assert!(
+        doctor.status.success(),
+        "lerobot-doctor:\n{}\n{}",
+        String::from_utf8_lossy(&doctor.stdout),
+        String::from_utf8_lossy(&doctor.stderr)
+    );
+    let check = system_tests::run_tools_script(
+        "lerobot",
+        "check_dataset.py",
+        &[dataset.to_str().unwrap(), record.to_str().unwrap()],
+    );
+    assert_eq!(check["problems"], serde_json::json!([]), "{check}");
+    assert_eq!(check["rows"], summary["frames"], "{check}");
+    let _ = std::fs::remove_dir_all(dataset.parent().unwrap());
+    let _ = std::fs::remove_file(&record);
 }
