@@ -256,6 +256,20 @@ install_tools() {
   echo "$want" > "$venv/.requirements.sha256"
 }
 
+# The rgbd_teleop Python package's venv (python/requirements.txt: iceoryx2), reinstalled when
+# that file changes. The package itself is used from the checkout (python/).
+install_python_package() {
+  local venv=$home/venv-python req=$here/../python/requirements.txt
+  local want; want=$(sha256sum "$req" | cut -d' ' -f1)
+  if [[ -x $venv/bin/python && $(cat "$venv/.requirements.sha256" 2>/dev/null) == "$want" ]]; then
+    log "Python package venv (python/requirements.txt): present"; return
+  fi
+  log "Python package venv: installing python/requirements.txt"
+  [[ -x $venv/bin/python ]] || python3 -m venv "$venv" || die "python3 -m venv failed"
+  "$venv/bin/pip" install -q --disable-pip-version-check -r "$req" || die "could not install python/requirements.txt into $venv"
+  echo "$want" > "$venv/.requirements.sha256"
+}
+
 # Plain cargo (no sourcing): .cargo/config.toml points mujoco-rs at .rgbd-teleop/mujoco.
 link_for_cargo() {
   local repo; repo=$(cd "$here/.." && pwd)
@@ -285,6 +299,7 @@ main() {
   install_models
   install_reference
   install_realsense_venv
+  install_python_package
   install_realsense_bag
   install_tools
   link_for_cargo

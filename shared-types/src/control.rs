@@ -16,6 +16,11 @@ pub enum RequestKind {
     Shutdown = 3,
     /// Restart one stage (the `stage` field says which); the others keep running.
     RestartStage = 4,
+    /// An external program (a policy) takes the arm: the correspondence is stopped and kept
+    /// stopped, so that the program's commands are the only ones the arm gets.
+    HandOver = 5,
+    /// The operator takes the arm back: the correspondence starts again (from where the arm is).
+    TakeBack = 6,
 }
 
 /// A request to the supervisor.
@@ -54,6 +59,8 @@ impl SupervisorRequest {
             2 => Ok(RequestKind::SwapPoseMono),
             3 => Ok(RequestKind::Shutdown),
             4 => Ok(RequestKind::RestartStage),
+            5 => Ok(RequestKind::HandOver),
+            6 => Ok(RequestKind::TakeBack),
             v => Err(MessageError::InvalidField {
                 field: "kind",
                 value: u64::from(v),

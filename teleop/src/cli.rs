@@ -74,6 +74,19 @@ pub enum Command {
         #[arg(long)]
         domain: Option<String>,
     },
+    /// Hand the arm of a running `teleop run` to an external program (a policy publishing on
+    /// rgbd-teleop/correspondence/commands): the correspondence is stopped and stays stopped.
+    HandOver {
+        /// The pipeline's domain.
+        #[arg(long)]
+        domain: Option<String>,
+    },
+    /// Give the arm back to the operator: the correspondence starts again, from where the arm is.
+    TakeBack {
+        /// The pipeline's domain.
+        #[arg(long)]
+        domain: Option<String>,
+    },
     /// Define the operator frame of a running pipeline with the calibration wizard, on this
     /// terminal: move the right wrist along the robot's x, y and z when prompted.
     Calibrate {
@@ -310,6 +323,18 @@ pub fn run(cli: Cli) -> Result<()> {
             let d = domain(d);
             request(&d, RequestKind::RestartStage, Some(stage))?;
             println!("asked the supervisor of domain {d} to restart the {stage} stage");
+            Ok(())
+        }
+        Command::HandOver { domain: d } => {
+            let d = domain(d);
+            request(&d, RequestKind::HandOver, None)?;
+            println!("asked the supervisor of domain {d} to hand the arm over (the correspondence stops)");
+            Ok(())
+        }
+        Command::TakeBack { domain: d } => {
+            let d = domain(d);
+            request(&d, RequestKind::TakeBack, None)?;
+            println!("asked the supervisor of domain {d} to give the arm back to the operator");
             Ok(())
         }
         Command::Calibrate {

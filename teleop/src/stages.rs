@@ -458,6 +458,18 @@ impl Pipeline {
         Ok(pid)
     }
 
+    /// Stops `stage` and keeps it down (not restarted) with `why` in the status, until
+    /// [`Pipeline::restart`] starts it again.
+    pub fn hold_down(&mut self, stage: Stage, why: &str) {
+        let p = &mut self.stages[stage as usize];
+        if let Some(mut child) = p.child.take() {
+            terminate(&mut child, Duration::from_secs(3));
+        }
+        p.health = Health::Down {
+            last_error: why.to_owned(),
+        };
+    }
+
     /// The stage's pid.
     pub fn pid(&self, stage: Stage) -> Option<u32> {
         self.stages[stage as usize].pid()

@@ -155,6 +155,16 @@ impl Supervisor {
                     }
                 }
                 Ok(RequestKind::Shutdown) => out.stop = true,
+                Ok(RequestKind::HandOver) => {
+                    self.pipeline.hold_down(Stage::Correspondence, HANDED_OVER);
+                    eprintln!("teleop: the arm is handed over to an external program (the correspondence is stopped; `teleop take-back` resumes)");
+                }
+                Ok(RequestKind::TakeBack) => {
+                    let pid = self.pipeline.restart(Stage::Correspondence)?;
+                    eprintln!(
+                        "teleop: the operator takes the arm back: correspondence-node started, pid {pid}"
+                    );
+                }
                 Err(_) => {}
             }
         }
@@ -213,6 +223,9 @@ impl Supervisor {
         Ok(())
     }
 }
+
+/// The status of the correspondence while an external program drives the arm.
+pub const HANDED_OVER: &str = "handed over to an external program (`teleop take-back` resumes)";
 
 fn next_request(requests: &StreamSubscriber<SupervisorRequest>) -> Option<SupervisorRequest> {
     loop {
