@@ -116,8 +116,8 @@ pub enum Command {
         /// reach it from another machine (anyone who can reach it can drive the arm).
         #[arg(long, default_value = "127.0.0.1:7070", value_parser = parse_console)]
         console: Console,
-        /// Write a contact sheet (PNG: the operator and tripod views side by side, every few
-        /// seconds of the demo) here.
+        /// Show the run: the operator and tripod views side by side, as a video (.mp4, H.264,
+        /// 10 frames a second) or a contact sheet (.png, a pair every 3 s).
         #[arg(long)]
         video: Option<PathBuf>,
     },
@@ -289,8 +289,9 @@ pub fn run(cli: Cli) -> Result<()> {
             }
             if let Some(v) = &video {
                 anyhow::ensure!(
-                    v.extension().is_some_and(|e| e == "png"),
-                    "--video writes a contact sheet as PNG (MP4 is not built yet): give a .png path"
+                    v.extension().is_some_and(|e| e == "png" || e == "mp4"),
+                    "--video {}: give a .mp4 (a video) or a .png (a contact sheet)",
+                    v.display()
                 );
             }
             let summary = crate::demo::run(config, &record, false, console.0, video.as_deref())?;

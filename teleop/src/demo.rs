@@ -99,7 +99,7 @@ pub fn run(
     let mut wizard = WizardClient::new(&sup.node)?;
     let mut recorder = Recorder::new(&sup.node, record)?;
     let mut sheet = video
-        .map(|_| crate::contact_sheet::ContactSheet::new(&sup.node))
+        .map(|v| crate::contact_sheet::ContactSheet::new(&sup.node, v))
         .transpose()?;
     let say = |s: String| {
         if !quiet {
@@ -148,7 +148,7 @@ pub fn run(
         }
         run.arm(&sup.monitor);
         if let Some(s) = &mut sheet {
-            s.poll();
+            s.poll()?;
         }
         anyhow::ensure!(
             start.elapsed() < DEMO_TIMEOUT,
@@ -165,9 +165,9 @@ pub fn run(
     }
     sup.pipeline.shutdown();
     recorder.finish()?;
-    if let (Some(s), Some(path)) = (sheet, video) {
-        s.write(path)?;
-        say(format!("contact sheet written to {}", path.display()));
+    if let Some(s) = sheet {
+        let path = s.finish()?;
+        say(format!("{} written", path.display()));
     }
     let trips = sup.monitor.trips();
     let lat = |f: &dyn Fn(&crate::monitor::Trip) -> f64| {

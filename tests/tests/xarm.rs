@@ -191,16 +191,31 @@ fn teleop_demo_drives_serve_xarm_through_the_xarm_backend() {
     )
     .unwrap();
     let record = dir.join("demo.mcap");
+    let video = dir.join("demo.mp4");
     let out = Command::new(binary("teleop"))
         .args(["demo", "--console", "off", "--config"])
         .arg(&config)
         .arg("--record")
         .arg(&record)
+        .arg("--video")
+        .arg(&video)
         .env("RUST_LOG", "warn")
         .output()
         .unwrap();
-    let _ = std::fs::remove_dir_all(&dir);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    // the run as a video: operator beside tripod, 640x240 H.264, 10 frames a second
+    let v = run_tools_script("lerobot", "video_frames.py", &[video.to_str().unwrap()]);
+    let _ = std::fs::remove_dir_all(&dir);
+    assert_eq!(
+        (v["width"].as_u64(), v["height"].as_u64()),
+        (Some(640), Some(240)),
+        "{v}"
+    );
+    assert_eq!(v["codec"], "h264", "{v}");
+    assert!(
+        v["frames"].as_u64().unwrap() >= 100,
+        "a video of the whole demo at 10 Hz: {v}"
+    );
     let demo: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let summary = served.stop();
     // the simulation behind the protocol, not the bridge, says what happened
