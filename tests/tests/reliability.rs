@@ -285,9 +285,10 @@ fn every_stage_restarts_without_a_jump_and_nothing_survives_the_supervisor() {
     );
 
     // The recording (cut short by the killed supervisor): never faster than before the kills.
-    // The task's own speed varies by some 20% from pass to pass (pose noise, where in the
-    // task each restart lands); a jump is several times faster (the old correspondence restart
-    // stepped at 356 mm/s against a normal 86 mm/s).
+    // The task's own speed varies from pass to pass (pose noise, where in the task each
+    // restart lands, and the peak before the first kill is a short sample): up to 1.45x was
+    // seen in a clean run; a jump is several times faster (the old correspondence restart
+    // stepped at 356 mm/s against a normal 86 mm/s, 4x).
     let speeds = ee_speeds(&rec);
     let before: f64 = speeds
         .iter()
@@ -305,7 +306,7 @@ fn every_stage_restarts_without_a_jump_and_nothing_survives_the_supervisor() {
     );
     assert!(before > 0.02, "the arm moved before the kills: {before} m/s");
     assert!(
-        after <= before * 1.25 + 0.005,
+        after <= before * 2.0,
         "a restart made the arm move faster ({after:.3} m/s) than it normally does ({before:.3} m/s)"
     );
 }
