@@ -184,14 +184,28 @@ install_reference() {
   echo "$key" > "$out.key"
 }
 
-# The live RealSense process's venv (realsense/requirements.txt: pyrealsense2, whose wheel is
-# checked against checksums.sha256, iceoryx2, numpy), reinstalled when that file changes.
-install_realsense_venv() {
-  local venv=$home/venv-realsense req=$here/../realsense/requirements.txt
-  local want; want=$( (cat "$req"; grep -E 'pyrealsense2' "$checksums") | sha256sum | cut -d' ' -f1)
+# A venv holding a requirements file's packages, the verified wheels given after it installed
+# first; reinstalled when the file or the wheels' pinned checksums change.
+# Usage: venv_from_requirements WHAT VENV REQUIREMENTS [WHEEL...]
+venv_from_requirements() {
+  local what=$1 venv=$2 req=$3; shift 3
+  local name; name=${req#"$here/../"}
+  local want; want=$( (cat "$req"; for w in "$@"; do pinned "$(basename "$w")"; done) | sha256sum | cut -d' ' -f1)
   if [[ -x $venv/bin/python && $(cat "$venv/.requirements.sha256" 2>/dev/null) == "$want" ]]; then
-    log "RealSense venv (realsense/requirements.txt): present"; return
+    log "$what ($name): present"; return
   fi
+  log "$what: installing $name"
+  [[ -x $venv/bin/python ]] || python3 -m venv "$venv" || die "python3 -m venv failed"
+  for w in "$@"; do
+    "$venv/bin/pip" install -q --disable-pip-version-check "$w" || die "could not install $w into $venv"
+  done
+  "$venv/bin/pip" install -q --disable-pip-version-check -r "$req" || die "could not install $name into $venv"
+  echo "$want" > "$venv/.requirements.sha256"
+}
+
+# The live RealSense process's venv (realsense/requirements.txt: pyrealsense2, whose wheel is
+# checked against checksums.sha256, iceoryx2, numpy).
+install_realsense_venv() {
   local wheel=pyrealsense2-2.55.1.6486-cp311-cp311-manylinux1_x86_64.whl
   if ! cached "$downloads/$wheel"; then
     log "downloading pyrealsense2 2.55.1 (writes ROS1 .bag files; 2.59 writes ROS2 instead)"
@@ -200,11 +214,7 @@ install_realsense_venv() {
       --platform manylinux1_x86_64 -d "$downloads" "pyrealsense2==2.55.1.6486" || die "pip could not download pyrealsense2"
     verify "$downloads/$wheel"
   fi
-  log "RealSense venv: installing realsense/requirements.txt"
-  [[ -x $venv/bin/python ]] || python3 -m venv "$venv" || die "python3 -m venv failed"
-  "$venv/bin/pip" install -q --disable-pip-version-check "$downloads/$wheel" || die "could not install pyrealsense2"
-  "$venv/bin/pip" install -q --disable-pip-version-check -r "$req" || die "could not install realsense/requirements.txt into $venv"
-  echo "$want" > "$venv/.requirements.sha256"
+  venv_from_requirements "RealSense venv" "$home/venv-realsense" "$here/../realsense/requirements.txt" "$downloads/$wheel"
 }
 
 # A RealSense recording written by librealsense itself (pyrealsense2's software device and
@@ -242,32 +252,15 @@ install_robot_assets() {
 }
 
 # The test tools (tests/requirements.txt: the Python mcap reader, Playwright, UFACTORY's xArm
-# SDK), reinstalled whenever that file changes.
+# SDK, lerobot-doctor and the readers of the LeRobot export).
 install_tools() {
-  local venv=$home/venv-tools req=$here/../tests/requirements.txt
-  local want; want=$(sha256sum "$req" | cut -d' ' -f1)
-  if [[ -x $venv/bin/python && $(cat "$venv/.requirements.sha256" 2>/dev/null) == "$want" ]]; then
-    log "test tools (tests/requirements.txt): present"; return
-  fi
-  log "test tools: installing tests/requirements.txt"
-  [[ -x $venv/bin/python ]] || python3 -m venv "$venv" || die "python3 -m venv failed"
-  "$venv/bin/pip" install -q --disable-pip-version-check -r "$req" \
-    || die "could not install tests/requirements.txt into $venv"
-  echo "$want" > "$venv/.requirements.sha256"
+  venv_from_requirements "test tools" "$home/venv-tools" "$here/../tests/requirements.txt"
 }
 
-# The rgbd_teleop Python package's venv (python/requirements.txt: iceoryx2), reinstalled when
-# that file changes. The package itself is used from the checkout (python/).
+# The rgbd_teleop Python package's venv (python/requirements.txt: iceoryx2). The package itself
+# is used from the checkout (python/).
 install_python_package() {
-  local venv=$home/venv-python req=$here/../python/requirements.txt
-  local want; want=$(sha256sum "$req" | cut -d' ' -f1)
-  if [[ -x $venv/bin/python && $(cat "$venv/.requirements.sha256" 2>/dev/null) == "$want" ]]; then
-    log "Python package venv (python/requirements.txt): present"; return
-  fi
-  log "Python package venv: installing python/requirements.txt"
-  [[ -x $venv/bin/python ]] || python3 -m venv "$venv" || die "python3 -m venv failed"
-  "$venv/bin/pip" install -q --disable-pip-version-check -r "$req" || die "could not install python/requirements.txt into $venv"
-  echo "$want" > "$venv/.requirements.sha256"
+  venv_from_requirements "Python package venv" "$home/venv-python" "$here/../python/requirements.txt"
 }
 
 # Plain cargo (no sourcing): .cargo/config.toml points mujoco-rs at .rgbd-teleop/mujoco.
