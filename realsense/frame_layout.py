@@ -6,33 +6,33 @@ tests/tests/realsense.rs checks this file against the Rust definitions (size, al
 every field's offset, the type name, the constants), so the two cannot drift apart.
 """
 import ctypes
+import os
+import sys
 
-MESSAGE_VERSION = 2
+# the stream messages' mirrors live in the rgbd_teleop package (python/)
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "python"))
+from rgbd_teleop.messages import MESSAGE_VERSION, STAGE_CAMERA, StageStamps  # noqa: E402
+from rgbd_teleop.transport import (  # noqa: E402
+    DEFAULT_DOMAIN,
+    DOMAIN_ENV,
+    EVENT_SUFFIX,
+    MAX_PUBLISHERS,
+    MAX_SUBSCRIBERS,
+)
+
 TYPE_NAME = "rgbd_teleop::FrameHeader::v2"
 
 FLAG_HAS_DEPTH = 1
 FLAG_MIRRORED = 2
 FLAG_POSE_KNOWN = 4
 
-STAGE_CAMERA = 0
-
 FRAMES = "rgbd-teleop/camera/frames"
 ROBOT_WRIST_FRAMES = "rgbd-teleop/robot/wrist/frames"
 ROBOT_TRIPOD_FRAMES = "rgbd-teleop/robot/tripod/frames"
-EVENT_SUFFIX = "/notify"
 
-MAX_SUBSCRIBERS = 8
-MAX_PUBLISHERS = 3
 MAX_FRAME_BUFFER = 4
 MAX_BORROWED_FRAMES = 2
 PAYLOAD_ALIGNMENT = 8
-
-DOMAIN_ENV = "RGBD_TELEOP_DOMAIN"
-DEFAULT_DOMAIN = "rgbd_teleop"
-
-
-class StageStamps(ctypes.Structure):
-    _fields_ = [("publish_ns", ctypes.c_uint64 * 4)]
 
 
 class Intrinsics(ctypes.Structure):

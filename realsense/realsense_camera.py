@@ -70,16 +70,13 @@ class FrameStream:
 
     def __init__(self, service, width, height):
         import iceoryx2 as iox2
+        from rgbd_teleop import Node
 
         self.iox2 = iox2
-        domain = os.environ.get(fl.DOMAIN_ENV, fl.DEFAULT_DOMAIN)
-        if not domain or not all(c.isalnum() or c == "_" for c in domain):
-            die(f"domain {domain!r} may only hold letters, digits and _")
-        iox2.set_log_level_from_env_or(iox2.LogLevel.Warn)
-        config = iox2.config.default()
-        config.global_cfg.prefix = iox2.FileName.new(f"{domain}_")
-        self.node = iox2.NodeBuilder.new().config(config).create(iox2.ServiceType.Ipc)
-        self.node.try_cleanup_dead_nodes()
+        try:
+            self.node = Node().raw  # the pipeline's domain (RGBD_TELEOP_DOMAIN)
+        except ValueError as e:
+            die(str(e))
         self.width, self.height = width, height
         self.color_bytes = width * height * 3
         self.payload_bytes = self.color_bytes + width * height * 2
