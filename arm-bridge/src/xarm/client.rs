@@ -193,7 +193,7 @@ impl XArm {
             last_log: now,
             sent_at_last_log: 0,
         };
-        let version = arm.call(request_get_version())?;
+        let version = arm.call(request::get_version())?;
         let text: String = version
             .data
             .iter()
@@ -379,10 +379,6 @@ impl XArm {
         self.last_log = Instant::now();
         self.sent_at_last_log = self.servo_sent;
     }
-}
-
-fn request_get_version() -> (u8, Vec<u8>) {
-    (super::protocol::reg::GET_VERSION, Vec::new())
 }
 
 impl ArmBackend for XArm {

@@ -318,6 +318,10 @@ pub mod request {
     pub fn clean_warn() -> (u8, Vec<u8>) {
         (reg::CLEAN_WAR, Vec::new())
     }
+    /// `get_version()`.
+    pub fn get_version() -> (u8, Vec<u8>) {
+        (reg::GET_VERSION, Vec::new())
+    }
     /// `get_err_warn_code()`.
     pub fn get_error() -> (u8, Vec<u8>) {
         (reg::GET_ERROR, Vec::new())
