@@ -32,7 +32,7 @@ ROBOT_TRIPOD_FRAMES = "rgbd-teleop/robot/tripod/frames"
 
 MAX_FRAME_BUFFER = 4
 MAX_BORROWED_FRAMES = 2
-PAYLOAD_ALIGNMENT = 8
+PAYLOAD_WORD = 8
 
 
 class Intrinsics(ctypes.Structure):
@@ -91,6 +91,7 @@ def layout():
             "MAX_FRAME_BUFFER": MAX_FRAME_BUFFER,
             "MAX_BORROWED_FRAMES": MAX_BORROWED_FRAMES,
             "DOMAIN_ENV": DOMAIN_ENV,
+            "PAYLOAD_WORD": PAYLOAD_WORD,
         },
     }
 

@@ -80,11 +80,12 @@ class FrameStream:
         self.width, self.height = width, height
         self.color_bytes = width * height * 3
         self.payload_bytes = self.color_bytes + width * height * 2
+        # the payload is a slice of 8-byte words (shared_types::transport::PAYLOAD_WORD)
+        self.payload_words = -(-self.payload_bytes // fl.PAYLOAD_WORD)
         svc = (
             self.node.service_builder(iox2.ServiceName.new(service))
-            .publish_subscribe(iox2.Slice[ctypes.c_uint8])
+            .publish_subscribe(iox2.Slice[ctypes.c_uint64])
             .user_header(fl.FrameHeader)
-            .payload_alignment(iox2.Alignment.new(fl.PAYLOAD_ALIGNMENT))
             .max_publishers(fl.MAX_PUBLISHERS)
             .max_subscribers(fl.MAX_SUBSCRIBERS)
             .subscriber_max_buffer_size(fl.MAX_FRAME_BUFFER)
@@ -94,7 +95,7 @@ class FrameStream:
             .open_or_create()
         )
         self.publisher = (
-            svc.publisher_builder().initial_max_slice_len(self.payload_bytes).max_loaned_samples(1).create()
+            svc.publisher_builder().initial_max_slice_len(self.payload_words).max_loaned_samples(1).create()
         )
         event = (
             self.node.service_builder(iox2.ServiceName.new(service + fl.EVENT_SUFFIX))
@@ -113,7 +114,7 @@ class FrameStream:
 
     def publish(self, capture_time_ns, color, depth, intrinsics, depth_scale_m):
         """Writes colour (RGB8) then depth (u16) in place in shared memory and wakes the readers."""
-        sample = self.publisher.loan_slice_uninit(self.payload_bytes)
+        sample = self.publisher.loan_slice_uninit(self.payload_words)
         ctypes.memmove(sample.payload_ptr, color, self.color_bytes)
         ctypes.memmove(sample.payload_ptr + self.color_bytes, depth, self.payload_bytes - self.color_bytes)
         self.sequence += 1

@@ -151,9 +151,8 @@ fn a_frame_of_the_wrong_size_is_rejected_not_read() {
     let service = node
         .raw()
         .service_builder(&ServiceName::new(services::FRAMES).unwrap())
-        .publish_subscribe::<[u8]>()
+        .publish_subscribe::<[u64]>()
         .user_header::<FrameHeader>()
-        .payload_alignment(Alignment::new(8).unwrap())
         .max_publishers(services::MAX_PUBLISHERS)
         .max_subscribers(services::MAX_SUBSCRIBERS)
         .subscriber_max_buffer_size(services::MAX_FRAME_BUFFER)
@@ -164,10 +163,10 @@ fn a_frame_of_the_wrong_size_is_rejected_not_read() {
         .unwrap();
     let publisher = service
         .publisher_builder()
-        .initial_max_slice_len(640 * 480 * 3)
+        .initial_max_slice_len(640 * 480 * 3 / 8)
         .create()
         .unwrap();
-    let mut sample = publisher.loan_slice(640 * 480 * 3).unwrap();
+    let mut sample = publisher.loan_slice(640 * 480 * 3 / 8).unwrap();
     *sample.user_header_mut() = FrameHeader {
         version: MESSAGE_VERSION,
         sequence: 1,

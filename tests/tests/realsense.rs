@@ -77,6 +77,7 @@ fn the_python_frame_header_matches_the_rust_one_field_by_field() {
     assert_eq!(c["MAX_FRAME_BUFFER"], services::MAX_FRAME_BUFFER);
     assert_eq!(c["MAX_BORROWED_FRAMES"], services::MAX_BORROWED_FRAMES);
     assert_eq!(c["DOMAIN_ENV"], shared_types::transport::DOMAIN_ENV);
+    assert_eq!(c["PAYLOAD_WORD"], shared_types::transport::PAYLOAD_WORD);
 }
 
 #[test]

@@ -13,24 +13,33 @@ use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
-use iceoryx2::prelude::*;
 use iceoryx2::sample::Sample;
 use iceoryx2::sample_mut::SampleMut;
 use std::cell::Cell;
 use std::time::Duration;
 
+/// A frame's payload is a slice of 8-byte words (the images' bytes, then up to 7 bytes of
+/// padding): the 8-byte alignment the depth image needs comes with the element type, so the
+/// service's type is a plain `[u64]` that every iceoryx2 tool (the Zenoh tunnel among them)
+/// can describe and recreate.
+pub const PAYLOAD_WORD: usize = 8;
+
+/// The words that hold `bytes` bytes.
+pub fn payload_words(bytes: usize) -> usize {
+    bytes.div_ceil(PAYLOAD_WORD)
+}
+
 fn open_service(
     node: &TeleopNode,
     service: &str,
 ) -> Result<
-    iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, [u8], FrameHeader>,
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, [u64], FrameHeader>,
     TransportError,
 > {
     node.raw()
         .service_builder(&node.service_name(service)?)
-        .publish_subscribe::<[u8]>()
+        .publish_subscribe::<[u64]>()
         .user_header::<FrameHeader>()
-        .payload_alignment(Alignment::new(8).expect("8 is a power of two"))
         .max_publishers(services::MAX_PUBLISHERS)
         .max_subscribers(services::MAX_SUBSCRIBERS)
         .subscriber_max_buffer_size(services::MAX_FRAME_BUFFER)
@@ -53,7 +62,7 @@ pub fn new_epoch() -> u64 {
 
 /// Publishes frames of one format, written in place in shared memory.
 pub struct FramePublisher {
-    publisher: Publisher<Ipc, [u8], FrameHeader>,
+    publisher: Publisher<Ipc, [u64], FrameHeader>,
     notifier: Notifier<Ipc>,
     format: FrameFormat,
     camera_id: u32,
@@ -79,7 +88,7 @@ impl FramePublisher {
         let port_factory = open_service(node, service)?;
         let publisher = port_factory
             .publisher_builder()
-            .initial_max_slice_len(format.payload_bytes())
+            .initial_max_slice_len(payload_words(format.payload_bytes()))
             .max_loaned_samples(1)
             .create()
             .map_err(|e| TransportError::port("publisher", service, e))?;
@@ -158,14 +167,14 @@ impl FramePublisher {
     /// with [`FramePublisher::send`] (dropping it gives the memory back unsent).
     pub fn loan(&mut self) -> Result<LoanedFrame, TransportError> {
         let service = self.service.as_str();
-        let len = self.format.payload_bytes();
+        let len = payload_words(self.format.payload_bytes());
         let capacity = self.publisher.initial_max_slice_len();
         if len > capacity {
             return Err(TransportError::FrameTooLarge {
                 width: self.format.width,
                 height: self.format.height,
-                needed: len,
-                capacity,
+                needed: len * PAYLOAD_WORD,
+                capacity: capacity * PAYLOAD_WORD,
             });
         }
         let sample = self
@@ -174,7 +183,7 @@ impl FramePublisher {
             .map_err(|e| TransportError::send(service, e))?;
         // SAFETY: the loaned slice lies in a shared-memory segment that the OS zero-filled
         // when it was created and that only ever receives plain bytes, so every byte is
-        // initialised and `u8` has no invalid bit patterns. Treating it as initialised lets
+        // initialised and `u64` has no invalid bit patterns. Treating it as initialised lets
         // the source write the image in place without a copy.
         let sample = unsafe { sample.assume_init() };
         Ok(LoanedFrame {
@@ -233,16 +242,17 @@ impl FramePublisher {
 
 /// A frame loaned in shared memory, being written by a source.
 pub struct LoanedFrame {
-    sample: SampleMut<Ipc, [u8], FrameHeader>,
+    sample: SampleMut<Ipc, [u64], FrameHeader>,
     format: FrameFormat,
 }
 
 impl LoanedFrame {
     /// The colour image (RGB8, rows packed) and, for RGB-D formats, the depth image, to write.
     pub fn images_mut(&mut self) -> (&mut [u8], Option<&mut [u16]>) {
-        let (color, depth) = self.sample.payload_mut().split_at_mut(self.format.color_bytes());
-        // The payload is 8-byte aligned (service setting) and the colour image has an even
-        // length, so the cast cannot fail for a payload iceoryx2 loaned.
+        let bytes = bytemuck::cast_slice_mut::<u64, u8>(self.sample.payload_mut());
+        let (color, depth) = bytes[..self.format.payload_bytes()].split_at_mut(self.format.color_bytes());
+        // The payload is made of 8-byte words and the colour image has an even length, so
+        // the cast cannot fail.
         let depth = if self.format.has_depth {
             bytemuck::try_cast_slice_mut::<u8, u16>(depth).ok()
         } else {
@@ -254,7 +264,7 @@ impl LoanedFrame {
 
 /// A received frame, held in shared memory until dropped.
 pub struct FrameSample {
-    sample: Sample<Ipc, [u8], FrameHeader>,
+    sample: Sample<Ipc, [u64], FrameHeader>,
 }
 
 impl FrameSample {
@@ -265,18 +275,25 @@ impl FrameSample {
 
     /// Checks the header against the payload and returns the images.
     pub fn view(&self) -> Result<FrameView<'_>, crate::frame::FrameError> {
-        FrameView::parse(self.sample.user_header(), self.sample.payload())
+        FrameView::parse(self.sample.user_header(), self.payload())
     }
 
-    /// The raw payload bytes (colour, then depth).
+    /// The raw payload bytes (colour, then depth), without the padding to whole words (all of
+    /// them when their number does not fit the header, so that the check names the sizes).
     pub fn payload(&self) -> &[u8] {
-        self.sample.payload()
+        let bytes = bytemuck::cast_slice::<u64, u8>(self.sample.payload());
+        let want = self.header().format().payload_bytes();
+        if bytes.len() >= want && bytes.len() - want < PAYLOAD_WORD {
+            &bytes[..want]
+        } else {
+            bytes
+        }
     }
 }
 
 /// Receives frames, newest first.
 pub struct FrameSubscriber {
-    subscriber: Subscriber<Ipc, [u8], FrameHeader>,
+    subscriber: Subscriber<Ipc, [u64], FrameHeader>,
     listener: Listener<Ipc>,
     skipped: Cell<u64>,
     wake_pending: Cell<bool>,

@@ -9,6 +9,33 @@ use iceoryx2::prelude::*;
 /// domain (tests and parallel benchmarks use it to stay apart). Default: `rgbd_teleop`.
 pub const DOMAIN_ENV: &str = "RGBD_TELEOP_DOMAIN";
 
+/// The iceoryx2 configuration of `domain`: its own file prefix, and service defaults equal to
+/// the limits every stream is opened with ([`super::services`]), so that a service created by a
+/// program that only knows the configuration (the Zenoh tunnel creating the mirror of a remote
+/// stream) admits our publishers and subscribers.
+pub fn domain_config(domain: &str) -> Result<Config, String> {
+    use super::services::{MAX_BORROWED_FRAMES, MAX_BUFFER, MAX_NOTIFIERS, MAX_PUBLISHERS, MAX_SUBSCRIBERS};
+    if domain.is_empty() || !domain.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'_') {
+        return Err(format!(
+            "domain `{domain}` may only hold letters, digits and `_` (set {DOMAIN_ENV})"
+        ));
+    }
+    let mut config = Config::default();
+    config.global.prefix =
+        FileName::new(format!("{domain}_").as_bytes()).map_err(|e| format!("domain `{domain}`: {e:?}"))?;
+    let ps = &mut config.defaults.publish_subscribe;
+    ps.max_publishers = MAX_PUBLISHERS;
+    ps.max_subscribers = MAX_SUBSCRIBERS;
+    ps.subscriber_max_buffer_size = MAX_BUFFER;
+    ps.subscriber_max_borrowed_samples = MAX_BORROWED_FRAMES;
+    ps.publisher_history_size = 0;
+    ps.enable_safe_overflow = true;
+    let ev = &mut config.defaults.event;
+    ev.max_notifiers = MAX_NOTIFIERS;
+    ev.max_listeners = MAX_SUBSCRIBERS;
+    Ok(config)
+}
+
 /// A process's handle on the transport.
 pub struct TeleopNode {
     node: Node<Ipc>,
@@ -39,18 +66,10 @@ impl TeleopNode {
             node: name.to_owned(),
             source,
         };
-        // iceoryx2 warns on every start when no config file exists; the defaults are what we
-        // want apart from the per-domain file prefix, so we hand it a config of our own.
+        // iceoryx2 warns on every start when no config file exists; we hand it a config of our
+        // own (see `domain_config`).
         iceoryx2::prelude::set_log_level_from_env_or(LogLevel::Error);
-        let mut config = Config::default();
-        let prefix = format!("{domain}_");
-        if domain.is_empty() || !domain.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'_') {
-            return Err(err(format!(
-                "domain `{domain}` may only hold letters, digits and `_` (set {DOMAIN_ENV})"
-            )
-            .into()));
-        }
-        config.global.prefix = FileName::new(prefix.as_bytes()).map_err(|e| err(format!("{e:?}").into()))?;
+        let config = domain_config(domain).map_err(|e| err(e.into()))?;
         let node_name = NodeName::new(name).map_err(|e| err(format!("{e:?}").into()))?;
         let node = NodeBuilder::new()
             .name(&node_name)
@@ -112,7 +131,7 @@ impl TeleopNode {
         self.node
             .service_builder(&self.service_name(&name)?)
             .event()
-            .max_notifiers(super::services::MAX_PUBLISHERS + 2)
+            .max_notifiers(super::services::MAX_NOTIFIERS)
             .max_listeners(super::services::MAX_SUBSCRIBERS)
             .open_or_create()
             .map_err(|e| TransportError::service_open(&name, e))

@@ -31,6 +31,9 @@ pub const MAX_SUBSCRIBERS: usize = 8;
 /// Publishers one stream admits: two, so a replacement node can come up before the old one is
 /// gone during a swap, plus one for a tool (a policy, a test) that takes over.
 pub const MAX_PUBLISHERS: usize = 3;
+/// Notifiers one stream's event service admits: its publishers, the supervisor's wake-ups and
+/// a spare.
+pub const MAX_NOTIFIERS: usize = MAX_PUBLISHERS + 2;
 /// Largest buffer a subscriber may ask for on the small-message streams (a recorder that must
 /// not miss a sample asks for this; a pipeline stage asks for 1).
 pub const MAX_BUFFER: usize = 64;
