@@ -54,6 +54,19 @@ pub enum Command {
         /// reach it from another machine (anyone who can reach it can drive the arm).
         #[arg(long, default_value = "127.0.0.1:7070", value_parser = parse_console)]
         console: Console,
+        /// Split the pipeline between two machines: `operator` runs the camera, pose and
+        /// correspondence (and the console); `robot` runs the arm. The two are joined by
+        /// iceoryx2's Zenoh tunnel (overrides link.role).
+        #[arg(long, value_enum)]
+        role: Option<crate::config::Role>,
+        /// The other machine's tunnel, HOST:PORT (the operator station gives the robot
+        /// computer's, e.g. 192.168.1.20:7447; overrides link.peer).
+        #[arg(long)]
+        peer: Option<String>,
+        /// Where this machine's tunnel listens, ADDR:PORT (default: the robot computer on
+        /// 0.0.0.0:7447; overrides link.listen).
+        #[arg(long)]
+        listen: Option<String>,
     },
     /// Ask a running `teleop run` (same domain) to swap the pose node's variant.
     Swap {
@@ -226,11 +239,24 @@ pub fn run(cli: Cli) -> Result<()> {
             status_jsonl,
             record,
             console,
+            role,
+            peer,
+            listen,
         } => {
             let mut config = TeleopConfig::load(config.as_deref())?;
             if let Some(p) = pose {
                 config.pose.variant = p;
             }
+            if let Some(r) = role {
+                config.link.role = r;
+            }
+            if peer.is_some() {
+                config.link.peer = peer;
+            }
+            if listen.is_some() {
+                config.link.listen = listen;
+            }
+            config.validate()?;
             if calibration.is_some() {
                 config.correspondence.calibration = calibration;
             }

@@ -154,6 +154,50 @@ impl Default for SupervisorConfig {
     }
 }
 
+/// Which part of the pipeline runs on this machine.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Role {
+    /// Every stage here; no link.
+    #[default]
+    All,
+    /// The operator station: camera, pose, correspondence, console and recording here; the arm
+    /// on the peer.
+    Operator,
+    /// The robot computer: arm-bridge (and its cameras) here; the rest on the peer.
+    Robot,
+}
+
+/// The link between an operator station and a robot computer (iceoryx2's Zenoh tunnel).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LinkConfig {
+    /// "all" (one machine), "operator" or "robot".
+    pub role: Role,
+    /// The other machine's tunnel, "HOST:PORT" (the operator station names the robot computer).
+    pub peer: Option<String>,
+    /// Where this machine's tunnel listens, "ADDR:PORT" (default: the robot computer on
+    /// 0.0.0.0:7447, the operator station nowhere).
+    pub listen: Option<String>,
+    /// Carry the robot cameras' frames to the operator station (the console shows them, the
+    /// recording keeps them); each costs about width x height x 5 bytes per frame.
+    pub robot_cameras: bool,
+    /// The tunnel program (default: the set-up's build of iox2-link-tunnel-zenoh).
+    pub tunnel: Option<PathBuf>,
+}
+
+impl Default for LinkConfig {
+    fn default() -> Self {
+        Self {
+            role: Role::All,
+            peer: None,
+            listen: None,
+            robot_cameras: true,
+            tunnel: None,
+        }
+    }
+}
+
 /// Everything.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields, default)]
@@ -168,6 +212,8 @@ pub struct TeleopConfig {
     pub arm: ArmConfig,
     /// The supervisor.
     pub supervisor: SupervisorConfig,
+    /// The link to another machine.
+    pub link: LinkConfig,
 }
 
 /// A configuration that cannot work.
@@ -307,6 +353,7 @@ impl TeleopConfig {
         if !(a.is_finite() && (0.0..=10.0).contains(&a)) {
             return Err(value("arm.latency_s", a, "0..10 seconds"));
         }
+        self.validate_link()?;
         let s = &self.supervisor;
         positive("supervisor.restart_delay_s", s.restart_delay_s, 60.0)?;
         positive("supervisor.restart_max_delay_s", s.restart_max_delay_s, 600.0)?;
@@ -323,6 +370,29 @@ impl TeleopConfig {
             ));
         }
         Ok(())
+    }
+
+    fn validate_link(&self) -> Result<(), ConfigError> {
+        let l = &self.link;
+        for (key, a) in [("link.peer", &l.peer), ("link.listen", &l.listen)] {
+            if let Some(a) = a {
+                crate::link::endpoint(a)
+                    .map_err(|_| value(key, a, "HOST:PORT, e.g. \"192.168.1.20:7447\""))?;
+            }
+        }
+        match l.role {
+            Role::All if l.peer.is_some() || l.listen.is_some() => Err(value(
+                "link.role",
+                "all",
+                "\"operator\" or \"robot\" when link.peer or link.listen is set",
+            )),
+            Role::Operator if l.peer.is_none() && l.listen.is_none() => Err(value(
+                "link.peer",
+                "(none)",
+                "the robot computer's tunnel, HOST:PORT (--peer)",
+            )),
+            _ => Ok(()),
+        }
     }
 }
 
@@ -392,6 +462,9 @@ mod tests {
             ("[supervisor]\nstatus_every_s = 0.0", "supervisor.status_every_s"),
             ("[supervisor]\ndomain = \"a-b\"", "supervisor.domain"),
             ("[camera]\nsource = \"mcap\"", "camera.file"),
+            ("[link]\nrole = \"operator\"", "link.peer"),
+            ("[link]\npeer = \"10.0.0.2:7447\"", "link.role"),
+            ("[link]\nrole = \"robot\"\nlisten = \"0.0.0.0\"", "link.listen"),
         ] {
             let c: TeleopConfig = toml::from_str(toml).unwrap();
             let err = c.validate().unwrap_err().to_string();

@@ -129,7 +129,12 @@ pub fn check(config: &TeleopConfig) -> Result<(), PreflightError> {
     if let Some(cal) = &config.correspondence.calibration {
         Calibration::load(cal)?;
     }
-    shared_types::paths::require(shared_types::paths::onnxruntime_library(), "ONNX Runtime")?;
-    check_models(config.pose.model)?;
+    if config.link.role != crate::config::Role::All {
+        crate::link::tunnel_program(&config.link)?;
+    }
+    if crate::link::local_stages(config.link.role).contains(&shared_types::Stage::Pose) {
+        shared_types::paths::require(shared_types::paths::onnxruntime_library(), "ONNX Runtime")?;
+        check_models(config.pose.model)?;
+    }
     Ok(())
 }

@@ -183,6 +183,8 @@ pub enum Health {
     },
     /// Not started yet.
     Stopped,
+    /// Runs on the other machine (`link.role`), reached over the link.
+    Remote,
 }
 
 /// One stage's process.
@@ -271,6 +273,14 @@ pub enum StageEvent {
         /// New pid.
         pid: u32,
     },
+    /// The link's tunnel exited; it is started again after a second (the arm on the robot
+    /// computer holds meanwhile: its commands go stale).
+    LinkDied {
+        /// How.
+        status: String,
+        /// The last error line of its log.
+        last_error: String,
+    },
     /// It failed too often in a row and is left down.
     GaveUp {
         /// Which.
@@ -284,6 +294,70 @@ pub enum StageEvent {
     },
 }
 
+/// The link's tunnel process (see [`crate::link`]).
+pub struct LinkProcess {
+    launch: crate::link::TunnelLaunch,
+    child: Option<Child>,
+    restart_at: Option<Instant>,
+    /// Times it was restarted.
+    pub restarts: u32,
+    log: PathBuf,
+}
+
+impl LinkProcess {
+    /// The process id, while it runs.
+    pub fn pid(&self) -> Option<u32> {
+        self.child.as_ref().map(Child::id)
+    }
+
+    /// The tunnel's log file.
+    pub fn log(&self) -> &Path {
+        &self.log
+    }
+
+    fn spawn(&mut self) -> anyhow::Result<()> {
+        let log = File::options().create(true).append(true).open(&self.log)?;
+        let child = Command::new(&self.launch.program)
+            .args(&self.launch.args)
+            .current_dir(&self.launch.dir)
+            .env(
+                "IOX2_LOG_LEVEL",
+                std::env::var("IOX2_LOG_LEVEL").unwrap_or_else(|_| "Warn".into()),
+            )
+            .stdin(Stdio::null())
+            .stdout(log.try_clone()?)
+            .stderr(log)
+            .spawn()
+            .map_err(|e| {
+                anyhow::anyhow!(
+                    "cannot start the link's tunnel ({}): {e}",
+                    self.launch.program.display()
+                )
+            })?;
+        self.child = Some(child);
+        self.restart_at = None;
+        Ok(())
+    }
+
+    fn poll(&mut self, events: &mut Vec<StageEvent>) -> anyhow::Result<()> {
+        if let Some(child) = &mut self.child {
+            if let Some(status) = child.try_wait()? {
+                self.child = None;
+                self.restart_at = Some(Instant::now() + Duration::from_secs(1));
+                events.push(StageEvent::LinkDied {
+                    status: status.to_string(),
+                    last_error: last_error_line(&self.log),
+                });
+            }
+        }
+        if self.restart_at.is_some_and(|at| Instant::now() >= at) {
+            self.spawn()?;
+            self.restarts += 1;
+        }
+        Ok(())
+    }
+}
+
 /// All four stages.
 pub struct Pipeline {
     config: TeleopConfig,
@@ -293,6 +367,8 @@ pub struct Pipeline {
     run_dir: PathBuf,
     /// The stages, in [`Stage::ALL`] order.
     pub stages: Vec<StageProcess>,
+    /// The link to the other machine, when the stages are split between two.
+    pub link: Option<LinkProcess>,
 }
 
 impl Pipeline {
@@ -300,6 +376,7 @@ impl Pipeline {
     pub fn new(config: &TeleopConfig, run_dir: &Path) -> anyhow::Result<Self> {
         std::fs::create_dir_all(run_dir)?;
         let bin = bin_dir()?;
+        let here = crate::link::local_stages(config.link.role);
         let stages = Stage::ALL
             .iter()
             .map(|&s| {
@@ -312,10 +389,24 @@ impl Pipeline {
                     started: None,
                     restarts: 0,
                     failures: 0,
-                    health: Health::Stopped,
+                    health: if here.contains(&s) {
+                        Health::Stopped
+                    } else {
+                        Health::Remote
+                    },
                 }
             })
             .collect();
+        let link = match config.link.role {
+            crate::config::Role::All => None,
+            _ => Some(LinkProcess {
+                launch: crate::link::prepare(&config.link, &config.supervisor.domain, &run_dir.join("link"))?,
+                child: None,
+                restart_at: None,
+                restarts: 0,
+                log: run_dir.join("link-tunnel.log"),
+            }),
+        };
         Ok(Self {
             state: RunState {
                 pose_variant: config.pose.variant,
@@ -327,6 +418,7 @@ impl Pipeline {
             domain: config.supervisor.domain.clone(),
             run_dir: run_dir.to_path_buf(),
             stages,
+            link,
         })
     }
 
@@ -375,10 +467,21 @@ impl Pipeline {
         Ok(pid)
     }
 
-    /// Starts every stage (the arm first, so it holds before commands come).
+    /// Whether `stage` runs on this machine.
+    pub fn is_local(&self, stage: Stage) -> bool {
+        self.stages[stage as usize].health != Health::Remote
+    }
+
+    /// Starts the link (when there is one) and every stage of this machine (the arm first, so
+    /// it holds before commands come).
     pub fn start(&mut self) -> anyhow::Result<()> {
+        if let Some(link) = &mut self.link {
+            link.spawn()?;
+        }
         for s in [Stage::Arm, Stage::Correspondence, Stage::Pose, Stage::Camera] {
-            self.spawn(s)?;
+            if self.is_local(s) {
+                self.spawn(s)?;
+            }
         }
         Ok(())
     }
@@ -391,6 +494,9 @@ impl Pipeline {
     ) -> anyhow::Result<Vec<StageEvent>> {
         let sup = self.config.supervisor.clone();
         let mut events = Vec::new();
+        if let Some(link) = &mut self.link {
+            link.poll(&mut events)?;
+        }
         for stage in Stage::ALL {
             let p = &mut self.stages[stage as usize];
             if let Some(child) = &mut p.child {
@@ -448,6 +554,11 @@ impl Pipeline {
 
     /// Restarts `stage` now (its arguments rebuilt); the other stages keep running.
     pub fn restart(&mut self, stage: Stage) -> anyhow::Result<u32> {
+        anyhow::ensure!(
+            self.is_local(stage),
+            "the {stage} stage runs on the other machine (link.role = {:?}): restart it there",
+            self.config.link.role
+        );
         let p = &mut self.stages[stage as usize];
         if let Some(mut child) = p.child.take() {
             terminate(&mut child, Duration::from_secs(3));
@@ -462,6 +573,9 @@ impl Pipeline {
     /// [`Pipeline::restart`] starts it again.
     pub fn hold_down(&mut self, stage: Stage, why: &str) {
         let p = &mut self.stages[stage as usize];
+        if p.health == Health::Remote {
+            return;
+        }
         if let Some(mut child) = p.child.take() {
             terminate(&mut child, Duration::from_secs(3));
         }
@@ -486,7 +600,13 @@ impl Pipeline {
             if let Some(mut child) = p.child.take() {
                 terminate(&mut child, Duration::from_secs(3));
             }
-            p.health = Health::Stopped;
+            if p.health != Health::Remote {
+                p.health = Health::Stopped;
+            }
+        }
+        // The tunnel last: the stages' final messages (the arm's hold) still cross.
+        if let Some(mut child) = self.link.as_mut().and_then(|l| l.child.take()) {
+            terminate(&mut child, Duration::from_secs(3));
         }
     }
 }

@@ -19,7 +19,7 @@ pub struct StageReport {
     pub pid: Option<u32>,
     /// Whether it runs.
     pub alive: bool,
-    /// "running", "restarting", "down" or "stopped".
+    /// "running", "restarting", "down", "stopped" or "remote" (on the other machine).
     pub health: &'static str,
     /// Messages per second it published this period.
     pub rate_hz: f64,
@@ -27,6 +27,19 @@ pub struct StageReport {
     pub restarts: u32,
     /// Its last error line, when down or restarting.
     pub last_error: Option<String>,
+}
+
+/// The link to the other machine.
+#[derive(Debug, Clone, Serialize)]
+pub struct LinkReport {
+    /// "operator" or "robot".
+    pub role: String,
+    /// The tunnel's pid, while it runs.
+    pub pid: Option<u32>,
+    /// Whether the tunnel runs.
+    pub alive: bool,
+    /// Times the tunnel was restarted.
+    pub restarts: u32,
 }
 
 /// p50/p99 of a period, ms.
@@ -56,6 +69,8 @@ pub struct StatusReport {
     pub period_s: f64,
     /// Per stage.
     pub stages: BTreeMap<&'static str, StageReport>,
+    /// The link's tunnel, when the stages are split between two machines.
+    pub link: Option<LinkReport>,
     /// Tracking commands the arm applied per second.
     pub arm_applied_hz: f64,
     /// Hold commands (and holds on stale commands) per second.
@@ -108,6 +123,7 @@ impl StatusReport {
                     Health::Restarting { .. } => ("restarting", Some(p.last_error())),
                     Health::Down { last_error } => ("down", Some(last_error.clone())),
                     Health::Stopped => ("stopped", None),
+                    Health::Remote => ("remote", None),
                 };
                 let report = StageReport {
                     program: p.program.name.clone(),
@@ -142,6 +158,12 @@ impl StatusReport {
             t_s,
             period_s: dt,
             stages,
+            link: pipeline.link.as_ref().map(|l| LinkReport {
+                role: shared_types::config::value_name(&pipeline.config().link.role),
+                pid: l.pid(),
+                alive: l.pid().is_some(),
+                restarts: l.restarts,
+            }),
             arm_applied_hz: per_s(now.arm.applied, before.arm.applied, dt),
             arm_held_hz: per_s(now.arm.held, before.arm.held, dt),
             arm_rejected_hz: per_s(now.arm.rejected, before.arm.rejected, dt),
@@ -178,7 +200,7 @@ impl StatusReport {
         let health: Vec<String> = self
             .stages
             .iter()
-            .filter(|(_, r)| r.health != "running")
+            .filter(|(_, r)| r.health != "running" && r.health != "remote")
             .map(|(name, r)| {
                 format!(
                     "{name} {}{}",
@@ -217,6 +239,18 @@ impl StatusReport {
         }
         if !health.is_empty() {
             line.push_str(&format!(" | {}", health.join(", ")));
+        }
+        if let Some(l) = &self.link {
+            line.push_str(&format!(
+                " | link ({}) {}{}",
+                l.role,
+                if l.alive { "up" } else { "DOWN" },
+                if l.restarts > 0 {
+                    format!(", {} restarts", l.restarts)
+                } else {
+                    String::new()
+                }
+            ));
         }
         if let Some(w) = &self.wizard {
             line.push_str(&format!(" | wizard: {w}"));

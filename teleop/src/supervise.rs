@@ -259,6 +259,9 @@ pub fn print_event(ev: &StageEvent) {
             )
         }
         StageEvent::Restarted { program, pid, .. } => eprintln!("teleop: {program} restarted, pid {pid}"),
+        StageEvent::LinkDied { status, last_error } => eprintln!(
+            "teleop: the link's tunnel exited ({status}); starting it again in 1 s; its last log line: {last_error}"
+        ),
         StageEvent::GaveUp {
             program,
             failures,
@@ -289,9 +292,21 @@ pub fn run(config: &TeleopConfig, opts: &RunOptions) -> anyhow::Result<()> {
     );
     for s in Stage::ALL {
         let p = sup.pipeline.process(s);
-        eprintln!("teleop:   {:<20} pid {}", p.program.name, p.pid().unwrap_or(0));
+        match p.pid() {
+            Some(pid) => eprintln!("teleop:   {:<20} pid {pid}", p.program.name),
+            None => eprintln!("teleop:   {:<20} on the other machine", p.program.name),
+        }
     }
-    if config.correspondence.calibration.is_none() {
+    if let Some(l) = &sup.pipeline.link {
+        eprintln!(
+            "teleop:   {:<20} pid {} (link.role = {}; log {})",
+            "link tunnel",
+            l.pid().unwrap_or(0),
+            shared_types::config::value_name(&config.link.role),
+            l.log().display()
+        );
+    }
+    if config.correspondence.calibration.is_none() && config.link.role != crate::config::Role::Robot {
         eprintln!(
             "teleop: no operator-frame calibration: the arm holds. Calibrate with `teleop calibrate` \
              (RGBD_TELEOP_DOMAIN={}) while the pipeline runs, or in the console; then it is used at once.",

@@ -5,48 +5,13 @@
 //! the supervisor itself is killed with SIGKILL: no stage survives it, and a new run on the same
 //! domain starts cleanly.
 
-use camera_node::synthetic::script::Script;
 use rustix::process::Signal;
 use shared_types::arm::ArmStates;
 use shared_types::transport::{StreamSubscriber, TeleopNode};
 use shared_types::Stage;
 use std::path::Path;
-use std::process::Command;
 use std::time::{Duration, Instant};
-use system_tests::{alive, binary, kill, pid_in, scratch, Teleop};
-
-/// A calibration of the scripted operator from its strokes' ground truth.
-fn calibration(dir: &Path) -> std::path::PathBuf {
-    let script = Script::new();
-    let strokes: Vec<Vec<[f64; 3]>> = script
-        .strokes
-        .iter()
-        .map(|s| {
-            (0..60)
-                .map(|i| {
-                    let f = i as f64 / 59.0;
-                    std::array::from_fn(|k| s.from[k] + (s.to[k] - s.from[k]) * f)
-                })
-                .collect()
-        })
-        .collect();
-    let samples = dir.join("strokes.json");
-    std::fs::write(
-        &samples,
-        serde_json::json!({ "x": strokes[0], "y": strokes[1], "z": strokes[2] }).to_string(),
-    )
-    .unwrap();
-    let cal = dir.join("calibration.json");
-    let out = Command::new(binary("correspondence-node"))
-        .args(["calibrate", "--samples"])
-        .arg(&samples)
-        .arg("--out")
-        .arg(&cal)
-        .output()
-        .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    cal
-}
+use system_tests::{alive, kill, pid_in, scratch, scripted_calibration, Teleop};
 
 /// Follows the arm's applied-command counter across arm restarts (a new arm counts from 0), on
 /// a thread of its own so that every state is seen when it is published.
@@ -158,7 +123,7 @@ fn ee_speeds(recording: &Path) -> Vec<(u64, f64)> {
 fn every_stage_restarts_without_a_jump_and_nothing_survives_the_supervisor() {
     let domain = "test_reliability";
     let dir = scratch("reliability");
-    let cal = calibration(&dir);
+    let cal = scripted_calibration(&dir);
     let config = dir.join("teleop.toml");
     std::fs::write(
         &config,

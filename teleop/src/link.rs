@@ -1,0 +1,265 @@
+//! Two machines, one pipeline: the operator station (camera, pose, correspondence, console)
+//! and the robot computer (arm-bridge and its cameras) each run their own iceoryx2 domain, and
+//! iceoryx2's Zenoh tunnel (`iox2-link-tunnel-zenoh`, pinned to [`TUNNEL_VERSION`]) mirrors
+//! the streams that cross between them: commands to the robot, arm state and the robot
+//! cameras' frames back. Everything about the tunnel (where its program is, its two
+//! configuration files, which streams it carries) is in this module: upstream calls the link a
+//! prototype, so it stays behind this one seam.
+//!
+//! Zenoh runs in peer mode with multicast scouting and gossip off: the machines find each
+//! other only through the endpoints given (`link.peer`, `link.listen`).
+
+use crate::config::{LinkConfig, Role};
+use shared_types::transport::services;
+use shared_types::Stage;
+use std::path::{Path, PathBuf};
+
+/// The version of `iceoryx2-integrations-zenoh-link-tunnel-cli` the set-up builds (it must
+/// match the iceoryx2 the stages are built with).
+pub const TUNNEL_VERSION: &str = "0.10.0";
+
+/// Overrides where the tunnel program is (default: the set-up's build).
+pub const TUNNEL_ENV: &str = "RGBD_TELEOP_TUNNEL";
+
+/// The port a robot computer's tunnel listens on unless `link.listen` says otherwise.
+pub const DEFAULT_PORT: u16 = 7447;
+
+/// How often the tunnel looks for new local services and samples, milliseconds: discovery
+/// needs it; samples also wake it at once through the streams' event services.
+const POLL_MS: u64 = 100;
+
+/// The stages that run on this machine for `role`.
+pub fn local_stages(role: Role) -> &'static [Stage] {
+    match role {
+        Role::All => &Stage::ALL,
+        Role::Operator => &[Stage::Camera, Stage::Pose, Stage::Correspondence],
+        Role::Robot => &[Stage::Arm],
+    }
+}
+
+/// The streams the tunnel carries (iceoryx2 service patterns; each stream's event service
+/// `<stream>/notify` is matched with it).
+pub fn bridged_streams(link: &LinkConfig) -> Vec<String> {
+    let mut streams = vec![
+        format!("{}*", services::COMMANDS),
+        format!("{}*", services::ARM_STATE),
+    ];
+    if link.robot_cameras {
+        streams.push(format!("{}*", services::ROBOT_WRIST_FRAMES));
+        streams.push(format!("{}*", services::ROBOT_TRIPOD_FRAMES));
+    }
+    streams
+}
+
+/// The event services whose notifications wake the tunnel (so a sample crosses at once, not at
+/// the next poll).
+fn wake_events(link: &LinkConfig) -> Vec<String> {
+    let mut streams = vec![services::COMMANDS, services::ARM_STATE];
+    if link.robot_cameras {
+        streams.extend([services::ROBOT_WRIST_FRAMES, services::ROBOT_TRIPOD_FRAMES]);
+    }
+    streams
+        .into_iter()
+        .map(|s| format!("{s}{}", services::EVENT_SUFFIX))
+        .collect()
+}
+
+/// A Zenoh TCP endpoint from `HOST:PORT` (or an endpoint already spelt `tcp/HOST:PORT`).
+pub fn endpoint(address: &str) -> Result<String, String> {
+    let a = address.trim();
+    let hostport = a.strip_prefix("tcp/").unwrap_or(a);
+    let (host, port) = hostport.rsplit_once(':').ok_or_else(|| {
+        format!("`{address}` has no port: give HOST:PORT, e.g. 192.168.1.20:{DEFAULT_PORT}")
+    })?;
+    let host_ok = !host.is_empty()
+        && host
+            .bytes()
+            .all(|b| b.is_ascii_alphanumeric() || b"-.[]:".contains(&b));
+    if !host_ok {
+        return Err(format!("`{address}`: `{host}` is not a host name or IP address"));
+    }
+    match port.parse::<u16>() {
+        Ok(p) if p > 0 => Ok(format!("tcp/{host}:{p}")),
+        _ => Err(format!("`{address}`: `{port}` is not a port (1..65535)")),
+    }
+}
+
+/// Where this machine's tunnel listens: `link.listen`, else every interface on
+/// [`DEFAULT_PORT`] for the robot computer, else nowhere (the operator station connects).
+pub fn listen_address(link: &LinkConfig) -> Option<String> {
+    link.listen
+        .clone()
+        .or_else(|| (link.role == Role::Robot).then(|| format!("0.0.0.0:{DEFAULT_PORT}")))
+}
+
+/// The Zenoh configuration (JSON5): peer mode, explicit endpoints only.
+pub fn zenoh_config(link: &LinkConfig) -> Result<String, String> {
+    let listen: Vec<String> = listen_address(link)
+        .iter()
+        .map(|a| endpoint(a))
+        .collect::<Result<_, _>>()?;
+    let connect: Vec<String> = link.peer.iter().map(|a| endpoint(a)).collect::<Result<_, _>>()?;
+    let value = serde_json::json!({
+        "mode": "peer",
+        "listen": { "endpoints": listen },
+        "connect": { "endpoints": connect },
+        "scouting": {
+            "multicast": { "enabled": false },
+            "gossip": { "enabled": false },
+        },
+    });
+    serde_json::to_string_pretty(&value).map_err(|e| e.to_string())
+}
+
+/// The tunnel program: `link.tunnel`, else `$RGBD_TELEOP_TUNNEL`, else the set-up's build.
+pub fn tunnel_program(link: &LinkConfig) -> Result<PathBuf, shared_types::paths::MissingInstall> {
+    let path = link
+        .tunnel
+        .clone()
+        .or_else(|| std::env::var_os(TUNNEL_ENV).map(PathBuf::from))
+        .unwrap_or_else(|| {
+            shared_types::paths::home()
+                .join(format!("iox2-tunnel-{TUNNEL_VERSION}"))
+                .join("bin")
+                .join("iox2-link-tunnel-zenoh")
+        });
+    shared_types::paths::require(
+        path,
+        &format!("the Zenoh tunnel (iox2-link-tunnel-zenoh {TUNNEL_VERSION})"),
+    )
+}
+
+/// A tunnel ready to start: its program, arguments and working folder (which holds the
+/// iceoryx2 configuration the tunnel reads, `config/iceoryx2.toml`, and the Zenoh one).
+#[derive(Debug, Clone)]
+pub struct TunnelLaunch {
+    /// The program.
+    pub program: PathBuf,
+    /// Its arguments.
+    pub args: Vec<String>,
+    /// Its working folder.
+    pub dir: PathBuf,
+}
+
+/// Writes the tunnel's configuration for `domain` under `dir` and says how to start it.
+pub fn prepare(link: &LinkConfig, domain: &str, dir: &Path) -> anyhow::Result<TunnelLaunch> {
+    let program = tunnel_program(link)?;
+    let iceoryx = shared_types::transport::domain_config(domain).map_err(anyhow::Error::msg)?;
+    std::fs::create_dir_all(dir.join("config"))?;
+    std::fs::write(
+        dir.join("config").join("iceoryx2.toml"),
+        toml::to_string(&iceoryx)?,
+    )?;
+    let zenoh = dir.join("zenoh.json5");
+    std::fs::write(&zenoh, zenoh_config(link).map_err(anyhow::Error::msg)?)?;
+    let mut args = vec![
+        "--zenoh-config".to_owned(),
+        zenoh.display().to_string(),
+        "--reactive".to_owned(),
+        "--poll".to_owned(),
+        POLL_MS.to_string(),
+    ];
+    for s in bridged_streams(link) {
+        args.extend(["--allow".to_owned(), s]);
+    }
+    for e in wake_events(link) {
+        args.extend(["--listener".to_owned(), e]);
+    }
+    Ok(TunnelLaunch {
+        program,
+        args,
+        dir: dir.to_path_buf(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn link(role: Role, peer: Option<&str>) -> LinkConfig {
+        LinkConfig {
+            role,
+            peer: peer.map(str::to_owned),
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn the_tunnel_version_is_the_set_ups_and_the_workspaces_iceoryx2() {
+        let setup = include_str!("../../scripts/setup.sh");
+        assert!(setup.contains(&format!("\nTUNNEL_VERSION={TUNNEL_VERSION}\n")));
+        let lock = include_str!("../../Cargo.lock");
+        assert!(
+            lock.contains(&format!("name = \"iceoryx2\"\nversion = \"{TUNNEL_VERSION}\"")),
+            "the tunnel must speak the stages' iceoryx2"
+        );
+    }
+
+    #[test]
+    fn endpoints_are_tcp_with_a_port() {
+        assert_eq!(endpoint("10.0.0.2:7447").unwrap(), "tcp/10.0.0.2:7447");
+        assert_eq!(endpoint("tcp/robot.local:9000").unwrap(), "tcp/robot.local:9000");
+        assert_eq!(endpoint("[::1]:7447").unwrap(), "tcp/[::1]:7447");
+        for bad in ["10.0.0.2", "10.0.0.2:0", "10.0.0.2:http", ":7447", "a b:1"] {
+            assert!(endpoint(bad).is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn the_robot_listens_and_the_operator_connects_without_scouting() {
+        let robot: serde_json::Value =
+            serde_json::from_str(&zenoh_config(&link(Role::Robot, None)).unwrap()).unwrap();
+        assert_eq!(robot["listen"]["endpoints"][0], "tcp/0.0.0.0:7447");
+        assert_eq!(robot["connect"]["endpoints"].as_array().unwrap().len(), 0);
+        assert_eq!(robot["scouting"]["multicast"]["enabled"], false);
+        let op: serde_json::Value =
+            serde_json::from_str(&zenoh_config(&link(Role::Operator, Some("10.0.0.2:7447"))).unwrap())
+                .unwrap();
+        assert_eq!(op["connect"]["endpoints"][0], "tcp/10.0.0.2:7447");
+        assert_eq!(op["listen"]["endpoints"].as_array().unwrap().len(), 0);
+    }
+
+    #[test]
+    fn each_stage_runs_on_exactly_one_machine() {
+        let mut all: Vec<Stage> = [Role::Operator, Role::Robot]
+            .iter()
+            .flat_map(|r| local_stages(*r).iter().copied())
+            .collect();
+        all.sort();
+        assert_eq!(all, Stage::ALL);
+    }
+
+    #[test]
+    fn the_tunnel_carries_what_crosses_and_not_the_operator_camera() {
+        let mut l = link(Role::Operator, Some("h:1"));
+        l.robot_cameras = false;
+        let s = bridged_streams(&l);
+        assert!(s.iter().any(|p| p.starts_with(services::COMMANDS)));
+        assert!(s.iter().any(|p| p.starts_with(services::ARM_STATE)));
+        assert!(!s.iter().any(|p| p.starts_with("rgbd-teleop/robot")));
+        assert!(!s
+            .iter()
+            .any(|p| p.starts_with(services::FRAMES) || p.starts_with(services::HANDS)));
+    }
+
+    #[test]
+    fn the_tunnels_iceoryx2_config_names_the_domain_and_our_limits() {
+        let dir = std::env::temp_dir().join(format!("teleop-link-test-{}", std::process::id()));
+        let mut l = link(Role::Robot, None);
+        l.tunnel = Some(std::env::current_exe().unwrap());
+        let launch = prepare(&l, "dom_a", &dir).unwrap();
+        let text = std::fs::read_to_string(dir.join("config/iceoryx2.toml")).unwrap();
+        let back: iceoryx2::config::Config = toml::from_str(&text).unwrap();
+        assert_eq!(back.global.prefix.to_string(), "dom_a_");
+        assert_eq!(
+            back.defaults.publish_subscribe.max_publishers,
+            services::MAX_PUBLISHERS
+        );
+        assert_eq!(back.defaults.event.max_notifiers, services::MAX_NOTIFIERS);
+        assert!(launch
+            .args
+            .windows(2)
+            .any(|w| w[0] == "--listener" && w[1].ends_with("/notify")));
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}

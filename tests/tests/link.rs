@@ -1,0 +1,324 @@
+//! Two machines on one: `teleop run --role robot` (arm-bridge and its cameras) and `teleop run
+//! --role operator --peer` (camera, pose, correspondence, console) in two iceoryx2 domains, each
+//! with its own file prefix, joined by iceoryx2's Zenoh tunnel over 127.0.0.1 with multicast
+//! scouting off. A probe in each domain timestamps every command, arm state and tripod frame
+//! with one clock, so the test sees what crossed, in what order, and how long the crossing took
+//! (printed per hop; the numbers are not asserted: the machine is shared). Then the operator's
+//! tunnel is killed: the arm on the robot side must hold, and follow again once the supervisor
+//! has started the tunnel again.
+
+use shared_types::arm::{ArmStates, ArmStatus};
+use shared_types::command::ArmCommands;
+use shared_types::stats::Percentiles;
+use shared_types::transport::{services, FrameSubscriber, StreamSubscriber, TeleopNode};
+use shared_types::Stage;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+use system_tests::{kill, pid_in, scratch, scripted_calibration, Teleop};
+
+/// What one domain's probe saw, each with the probe's CLOCK_MONOTONIC ns when it arrived.
+#[derive(Default)]
+struct Seen {
+    /// (the correspondence's publish stamp, arrival)
+    commands: Vec<(u64, u64)>,
+    /// (the controller's time, arrival, arm 0's status, commands applied so far)
+    states: Vec<(u64, u64, Option<ArmStatus>, u64)>,
+    /// (frame sequence, arrival, payload checksum)
+    frames: Vec<(u64, u64, u64)>,
+}
+
+struct Probe {
+    seen: Arc<Mutex<Seen>>,
+    stop: Arc<AtomicBool>,
+}
+
+fn checksum(bytes: &[u8]) -> u64 {
+    bytes.chunks(8).fold(0xcbf2_9ce4_8422_2325u64, |h, c| {
+        let mut w = [0u8; 8];
+        w[..c.len()].copy_from_slice(c);
+        (h ^ u64::from_le_bytes(w)).wrapping_mul(0x100_0000_01b3)
+    })
+}
+
+impl Probe {
+    fn start(domain: &'static str) -> Self {
+        let seen = Arc::new(Mutex::new(Seen::default()));
+        let stop = Arc::new(AtomicBool::new(false));
+        let (s, st) = (seen.clone(), stop.clone());
+        std::thread::spawn(move || {
+            let node = TeleopNode::in_domain("test-link-probe", domain).unwrap();
+            let commands = StreamSubscriber::<ArmCommands>::with_buffer(&node, services::MAX_BUFFER).unwrap();
+            let states = StreamSubscriber::<ArmStates>::with_buffer(&node, services::MAX_BUFFER).unwrap();
+            let frames =
+                FrameSubscriber::on(&node, services::ROBOT_TRIPOD_FRAMES, services::MAX_FRAME_BUFFER)
+                    .unwrap();
+            while !st.load(Ordering::Relaxed) {
+                let now = shared_types::time::monotonic_ns;
+                while let Ok(Some(c)) = commands.next() {
+                    let t = now();
+                    s.lock()
+                        .unwrap()
+                        .commands
+                        .push((c.header.stamps.get(Stage::Correspondence), t));
+                }
+                while let Ok(Some(a)) = states.next() {
+                    let t = now();
+                    s.lock().unwrap().states.push((
+                        a.controller_time_ns,
+                        t,
+                        a.arms[0].status().ok(),
+                        a.counts.applied,
+                    ));
+                }
+                while let Ok(Some(f)) = frames.next() {
+                    let t = now();
+                    let sum = checksum(f.payload());
+                    s.lock().unwrap().frames.push((f.header().sequence, t, sum));
+                }
+                std::thread::sleep(Duration::from_micros(300));
+            }
+        });
+        Self { seen, stop }
+    }
+}
+
+impl Drop for Probe {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+    }
+}
+
+/// For each key seen on the sending side (after the link was up), its arrival on the receiving
+/// side: how many crossed, duplicates, order, and the delay of each crossing, ms.
+struct Crossing {
+    sent: usize,
+    received: usize,
+    duplicates: usize,
+    in_order: bool,
+    delays_ms: Vec<f64>,
+}
+
+fn crossing(from: &[(u64, u64)], to: &[(u64, u64)], window: (u64, u64)) -> Crossing {
+    let arrivals: std::collections::HashMap<u64, u64> = to.iter().copied().collect();
+    let sent: Vec<(u64, u64)> = from
+        .iter()
+        .copied()
+        .filter(|(_, t)| *t >= window.0 && *t <= window.1)
+        .collect();
+    let mut delays_ms = Vec::new();
+    let mut last_arrival = 0;
+    let mut in_order = true;
+    for (key, t_sent) in &sent {
+        if let Some(t) = arrivals.get(key) {
+            delays_ms.push((*t as f64 - *t_sent as f64) / 1e6);
+            in_order &= *t >= last_arrival;
+            last_arrival = *t;
+        }
+    }
+    Crossing {
+        sent: sent.len(),
+        received: delays_ms.len(),
+        duplicates: to.len() - arrivals.len(),
+        in_order,
+        delays_ms,
+    }
+}
+
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+fn print_hop(name: &str, c: &Crossing) {
+    let p = Percentiles::of(&c.delays_ms);
+    println!(
+        "link hop {name}: {}/{} crossed, p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms",
+        c.received,
+        c.sent,
+        p.map_or(f64::NAN, |p| p.p50),
+        p.map_or(f64::NAN, |p| p.p99),
+        c.delays_ms.iter().copied().fold(f64::NAN, f64::max),
+    );
+}
+
+#[test]
+fn operator_and_robot_in_two_domains_over_the_zenoh_tunnel() {
+    const ROBOT: &str = "test_link_robot";
+    const OPERATOR: &str = "test_link_operator";
+    let dir = scratch("link");
+    let cal = scripted_calibration(&dir);
+    let port = free_port().to_string();
+    let listen = format!("127.0.0.1:{port}");
+    let robot_probe = Probe::start(ROBOT);
+    let operator_probe = Probe::start(OPERATOR);
+    let mut robot = Teleop::start_with_env(
+        &[
+            "run",
+            "--role",
+            "robot",
+            "--listen",
+            &listen,
+            "--console",
+            "off",
+            "--seconds",
+            "60",
+        ],
+        &[("RGBD_TELEOP_DOMAIN", ROBOT)],
+    );
+    let mut operator = Teleop::start_with_env(
+        &[
+            "run",
+            "--role",
+            "operator",
+            "--peer",
+            &listen,
+            "--console",
+            "off",
+            "--calibration",
+            cal.to_str().unwrap(),
+            "--seconds",
+            "55",
+        ],
+        &[("RGBD_TELEOP_DOMAIN", OPERATOR)],
+    );
+    let line = operator
+        .wait_for("link tunnel", Duration::from_secs(10))
+        .unwrap_or_else(|| panic!("the operator's supervisor starts the tunnel: {:?}", operator.seen));
+    let tunnel_pid = pid_in(line.split(" (link.role").next().unwrap());
+    assert!(
+        robot.wait_for("arm-bridge ", Duration::from_secs(10)).is_some(),
+        "the robot side starts its arm: {:?}",
+        robot.seen
+    );
+    robot.wait_for("link tunnel", Duration::from_secs(5));
+    assert!(
+        robot
+            .seen
+            .iter()
+            .any(|l| l.contains("camera-node") && l.contains("on the other machine")),
+        "the robot side runs no camera: {:?}",
+        robot.seen
+    );
+
+    // Wait until commands arrive on the robot side, then measure 12 s of traffic.
+    let start = Instant::now();
+    while robot_probe.seen.lock().unwrap().commands.is_empty() {
+        assert!(
+            start.elapsed() < Duration::from_secs(30),
+            "no command crossed to the robot domain in 30 s; operator: {:?}; robot: {:?}",
+            operator.seen,
+            robot.seen
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let link_up_s = start.elapsed().as_secs_f64();
+    std::thread::sleep(Duration::from_secs(1));
+    let t0 = shared_types::time::monotonic_ns();
+    std::thread::sleep(Duration::from_secs(12));
+    let t1 = shared_types::time::monotonic_ns();
+    std::thread::sleep(Duration::from_millis(500)); // what was in flight at t1
+    let (commands, states, frames) = {
+        let r = robot_probe.seen.lock().unwrap();
+        let o = operator_probe.seen.lock().unwrap();
+        let pairs =
+            |v: &[(u64, u64, Option<ArmStatus>, u64)]| v.iter().map(|s| (s.0, s.1)).collect::<Vec<_>>();
+        let frames = |v: &[(u64, u64, u64)]| v.iter().map(|f| (f.0, f.1)).collect::<Vec<_>>();
+        // the frames' pixels cross unchanged
+        let sums: std::collections::HashMap<u64, u64> = r.frames.iter().map(|f| (f.0, f.2)).collect();
+        for f in o.frames.iter().filter(|f| f.1 >= t0 && f.1 <= t1) {
+            assert_eq!(
+                sums.get(&f.0),
+                Some(&f.2),
+                "tripod frame {} changed on the way",
+                f.0
+            );
+        }
+        (
+            crossing(&o.commands, &r.commands, (t0, t1)),
+            crossing(&pairs(&r.states), &pairs(&o.states), (t0, t1)),
+            crossing(&frames(&r.frames), &frames(&o.frames), (t0, t1)),
+        )
+    };
+    println!("link up {link_up_s:.1} s after the start");
+    print_hop("operator -> robot, commands", &commands);
+    print_hop("robot -> operator, arm state", &states);
+    print_hop("robot -> operator, tripod frames", &frames);
+    for (name, c, min_sent) in [
+        ("commands", &commands, 250),
+        ("arm states", &states, 600),
+        ("tripod frames", &frames, 60),
+    ] {
+        assert!(c.sent >= min_sent, "{name}: only {} sent in 12 s", c.sent);
+        assert_eq!(c.duplicates, 0, "{name} arrived twice");
+        assert!(c.in_order, "{name} arrived out of order");
+        // every command, state and frame of a steady link crosses (a margin for the window's
+        // edges)
+        assert!(
+            c.received as f64 >= 0.98 * c.sent as f64,
+            "{name}: {} of {} crossed",
+            c.received,
+            c.sent
+        );
+    }
+    // The arm on the robot side follows the commands that crossed.
+    {
+        let r = robot_probe.seen.lock().unwrap();
+        let applied: Vec<u64> = r
+            .states
+            .iter()
+            .filter(|s| s.1 >= t0 && s.1 <= t1)
+            .map(|s| s.3)
+            .collect();
+        let n = applied.last().unwrap() - applied.first().unwrap();
+        assert!(n >= 250, "the robot's arm applied {n} commands in 12 s");
+    }
+
+    // The operator's tunnel dies: the robot's arm holds (its commands go stale), and follows
+    // again once the supervisor has started the tunnel again.
+    let killed = shared_types::time::monotonic_ns();
+    kill(tunnel_pid, rustix::process::Signal::KILL);
+    assert!(
+        operator
+            .wait_for("the link's tunnel exited", Duration::from_secs(5))
+            .is_some(),
+        "the supervisor notices: {:?}",
+        operator.seen
+    );
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let (mut held_after, mut following_after) = (None, None);
+    while Instant::now() < deadline && following_after.is_none() {
+        std::thread::sleep(Duration::from_millis(100));
+        let r = robot_probe.seen.lock().unwrap();
+        let after: Vec<_> = r.states.iter().filter(|s| s.1 > killed).collect();
+        if held_after.is_none() {
+            held_after = after
+                .iter()
+                .find(|s| s.2 == Some(ArmStatus::Holding))
+                .map(|s| (s.1 - killed) as f64 / 1e9);
+        }
+        if let Some(h) = held_after {
+            let since_hold: Vec<_> = after.iter().filter(|s| (s.1 - killed) as f64 / 1e9 > h).collect();
+            if let (Some(a), Some(b)) = (since_hold.first(), since_hold.last()) {
+                if b.3 >= a.3 + 30 {
+                    following_after = Some((b.1 - killed) as f64 / 1e9);
+                }
+            }
+        }
+    }
+    println!("operator tunnel killed: the arm held after {held_after:?} s, followed again after {following_after:?} s");
+    let held = held_after.expect("the robot's arm holds when the link goes");
+    assert!(held < 2.0, "the arm held only {held:.2} s after the link went");
+    assert!(
+        following_after.is_some(),
+        "the arm follows again after the tunnel's restart: {:?}",
+        operator.seen
+    );
+    operator.signal(rustix::process::Signal::TERM);
+    robot.signal(rustix::process::Signal::TERM);
+    let _ = operator.child.wait();
+    let _ = robot.child.wait();
+}
