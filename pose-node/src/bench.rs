@@ -131,9 +131,46 @@ fn landmark_difference(model: ModelKind, images: &[(String, OwnedRgb)]) -> anyho
     Ok((count > 0).then(|| total / count as f64))
 }
 
+/// The benchmark's outcome: the table's rows and, per model pair, the mean landmark difference
+/// from MediaPipe (px; `None` without the reference landmarks).
+#[derive(Debug)]
+pub struct Report {
+    /// The rows, in the table's order.
+    pub rows: Vec<Row>,
+    /// Mean landmark difference per model pair.
+    pub landmark_px: Vec<(ModelKind, Option<f64>)>,
+}
+
+impl Report {
+    /// `{"full": {"detection": {"rust_p50_ms", "mediapipe_p50_ms", "speedup"}, "tracking":
+    /// {...}, "mean_landmark_px"}, "lite": {...}}` (MediaPipe's figures null when it could not
+    /// run), with the p99s beside the p50s.
+    pub fn to_json(&self) -> serde_json::Value {
+        let mut out = serde_json::Map::new();
+        for (model, px) in &self.landmark_px {
+            let mut m = serde_json::Map::new();
+            for r in self.rows.iter().filter(|r| r.model == *model) {
+                m.insert(
+                    r.frames.to_owned(),
+                    serde_json::json!({
+                        "rust_p50_ms": r.rust_ms.p50,
+                        "rust_p99_ms": r.rust_ms.p99,
+                        "mediapipe_p50_ms": r.mediapipe_ms.map(|p| p.p50),
+                        "mediapipe_p99_ms": r.mediapipe_ms.map(|p| p.p99),
+                        "speedup": r.mediapipe_ms.map(|p| p.p50 / r.rust_ms.p50),
+                    }),
+                );
+            }
+            m.insert("mean_landmark_px".to_owned(), serde_json::json!(px));
+            out.insert(format!("{model:?}").to_lowercase(), serde_json::Value::Object(m));
+        }
+        serde_json::Value::Object(out)
+    }
+}
+
 /// Runs the benchmark on `paths` with `n` timed frames per image and kind, prints the table and
-/// returns its rows.
-pub fn run(paths: &[PathBuf], n: usize) -> anyhow::Result<Vec<Row>> {
+/// returns it.
+pub fn run(paths: &[PathBuf], n: usize) -> anyhow::Result<Report> {
     let mut images = Vec::new();
     for p in paths {
         let name = p
@@ -151,6 +188,7 @@ pub fn run(paths: &[PathBuf], n: usize) -> anyhow::Result<Vec<Row>> {
         })
         .collect();
     let mut rows = Vec::new();
+    let mut landmark_px = Vec::new();
     println!(
         "{:<6} {:<10} {:>12} {:>12} {:>14} {:>14} {:>8}",
         "model", "frames", "rust p50 ms", "rust p99 ms", "mediapipe p50", "mediapipe p99", "speedup"
@@ -207,7 +245,9 @@ pub fn run(paths: &[PathBuf], n: usize) -> anyhow::Result<Vec<Row>> {
                 mediapipe_ms: m,
             });
         }
-        match landmark_difference(model, &images)? {
+        let px = landmark_difference(model, &images)?;
+        landmark_px.push((model, px));
+        match px {
             Some(d) => println!(
                 "{:<6} mean landmark difference vs MediaPipe (static mode): {d:.2} px",
                 format!("{model:?}").to_lowercase()
@@ -215,5 +255,5 @@ pub fn run(paths: &[PathBuf], n: usize) -> anyhow::Result<Vec<Row>> {
             None => println!("(no MediaPipe reference landmarks: run scripts/setup.sh)"),
         }
     }
-    Ok(rows)
+    Ok(Report { rows, landmark_px })
 }

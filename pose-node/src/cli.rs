@@ -126,6 +126,10 @@ pub enum Command {
         /// Timed frames per image and model.
         #[arg(long, default_value_t = 50)]
         frames: usize,
+        /// Also write the results as JSON: per model pair, detection and tracking frames
+        /// (rust_p50_ms, mediapipe_p50_ms, speedup) and mean_landmark_px.
+        #[arg(long)]
+        json: Option<PathBuf>,
         /// Images (default: the opencv-doc hand photos the set-up installed).
         images: Vec<PathBuf>,
     },
@@ -191,14 +195,18 @@ pub fn run(cli: Cli) -> Result<()> {
                 crate::offline::calibrate_mono(&image, depth.as_deref(), distance, intrinsics, depth_scale)?;
             println!("{out}");
         }
-        Command::Bench { frames, images } => {
+        Command::Bench { frames, json, images } => {
             let images = if images.is_empty() {
                 let dir = shared_types::paths::data_dir().join("photos");
                 vec![dir.join("handSrc.jpg"), dir.join("handDst.jpg")]
             } else {
                 images
             };
-            crate::bench::run(&images, frames.max(1))?;
+            let report = crate::bench::run(&images, frames.max(1))?;
+            if let Some(path) = json {
+                std::fs::write(&path, serde_json::to_string_pretty(&report.to_json())?)
+                    .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))?;
+            }
         }
     }
     Ok(())

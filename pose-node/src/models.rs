@@ -128,7 +128,7 @@ impl Model {
     }
 
     /// Runs the model on an NHWC float image and returns every output as (name, values).
-    pub fn run(&mut self, input: &[f32], size: usize) -> Result<Vec<(String, Vec<f32>)>, ModelError> {
+    pub fn run(&mut self, input: &[f32], size: usize) -> Result<ModelOutputs, ModelError> {
         let err = |e: ort::Error| ModelError::Run {
             model: self.name,
             message: e.to_string(),
@@ -146,6 +146,9 @@ impl Model {
         Ok(out)
     }
 }
+
+/// A model's outputs: (name, values) in the model's order.
+pub type ModelOutputs = Vec<(String, Vec<f32>)>;
 
 /// Picks the output called `name` with `len` values.
 pub fn output<'a>(

@@ -6,7 +6,7 @@ use crate::crop::{crop_to_tensor, pad_to_aspect, Border};
 use crate::geometry::{overlap, rect_from_landmarks, NormRect};
 use crate::image::RgbImage;
 use crate::landmark::{self, Landmarks};
-use crate::models::{model_files, output, Model, ModelError, ModelKind};
+use crate::models::{model_files, output, Model, ModelError, ModelKind, ModelOutputs};
 use crate::palm;
 use std::path::{Path, PathBuf};
 
@@ -36,17 +36,18 @@ pub struct FrameHands {
     pub detected: bool,
 }
 
-/// The pipeline with its two models.
+/// The pipeline with its two models (one landmark session per hand, so that the hands' landmark
+/// runs go in parallel).
 pub struct HandPipeline {
     palm: Model,
-    landmark: Model,
+    /// Per hand: a landmark session and its input tensor.
+    landmarks: Vec<(Model, Vec<f32>)>,
     palm_path: PathBuf,
     landmark_path: PathBuf,
     anchors: Vec<[f32; 2]>,
     max_hands: usize,
     tracks: Vec<(NormRect, f32)>,
     palm_input: Vec<f32>,
-    landmark_input: Vec<f32>,
 }
 
 impl HandPipeline {
@@ -64,17 +65,21 @@ impl HandPipeline {
         let (palm_file, landmark_file) = model_files(kind);
         let (palm_path, landmark_path) = (dir.join(palm_file), dir.join(landmark_file));
         let palm = Model::load(&palm_path, "palm detector", 2, threads)?;
-        let landmark = Model::load(&landmark_path, "landmark model", 4, threads)?;
+        let landmarks = (0..max_hands.max(1))
+            .map(|_| {
+                let model = Model::load(&landmark_path, "landmark model", 4, threads)?;
+                Ok((model, vec![0.0; landmark::INPUT * landmark::INPUT * 3]))
+            })
+            .collect::<Result<Vec<_>, ModelError>>()?;
         Ok(Self {
             palm,
-            landmark,
+            landmarks,
             palm_path,
             landmark_path,
             anchors: palm::anchors(),
             max_hands: max_hands.max(1),
             tracks: Vec::new(),
             palm_input: vec![0.0; palm::INPUT * palm::INPUT * 3],
-            landmark_input: vec![0.0; landmark::INPUT * landmark::INPUT * 3],
         })
     }
 
@@ -107,9 +112,11 @@ impl HandPipeline {
                 }
             }
         }
+        regions.truncate(self.max_hands);
+        let outputs = self.run_landmarks(image, &regions);
         let mut hands = Vec::with_capacity(regions.len());
-        for (rect, detection_score) in regions.into_iter().take(self.max_hands) {
-            let Some(lm) = self.landmarks(image, &rect)? else {
+        for ((rect, detection_score), outputs) in regions.into_iter().zip(outputs) {
+            let Some(lm) = self.decode_landmarks(&outputs?, &rect)? else {
                 continue;
             };
             let keypoints_px = lm.norm.map(|[x, y]| [x * w, y * h]);
@@ -151,25 +158,59 @@ impl HandPipeline {
             .collect())
     }
 
-    fn landmarks(&mut self, image: &RgbImage, rect: &NormRect) -> Result<Option<Landmarks>, ModelError> {
-        // Regions are square in pixels, so the crop needs no letterbox.
-        crop_to_tensor(
-            image,
-            rect,
-            landmark::INPUT,
-            landmark::INPUT,
-            Border::Replicate,
-            &mut self.landmark_input,
-        );
-        let outputs = self.landmark.run(&self.landmark_input, landmark::INPUT)?;
+    /// The landmark model's outputs for each region: the first on this thread, the others
+    /// each on a thread of its own at the same time.
+    fn run_landmarks(
+        &mut self,
+        image: &RgbImage,
+        regions: &[(NormRect, f32)],
+    ) -> Vec<Result<ModelOutputs, ModelError>> {
+        let sessions = &mut self.landmarks[..regions.len()];
+        for ((rect, _), (_, input)) in regions.iter().zip(sessions.iter_mut()) {
+            // Regions are square in pixels, so the crop needs no letterbox.
+            crop_to_tensor(
+                image,
+                rect,
+                landmark::INPUT,
+                landmark::INPUT,
+                Border::Replicate,
+                input,
+            );
+        }
+        let Some(((first, first_input), rest)) = sessions.split_first_mut() else {
+            return Vec::new();
+        };
+        std::thread::scope(|s| {
+            let others: Vec<_> = rest
+                .iter_mut()
+                .map(|(model, input)| s.spawn(move || model.run(input, landmark::INPUT)))
+                .collect();
+            let mut out = vec![first.run(first_input, landmark::INPUT)];
+            out.extend(others.into_iter().map(|h| {
+                h.join().unwrap_or_else(|_| {
+                    Err(ModelError::Run {
+                        model: "landmark model",
+                        message: "its inference thread panicked".into(),
+                    })
+                })
+            }));
+            out
+        })
+    }
+
+    fn decode_landmarks(
+        &self,
+        outputs: &ModelOutputs,
+        rect: &NormRect,
+    ) -> Result<Option<Landmarks>, ModelError> {
         let p = &self.landmark_path;
-        let presence = output(&outputs, "Identity_1", 1, p)?[0];
+        let presence = output(outputs, "Identity_1", 1, p)?[0];
         if presence < PRESENCE_THRESHOLD {
             return Ok(None);
         }
-        let handedness = output(&outputs, "Identity_2", 1, p)?[0];
-        let lms = output(&outputs, "Identity", 63, p)?;
-        let world = output(&outputs, "Identity_3", 63, p)?;
+        let handedness = output(outputs, "Identity_2", 1, p)?[0];
+        let lms = output(outputs, "Identity", 63, p)?;
+        let world = output(outputs, "Identity_3", 63, p)?;
         Ok(Some(landmark::decode(lms, presence, handedness, world, rect)))
     }
 }
