@@ -62,6 +62,11 @@ pub struct Cli {
     /// robot-space camera the console shows (a real arm's wrist or tripod camera).
     #[arg(long, value_enum, default_value_t = Stream::Operator)]
     stream: Stream,
+    /// Write the scripted operator's calibration strokes (its true wrist positions along the
+    /// robot's x, y and z) in the format `correspondence-node calibrate --samples` reads, and
+    /// exit.
+    #[arg(long, conflicts_with_all = ["dump", "record"])]
+    strokes: Option<PathBuf>,
     /// Seconds between log lines.
     #[arg(long, default_value_t = 5.0, allow_negative_numbers = true)]
     log_every: f64,
@@ -90,6 +95,13 @@ pub fn run(cli: Cli) -> Result<()> {
             "--log-every must be a positive number of seconds, got {}",
             cli.log_every
         );
+    }
+    if let Some(path) = &cli.strokes {
+        let samples = crate::synthetic::script::Script::new().stroke_samples(60);
+        std::fs::write(path, samples.to_string())
+            .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))?;
+        println!("{}", serde_json::json!({ "strokes": path }));
+        return Ok(());
     }
     let mut source = crate::open(&SourceSpec {
         source: cli.source,

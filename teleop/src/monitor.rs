@@ -76,6 +76,30 @@ pub struct Counts {
     pub camera_epochs: u64,
 }
 
+/// The commanded target and the end effector of arm 0 over time (kept while
+/// [`Monitor::keep_paths`] is on), for the follow lag.
+#[derive(Debug, Clone, Default)]
+pub struct Paths {
+    /// (the frame's capture time ns, target m) of each tracking command.
+    pub target: Vec<(u64, [f64; 3])>,
+    /// (the controller's time ns, end effector m) of each arm state.
+    pub ee: Vec<(u64, [f64; 3])>,
+    /// min over the states of (when seen - controller time), ns: maps the controller's clock
+    /// onto CLOCK_MONOTONIC (the least-delayed sighting is closest to the publish time).
+    pub clock_offset_ns: Option<i128>,
+}
+
+impl Paths {
+    /// The end effector's path on CLOCK_MONOTONIC.
+    pub fn ee_monotonic(&self) -> Vec<(u64, [f64; 3])> {
+        let off = self.clock_offset_ns.unwrap_or(0);
+        self.ee
+            .iter()
+            .map(|(t, p)| ((*t as i128 + off).max(0) as u64, *p))
+            .collect()
+    }
+}
+
 /// The subscriptions and what they saw.
 pub struct Monitor {
     frames: FrameSubscriber,
@@ -100,6 +124,8 @@ pub struct Monitor {
     pub last_wizard: Option<CalibrationStatus>,
     /// The latest scripted operator status.
     pub last_operator: Option<OperatorStatus>,
+    /// The target and end-effector paths, when kept.
+    pub paths: Option<Paths>,
 }
 
 fn add_counts(a: CommandCounts, b: CommandCounts) -> CommandCounts {
@@ -131,7 +157,13 @@ impl Monitor {
             last_state: None,
             last_wizard: None,
             last_operator: None,
+            paths: None,
         })
+    }
+
+    /// Starts (or stops) keeping the target and end-effector paths, from now on.
+    pub fn keep_paths(&mut self, on: bool) {
+        self.paths = on.then(Paths::default);
     }
 
     /// Forgets the counters and latency records (after a warm-up).
@@ -157,6 +189,12 @@ impl Monitor {
             self.counts.pose_dropped += self.pose_seq.observe(h.header.frame()).skipped();
         }
         while let Some(c) = next_valid(&self.commands) {
+            if let Some(paths) = &mut self.paths {
+                let a = c.arms[0];
+                if c.header.frame().is_frame() && a.mode() == Ok(shared_types::command::CommandMode::Track) {
+                    paths.target.push((c.header.capture_time_ns, a.target_pos_m));
+                }
+            }
             if c.header.frame().is_frame() {
                 self.counts.commands += 1;
                 self.counts.correspondence_dropped += self.command_seq.observe(c.header.frame()).skipped();
@@ -165,6 +203,11 @@ impl Monitor {
         }
         while let Some(s) = next_valid(&self.states) {
             self.counts.states += 1;
+            if let Some(paths) = &mut self.paths {
+                let seen = shared_types::time::monotonic_ns() as i128 - s.controller_time_ns as i128;
+                paths.clock_offset_ns = Some(paths.clock_offset_ns.map_or(seen, |o| o.min(seen)));
+                paths.ee.push((s.controller_time_ns, s.arms[0].ee_pos_m));
+            }
             let h = s.header;
             match self.applied_seq.observe(h.frame()) {
                 p @ (Progress::First | Progress::Next { .. } | Progress::NewEpoch) => {

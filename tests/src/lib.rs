@@ -239,23 +239,12 @@ pub fn image_difference(a: &[u8], b: &[u8]) -> f64 {
 /// A calibration of the scripted operator from its strokes' ground truth (made by
 /// `correspondence-node calibrate`), written into `dir`.
 pub fn scripted_calibration(dir: &std::path::Path) -> PathBuf {
-    let script = camera_node::synthetic::script::Script::new();
-    let strokes: Vec<Vec<[f64; 3]>> = script
-        .strokes
-        .iter()
-        .map(|s| {
-            (0..60)
-                .map(|i| {
-                    let f = i as f64 / 59.0;
-                    std::array::from_fn(|k| s.from[k] + (s.to[k] - s.from[k]) * f)
-                })
-                .collect()
-        })
-        .collect();
     let samples = dir.join("strokes.json");
     std::fs::write(
         &samples,
-        serde_json::json!({ "x": strokes[0], "y": strokes[1], "z": strokes[2] }).to_string(),
+        camera_node::synthetic::script::Script::new()
+            .stroke_samples(60)
+            .to_string(),
     )
     .unwrap();
     let cal = dir.join("calibration.json");

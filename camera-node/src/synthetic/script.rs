@@ -136,6 +136,26 @@ impl Default for Script {
 }
 
 impl Script {
+    /// The calibration strokes' true wrist positions (camera frame, m), `n` evenly spaced
+    /// samples per stroke, as `correspondence-node calibrate --samples` reads them:
+    /// `{"x": [[x, y, z], ...], "y": [...], "z": [...]}`.
+    pub fn stroke_samples(&self, n: usize) -> serde_json::Value {
+        let n = n.max(2);
+        let axis = |s: &Stroke| -> Vec<[f64; 3]> {
+            (0..n)
+                .map(|i| {
+                    let f = i as f64 / (n - 1) as f64;
+                    std::array::from_fn(|k| s.from[k] + (s.to[k] - s.from[k]) * f)
+                })
+                .collect()
+        };
+        serde_json::json!({
+            "x": axis(&self.strokes[0]),
+            "y": axis(&self.strokes[1]),
+            "z": axis(&self.strokes[2]),
+        })
+    }
+
     /// Calibration strokes along x, y, z; then a pick-and-place with the gestures: fine alpha
     /// near the object, a grasp, a lift, a clutch to re-centre, a move and a release.
     pub fn new() -> Self {
