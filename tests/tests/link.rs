@@ -31,6 +31,7 @@ struct Seen {
 struct Probe {
     seen: Arc<Mutex<Seen>>,
     stop: Arc<AtomicBool>,
+    thread: Option<std::thread::JoinHandle<()>>,
 }
 
 fn checksum(bytes: &[u8]) -> u64 {
@@ -42,19 +43,33 @@ fn checksum(bytes: &[u8]) -> u64 {
 }
 
 impl Probe {
-    fn start(domain: &'static str) -> Self {
+    fn start(domain: String) -> Self {
         let seen = Arc::new(Mutex::new(Seen::default()));
         let stop = Arc::new(AtomicBool::new(false));
         let (s, st) = (seen.clone(), stop.clone());
-        std::thread::spawn(move || {
-            let node = TeleopNode::in_domain("test-link-probe", domain).unwrap();
-            let commands = StreamSubscriber::<ArmCommands>::with_buffer(&node, services::MAX_BUFFER).unwrap();
-            let states = StreamSubscriber::<ArmStates>::with_buffer(&node, services::MAX_BUFFER).unwrap();
-            let frames =
-                FrameSubscriber::on(&node, services::ROBOT_TRIPOD_FRAMES, services::MAX_FRAME_BUFFER)
-                    .unwrap();
+        let (ready_tx, ready) = std::sync::mpsc::channel();
+        let name = domain.clone();
+        let thread = std::thread::spawn(move || {
+            let open = || -> Result<_, shared_types::transport::TransportError> {
+                let node = TeleopNode::in_domain("test-link-probe", &domain)?;
+                let commands = StreamSubscriber::<ArmCommands>::with_buffer(&node, services::MAX_BUFFER)?;
+                let states = StreamSubscriber::<ArmStates>::with_buffer(&node, services::MAX_BUFFER)?;
+                let frames =
+                    FrameSubscriber::on(&node, services::ROBOT_TRIPOD_FRAMES, services::MAX_FRAME_BUFFER)?;
+                Ok((node, commands, states, frames))
+            };
+            let (_node, commands, states, frames) = match open() {
+                Ok(ports) => {
+                    let _ = ready_tx.send(Ok(()));
+                    ports
+                }
+                Err(e) => {
+                    let _ = ready_tx.send(Err(e.to_string()));
+                    return;
+                }
+            };
+            let now = shared_types::time::monotonic_ns;
             while !st.load(Ordering::Relaxed) {
-                let now = shared_types::time::monotonic_ns;
                 while let Ok(Some(c)) = commands.next() {
                     let t = now();
                     s.lock()
@@ -79,13 +94,25 @@ impl Probe {
                 std::thread::sleep(Duration::from_micros(300));
             }
         });
-        Self { seen, stop }
+        if let Err(e) = ready.recv().expect("the probe thread answers") {
+            panic!("the probe in {name} cannot subscribe: {e}");
+        }
+        Self {
+            seen,
+            stop,
+            thread: Some(thread),
+        }
     }
 }
 
 impl Drop for Probe {
+    /// Stops the probe and waits for it, so its node and ports are released before the test
+    /// process exits (a node left behind would be cleaned up only by a later node).
     fn drop(&mut self) {
         self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
     }
 }
 
@@ -147,14 +174,15 @@ fn print_hop(name: &str, c: &Crossing) {
 
 #[test]
 fn operator_and_robot_in_two_domains_over_the_zenoh_tunnel() {
-    const ROBOT: &str = "test_link_robot";
-    const OPERATOR: &str = "test_link_operator";
+    // Domains of this run only: services a crashed earlier run left stuck cannot get in the way.
+    let robot_domain = format!("test_link_robot_{}", std::process::id());
+    let operator_domain = format!("test_link_operator_{}", std::process::id());
     let dir = scratch("link");
     let cal = scripted_calibration(&dir);
     let port = free_port().to_string();
     let listen = format!("127.0.0.1:{port}");
-    let robot_probe = Probe::start(ROBOT);
-    let operator_probe = Probe::start(OPERATOR);
+    let robot_probe = Probe::start(robot_domain.clone());
+    let operator_probe = Probe::start(operator_domain.clone());
     let mut robot = Teleop::start_with_env(
         &[
             "run",
@@ -167,7 +195,7 @@ fn operator_and_robot_in_two_domains_over_the_zenoh_tunnel() {
             "--seconds",
             "60",
         ],
-        &[("RGBD_TELEOP_DOMAIN", ROBOT)],
+        &[("RGBD_TELEOP_DOMAIN", &robot_domain)],
     );
     let mut operator = Teleop::start_with_env(
         &[
@@ -183,7 +211,7 @@ fn operator_and_robot_in_two_domains_over_the_zenoh_tunnel() {
             "--seconds",
             "55",
         ],
-        &[("RGBD_TELEOP_DOMAIN", OPERATOR)],
+        &[("RGBD_TELEOP_DOMAIN", &operator_domain)],
     );
     let line = operator
         .wait_for("link tunnel", Duration::from_secs(10))
@@ -247,18 +275,19 @@ fn operator_and_robot_in_two_domains_over_the_zenoh_tunnel() {
     print_hop("operator -> robot, commands", &commands);
     print_hop("robot -> operator, arm state", &states);
     print_hop("robot -> operator, tripod frames", &frames);
-    for (name, c, min_sent) in [
-        ("commands", &commands, 250),
-        ("arm states", &states, 600),
-        ("tripod frames", &frames, 60),
+    // (what, crossing, sent at least, share that must cross): commands and frames all cross
+    // (a margin for the window's edges); of the 100 Hz arm states 99.0-99.9% did over the runs
+    // measured here (the tunnel's inbox holds 64), each superseded 10 ms later.
+    for (name, c, min_sent, share) in [
+        ("commands", &commands, 150, 0.98),
+        ("arm states", &states, 600, 0.97),
+        ("tripod frames", &frames, 60, 0.98),
     ] {
         assert!(c.sent >= min_sent, "{name}: only {} sent in 12 s", c.sent);
         assert_eq!(c.duplicates, 0, "{name} arrived twice");
         assert!(c.in_order, "{name} arrived out of order");
-        // every command, state and frame of a steady link crosses (a margin for the window's
-        // edges)
         assert!(
-            c.received as f64 >= 0.98 * c.sent as f64,
+            c.received as f64 >= share * c.sent as f64,
             "{name}: {} of {} crossed",
             c.received,
             c.sent

@@ -22,7 +22,8 @@ pub enum TransportError {
     /// A service could not be opened or created.
     #[error(
         "could not open or create the service `{service}` (a stage built from another checkout, \
-         with another message layout, or a stale service from a crash are the usual causes)"
+         with another message layout, or a stale service from a crash are the usual causes; with \
+         nothing of this domain running, removing /tmp/iceoryx2/services/<domain>_* clears a stale one)"
     )]
     ServiceOpen {
         /// Service name.

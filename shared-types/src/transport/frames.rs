@@ -36,18 +36,24 @@ fn open_service(
     iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, [u64], FrameHeader>,
     TransportError,
 > {
-    node.raw()
-        .service_builder(&node.service_name(service)?)
-        .publish_subscribe::<[u64]>()
-        .user_header::<FrameHeader>()
-        .max_publishers(services::MAX_PUBLISHERS)
-        .max_subscribers(services::MAX_SUBSCRIBERS)
-        .subscriber_max_buffer_size(services::MAX_FRAME_BUFFER)
-        .subscriber_max_borrowed_samples(services::MAX_BORROWED_FRAMES)
-        .history_size(0)
-        .enable_safe_overflow(true)
-        .open_or_create()
-        .map_err(|e| TransportError::service_open(service, e))
+    let name = node.service_name(service)?;
+    super::node::open_retrying(
+        || {
+            node.raw()
+                .service_builder(&name)
+                .publish_subscribe::<[u64]>()
+                .user_header::<FrameHeader>()
+                .max_publishers(services::MAX_PUBLISHERS)
+                .max_subscribers(services::MAX_SUBSCRIBERS)
+                .subscriber_max_buffer_size(services::MAX_FRAME_BUFFER)
+                .subscriber_max_borrowed_samples(services::MAX_BORROWED_FRAMES)
+                .history_size(0)
+                .enable_safe_overflow(true)
+                .open_or_create()
+        },
+        super::node::pubsub_transient,
+    )
+    .map_err(|e| TransportError::service_open(service, e))
 }
 
 /// A new camera session id: random, never 0 (see [`crate::FrameId`]).

@@ -36,6 +36,41 @@ pub fn domain_config(domain: &str) -> Result<Config, String> {
     Ok(config)
 }
 
+/// Opens (or creates) a service with `open`, trying again for up to a second while the service
+/// is in transition: the previous owner's copy still being removed (a stage restarted, a
+/// pipeline started again at once) or another process creating it at the same moment.
+pub(crate) fn open_retrying<T, E>(
+    mut open: impl FnMut() -> Result<T, E>,
+    transient: impl Fn(&E) -> bool,
+) -> Result<T, E> {
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(1);
+    loop {
+        match open() {
+            Err(e) if transient(&e) && std::time::Instant::now() < deadline => {
+                std::thread::sleep(std::time::Duration::from_millis(20));
+            }
+            other => return other,
+        }
+    }
+}
+
+/// Whether a publish-subscribe open failed for a reason that passes.
+pub(crate) fn pubsub_transient(
+    e: &iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenOrCreateError,
+) -> bool {
+    use iceoryx2::service::builder::publish_subscribe::{
+        PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError as E,
+    };
+    matches!(
+        e,
+        E::SystemInFlux
+            | E::PublishSubscribeOpenError(
+                PublishSubscribeOpenError::IsMarkedForDestruction
+                    | PublishSubscribeOpenError::HangsInCreation
+            )
+    )
+}
+
 /// A process's handle on the transport.
 pub struct TeleopNode {
     node: Node<Ipc>,
@@ -127,13 +162,25 @@ impl TeleopNode {
         &self,
         stream: &str,
     ) -> Result<iceoryx2::service::port_factory::event::PortFactory<Ipc>, TransportError> {
+        use iceoryx2::service::builder::event::{EventOpenError, EventOpenOrCreateError as E};
         let name = format!("{stream}{}", super::services::EVENT_SUFFIX);
-        self.node
-            .service_builder(&self.service_name(&name)?)
-            .event()
-            .max_notifiers(super::services::MAX_NOTIFIERS)
-            .max_listeners(super::services::MAX_SUBSCRIBERS)
-            .open_or_create()
-            .map_err(|e| TransportError::service_open(&name, e))
+        let service_name = self.service_name(&name)?;
+        open_retrying(
+            || {
+                self.node
+                    .service_builder(&service_name)
+                    .event()
+                    .max_notifiers(super::services::MAX_NOTIFIERS)
+                    .max_listeners(super::services::MAX_SUBSCRIBERS)
+                    .open_or_create()
+            },
+            |e| {
+                matches!(
+                    e,
+                    E::SystemInFlux | E::EventOpenError(EventOpenError::IsMarkedForDestruction)
+                )
+            },
+        )
+        .map_err(|e| TransportError::service_open(&name, e))
     }
 }

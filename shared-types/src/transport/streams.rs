@@ -55,16 +55,22 @@ impl_stream!(OperatorStatus, services::OPERATOR);
 fn open_service<T: Stream>(
     node: &TeleopNode,
 ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>, TransportError> {
-    node.raw()
-        .service_builder(&node.service_name(T::SERVICE)?)
-        .publish_subscribe::<T>()
-        .max_publishers(services::MAX_PUBLISHERS)
-        .max_subscribers(services::MAX_SUBSCRIBERS)
-        .subscriber_max_buffer_size(services::MAX_BUFFER)
-        .history_size(0)
-        .enable_safe_overflow(true)
-        .open_or_create()
-        .map_err(|e| TransportError::service_open(T::SERVICE, e))
+    let name = node.service_name(T::SERVICE)?;
+    super::node::open_retrying(
+        || {
+            node.raw()
+                .service_builder(&name)
+                .publish_subscribe::<T>()
+                .max_publishers(services::MAX_PUBLISHERS)
+                .max_subscribers(services::MAX_SUBSCRIBERS)
+                .subscriber_max_buffer_size(services::MAX_BUFFER)
+                .history_size(0)
+                .enable_safe_overflow(true)
+                .open_or_create()
+        },
+        super::node::pubsub_transient,
+    )
+    .map_err(|e| TransportError::service_open(T::SERVICE, e))
 }
 
 /// Publishes messages of type `T` and wakes the subscribers.
