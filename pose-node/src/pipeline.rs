@@ -64,13 +64,27 @@ impl HandPipeline {
             .unwrap_or_else(shared_types::paths::models_dir);
         let (palm_file, landmark_file) = model_files(kind);
         let (palm_path, landmark_path) = (dir.join(palm_file), dir.join(landmark_file));
-        let palm = Model::load(&palm_path, "palm detector", 2, threads)?;
-        let landmarks = (0..max_hands.max(1))
-            .map(|_| {
-                let model = Model::load(&landmark_path, "landmark model", 4, threads)?;
-                Ok((model, vec![0.0; landmark::INPUT * landmark::INPUT * 3]))
-            })
-            .collect::<Result<Vec<_>, ModelError>>()?;
+        // The sessions are built at the same time (a restarted pose node is back sooner).
+        let (palm, landmarks) = std::thread::scope(|s| {
+            let landmarks: Vec<_> = (0..max_hands.max(1))
+                .map(|_| s.spawn(|| Model::load(&landmark_path, "landmark model", 4, threads)))
+                .collect();
+            let palm = Model::load(&palm_path, "palm detector", 2, threads);
+            let landmarks = landmarks
+                .into_iter()
+                .map(|h| {
+                    let model = h.join().unwrap_or_else(|_| {
+                        Err(ModelError::Run {
+                            model: "landmark model",
+                            message: "its loading thread panicked".into(),
+                        })
+                    })?;
+                    Ok((model, vec![0.0; landmark::INPUT * landmark::INPUT * 3]))
+                })
+                .collect::<Result<Vec<_>, ModelError>>();
+            (palm, landmarks)
+        });
+        let (palm, landmarks) = (palm?, landmarks?);
         Ok(Self {
             palm,
             landmarks,

@@ -38,7 +38,10 @@ pub fn domain_config(domain: &str) -> Result<Config, String> {
 
 /// Opens (or creates) a service with `open`, trying again for up to a second while the service
 /// is in transition: the previous owner's copy still being removed (a stage restarted, a
-/// pipeline started again at once) or another process creating it at the same moment.
+/// pipeline started again at once) or another process creating it at the same moment. A
+/// service that "hangs in creation" is not waited for: its creator died, and a restart (after
+/// the dead node's cleanup) gets past it sooner (the reliability test's recoveries were 0.3-0.5
+/// s slower when it was).
 pub(crate) fn open_retrying<T, E>(
     mut open: impl FnMut() -> Result<T, E>,
     transient: impl Fn(&E) -> bool,
