@@ -69,38 +69,6 @@ fn machine() -> serde_json::Value {
     serde_json::json!({ "cpu": model, "cores": cores })
 }
 
-/// The scripted operator's calibration, made as a user would from its strokes (camera-node
-/// writes their ground truth, correspondence-node fits them), so the arm follows in every run.
-fn scripted_calibration(dir: &std::path::Path) -> anyhow::Result<std::path::PathBuf> {
-    std::fs::create_dir_all(dir)?;
-    let bin = crate::stages::bin_dir()?;
-    let strokes = dir.join("strokes.json");
-    let cal = dir.join("calibration.json");
-    let run = |program: &str, args: Vec<std::ffi::OsString>| -> anyhow::Result<()> {
-        let out = std::process::Command::new(bin.join(program))
-            .args(&args)
-            .output()?;
-        anyhow::ensure!(
-            out.status.success(),
-            "{program} failed: {}",
-            String::from_utf8_lossy(&out.stderr).trim()
-        );
-        Ok(())
-    };
-    run("camera-node", vec!["--strokes".into(), strokes.clone().into()])?;
-    run(
-        "correspondence-node",
-        vec![
-            "calibrate".into(),
-            "--samples".into(),
-            strokes.into(),
-            "--out".into(),
-            cal.clone().into(),
-        ],
-    )?;
-    Ok(cal)
-}
-
 /// Runs the benchmark; returns the JSON it also prints as a table: one entry per run (depth,
 /// mono, depth with the console open, then depth and mono under load) and `machine`.
 pub fn run(seconds: f64, rate: f64) -> anyhow::Result<serde_json::Value> {
@@ -120,7 +88,7 @@ pub fn run(seconds: f64, rate: f64) -> anyhow::Result<serde_json::Value> {
         m["cores"]
     );
     results.insert("machine".into(), m);
-    let cal = scripted_calibration(&crate::run_dir("bench-calibration"))?;
+    let cal = crate::calibrate::scripted_calibration(&crate::run_dir("bench-calibration"))?;
     for spec in [
         RunSpec {
             variant: PoseVariant::Depth,

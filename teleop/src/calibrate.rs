@@ -75,3 +75,36 @@ pub fn run(domain: &str, countdown_s: f64, stroke_s: f64, yes: bool) -> anyhow::
         }
     }
 }
+
+/// The scripted operator's calibration, made as a user would from its strokes (camera-node
+/// writes their ground truth, correspondence-node fits them) into `dir`: what the benchmark and
+/// the system tests run the pipeline with, so the arm follows without the wizard.
+pub fn scripted_calibration(dir: &std::path::Path) -> anyhow::Result<std::path::PathBuf> {
+    std::fs::create_dir_all(dir)?;
+    let bin = crate::stages::bin_dir()?;
+    let strokes = dir.join("strokes.json");
+    let cal = dir.join("calibration.json");
+    let run = |program: &str, args: Vec<std::ffi::OsString>| -> anyhow::Result<()> {
+        let out = std::process::Command::new(bin.join(program))
+            .args(&args)
+            .output()?;
+        anyhow::ensure!(
+            out.status.success(),
+            "{program} failed: {}",
+            String::from_utf8_lossy(&out.stderr).trim()
+        );
+        Ok(())
+    };
+    run("camera-node", vec!["--strokes".into(), strokes.clone().into()])?;
+    run(
+        "correspondence-node",
+        vec![
+            "calibrate".into(),
+            "--samples".into(),
+            strokes.into(),
+            "--out".into(),
+            cal.clone().into(),
+        ],
+    )?;
+    Ok(cal)
+}

@@ -235,26 +235,3 @@ pub fn image_difference(a: &[u8], b: &[u8]) -> f64 {
         .sum::<f64>()
         / a.len() as f64
 }
-
-/// A calibration of the scripted operator from its strokes' ground truth (made by
-/// `correspondence-node calibrate`), written into `dir`.
-pub fn scripted_calibration(dir: &std::path::Path) -> PathBuf {
-    let samples = dir.join("strokes.json");
-    std::fs::write(
-        &samples,
-        camera_node::synthetic::script::Script::new()
-            .stroke_samples(60)
-            .to_string(),
-    )
-    .unwrap();
-    let cal = dir.join("calibration.json");
-    let out = Command::new(binary("correspondence-node"))
-        .args(["calibrate", "--samples"])
-        .arg(&samples)
-        .arg("--out")
-        .arg(&cal)
-        .output()
-        .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    cal
-}

@@ -15,7 +15,7 @@ use shared_types::Stage;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
-use system_tests::{kill, pid_in, scratch, scripted_calibration, Teleop};
+use system_tests::{kill, pid_in, scratch, Teleop};
 
 /// What one domain's probe saw, each with the probe's CLOCK_MONOTONIC ns when it arrived.
 #[derive(Default)]
@@ -178,7 +178,7 @@ fn operator_and_robot_in_two_domains_over_the_zenoh_tunnel() {
     let robot_domain = format!("test_link_robot_{}", std::process::id());
     let operator_domain = format!("test_link_operator_{}", std::process::id());
     let dir = scratch("link");
-    let cal = scripted_calibration(&dir);
+    let cal = teleop::calibrate::scripted_calibration(&dir).unwrap();
     let port = free_port().to_string();
     let listen = format!("127.0.0.1:{port}");
     let robot_probe = Probe::start(robot_domain.clone());

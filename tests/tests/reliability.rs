@@ -11,7 +11,7 @@ use shared_types::transport::{StreamSubscriber, TeleopNode};
 use shared_types::Stage;
 use std::path::Path;
 use std::time::{Duration, Instant};
-use system_tests::{alive, kill, pid_in, scratch, scripted_calibration, Teleop};
+use system_tests::{alive, kill, pid_in, scratch, Teleop};
 
 /// Follows the arm's applied-command counter across arm restarts (a new arm counts from 0), on
 /// a thread of its own so that every state is seen when it is published.
@@ -123,7 +123,7 @@ fn ee_speeds(recording: &Path) -> Vec<(u64, f64)> {
 fn every_stage_restarts_without_a_jump_and_nothing_survives_the_supervisor() {
     let domain = "test_reliability";
     let dir = scratch("reliability");
-    let cal = scripted_calibration(&dir);
+    let cal = teleop::calibrate::scripted_calibration(&dir).unwrap();
     let config = dir.join("teleop.toml");
     std::fs::write(
         &config,
