@@ -37,28 +37,29 @@ pub fn local_stages(role: Role) -> &'static [Stage] {
     }
 }
 
-/// The streams the tunnel carries (iceoryx2 service patterns; each stream's event service
-/// `<stream>/notify` is matched with it).
-pub fn bridged_streams(link: &LinkConfig) -> Vec<String> {
-    let mut streams = vec![
-        format!("{}*", services::COMMANDS),
-        format!("{}*", services::ARM_STATE),
-    ];
-    if link.robot_cameras {
-        streams.push(format!("{}*", services::ROBOT_WRIST_FRAMES));
-        streams.push(format!("{}*", services::ROBOT_TRIPOD_FRAMES));
-    }
-    streams
-}
-
-/// The event services whose notifications wake the tunnel (so a sample crosses at once, not at
-/// the next poll).
-fn wake_events(link: &LinkConfig) -> Vec<String> {
+/// The streams that cross between the machines: commands to the robot, arm state (and the
+/// robot cameras' frames) back.
+fn crossing_streams(link: &LinkConfig) -> Vec<&'static str> {
     let mut streams = vec![services::COMMANDS, services::ARM_STATE];
     if link.robot_cameras {
         streams.extend([services::ROBOT_WRIST_FRAMES, services::ROBOT_TRIPOD_FRAMES]);
     }
     streams
+}
+
+/// The streams the tunnel carries (iceoryx2 service patterns; each stream's event service
+/// `<stream>/notify` is matched with it).
+pub fn bridged_streams(link: &LinkConfig) -> Vec<String> {
+    crossing_streams(link)
+        .into_iter()
+        .map(|s| format!("{s}*"))
+        .collect()
+}
+
+/// The event services whose notifications wake the tunnel (so a sample crosses at once, not at
+/// the next poll).
+fn wake_events(link: &LinkConfig) -> Vec<String> {
+    crossing_streams(link)
         .into_iter()
         .map(|s| format!("{s}{}", services::EVENT_SUFFIX))
         .collect()

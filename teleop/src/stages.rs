@@ -316,24 +316,17 @@ impl LinkProcess {
     }
 
     fn spawn(&mut self) -> anyhow::Result<()> {
-        let log = File::options().create(true).append(true).open(&self.log)?;
-        let child = Command::new(&self.launch.program)
-            .args(&self.launch.args)
-            .current_dir(&self.launch.dir)
-            .env(
-                "IOX2_LOG_LEVEL",
-                std::env::var("IOX2_LOG_LEVEL").unwrap_or_else(|_| "Warn".into()),
+        let mut command = Command::new(&self.launch.program);
+        command.args(&self.launch.args).current_dir(&self.launch.dir).env(
+            "IOX2_LOG_LEVEL",
+            std::env::var("IOX2_LOG_LEVEL").unwrap_or_else(|_| "Warn".into()),
+        );
+        let child = spawn_logged(&mut command, &self.log).map_err(|e| {
+            anyhow::anyhow!(
+                "cannot start the link's tunnel ({}): {e}",
+                self.launch.program.display()
             )
-            .stdin(Stdio::null())
-            .stdout(log.try_clone()?)
-            .stderr(log)
-            .spawn()
-            .map_err(|e| {
-                anyhow::anyhow!(
-                    "cannot start the link's tunnel ({}): {e}",
-                    self.launch.program.display()
-                )
-            })?;
+        })?;
         self.child = Some(child);
         self.restart_at = None;
         Ok(())
@@ -440,26 +433,22 @@ impl Pipeline {
     fn spawn(&mut self, stage: Stage) -> anyhow::Result<u32> {
         let args = stage_args(stage, &self.config, &self.state);
         let p = &mut self.stages[stage as usize];
-        let log = File::options().create(true).append(true).open(&p.log)?;
-        let child = Command::new(&p.program.path)
+        let mut command = Command::new(&p.program.path);
+        command
             .args(&args)
             .env(shared_types::transport::DOMAIN_ENV, &self.domain)
             .env(SUPERVISOR_PID_ENV, std::process::id().to_string())
             .env(
                 "RUST_LOG",
                 std::env::var("RUST_LOG").unwrap_or_else(|_| "info".into()),
+            );
+        let child = spawn_logged(&mut command, &p.log).map_err(|e| {
+            anyhow::anyhow!(
+                "cannot start {} ({}): {e}",
+                p.program.name,
+                p.program.path.display()
             )
-            .stdin(Stdio::null())
-            .stdout(log.try_clone()?)
-            .stderr(log)
-            .spawn()
-            .map_err(|e| {
-                anyhow::anyhow!(
-                    "cannot start {} ({}): {e}",
-                    p.program.name,
-                    p.program.path.display()
-                )
-            })?;
+        })?;
         let pid = child.id();
         p.child = Some(child);
         p.started = Some(Instant::now());
@@ -615,6 +604,16 @@ impl Drop for Pipeline {
     fn drop(&mut self) {
         self.shutdown();
     }
+}
+
+/// Starts `command` with no input and its output appended to `log`.
+fn spawn_logged(command: &mut Command, log: &Path) -> std::io::Result<Child> {
+    let log = File::options().create(true).append(true).open(log)?;
+    command
+        .stdin(Stdio::null())
+        .stdout(log.try_clone()?)
+        .stderr(log)
+        .spawn()
 }
 
 /// Sends `sig` to process `pid` (one of ours).
