@@ -26,7 +26,12 @@ fn cli(args: &[&str], stdin: Option<&str>) -> std::process::Output {
         .unwrap();
     if let Some(text) = stdin {
         use std::io::Write;
-        child.stdin.take().unwrap().write_all(text.as_bytes()).unwrap();
+        // A command that refuses its arguments exits before reading its input: the pipe
+        // breaking then is the behaviour under test, not a failure of the harness.
+        match child.stdin.take().unwrap().write_all(text.as_bytes()) {
+            Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => {}
+            other => other.unwrap(),
+        }
     }
     drop(child.stdin.take());
     child.wait_with_output().unwrap()
