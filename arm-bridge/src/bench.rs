@@ -144,3 +144,139 @@ pub fn render_cost(seconds: f64) -> anyhow::Result<Vec<RenderCost>> {
     }
     Ok(out)
 }
+
+/// The response to a 5 cm step along one axis, the command sent every control period through
+/// the node's gates (whose target speed limit shapes it, as it would a jump of the hand).
+#[derive(Debug, Clone, Serialize)]
+pub struct StepResponse {
+    /// Along which base axis.
+    pub axis: &'static str,
+    /// How far the end effector went past the step, mm (0: none).
+    pub overshoot_mm: f64,
+    /// 10% to 90% of the step, ms.
+    pub rise_ms: f64,
+    /// Until it stays within 1 mm of the target, ms from the step.
+    pub settle_ms: f64,
+    /// Distance from the target 1.5 s after the step, mm.
+    pub final_error_mm: f64,
+}
+
+/// The controller's response: steps along each axis, and how late it follows a hand-like path.
+#[derive(Debug, Clone, Serialize)]
+pub struct Response {
+    /// 5 cm steps along x, y, z.
+    pub steps: Vec<StepResponse>,
+    /// The largest overshoot of the steps, mm.
+    pub overshoot_mm: f64,
+    /// The delay at which the end effector best matches a hand-like target path sent at 30 Hz
+    /// (simulated time as the clock), ms.
+    pub follow_lag_ms: Option<f64>,
+    /// The RMS distance at that delay, mm.
+    pub follow_rms_mm: Option<f64>,
+}
+
+/// The start of the step and follow runs, base frame.
+const RESPONSE_START: Vector3<f64> = Vector3::new(0.35, 0.0, 0.2);
+
+/// Sim time in ns (the follow-lag fit's clock).
+fn sim_ns(t: f64) -> u64 {
+    (t * 1e9).round() as u64
+}
+
+/// Steps and follow lag of the simulated arm under `config`.
+pub fn response(config: ControllerConfig) -> anyhow::Result<Response> {
+    let mut steps = Vec::new();
+    for (axis, dir) in [("x", Vector3::x()), ("y", Vector3::y()), ("z", Vector3::z())] {
+        let mut arm = sim_bridge(SceneKind::Single, config, GateConfig::default())?;
+        let start = crate::demos::goto(&mut arm, RESPONSE_START, down(), 0.0, 5.0);
+        anyhow::ensure!(start.reached, "the arm did not reach the step's start: {start:?}");
+        // settle completely before the step
+        for i in 0..100 {
+            let _ = arm.command(0, &track(RESPONSE_START, down(), 0.0), i);
+            arm.step()?;
+        }
+        let origin = arm.ee(0).position;
+        let target = RESPONSE_START + dir * 0.05;
+        let t0 = arm.backend.time();
+        let mut trace = Vec::new();
+        let mut seq = 1000;
+        while arm.backend.time() - t0 < 1.5 {
+            let _ = arm.command(0, &track(target, down(), 0.0), seq);
+            seq += 1;
+            arm.step()?;
+            trace.push((arm.backend.time() - t0, arm.ee(0).position));
+        }
+        let along = |p: &Vector3<f64>| (p - origin).dot(&dir);
+        let size = along(&target);
+        let first = |f: f64| {
+            trace
+                .iter()
+                .find(|(_, p)| along(p) >= f * size)
+                .map_or(f64::NAN, |(t, _)| *t)
+        };
+        let settle = trace
+            .iter()
+            .rev()
+            .find(|(_, p)| (p - target).norm() > 0.001)
+            .map_or(0.0, |(t, _)| *t);
+        let peak = trace.iter().map(|(_, p)| along(p)).fold(f64::MIN, f64::max);
+        steps.push(StepResponse {
+            axis,
+            overshoot_mm: ((peak - size) * 1e3).max(0.0),
+            rise_ms: (first(0.9) - first(0.1)) * 1e3,
+            settle_ms: settle * 1e3,
+            final_error_mm: trace.last().map_or(f64::NAN, |(_, p)| (p - target).norm() * 1e3),
+        });
+    }
+    // A hand-like path: strokes of 8 cm that speed up and slow down (minimum jerk, 0.8 s), a
+    // rest between them, along changing directions; setpoints at 30 Hz, as the pipeline sends.
+    let mut arm = sim_bridge(SceneKind::Single, config, GateConfig::default())?;
+    let start = crate::demos::goto(&mut arm, RESPONSE_START, down(), 0.0, 5.0);
+    anyhow::ensure!(start.reached, "the arm did not reach the path's start: {start:?}");
+    let dirs = [
+        Vector3::new(1.0, 0.0, 0.0),
+        Vector3::new(0.0, 1.0, 0.0),
+        Vector3::new(-1.0, -1.0, 0.5).normalize(),
+        Vector3::new(0.0, 0.0, -1.0),
+        Vector3::new(0.5, 1.0, 1.0).normalize(),
+    ];
+    let path_at = |t: f64| -> Vector3<f64> {
+        let (stroke, rest) = (0.8, 0.4);
+        let mut p = RESPONSE_START;
+        let mut t = t;
+        for d in dirs.iter().cycle().take(12) {
+            let s = (t / stroke).clamp(0.0, 1.0);
+            p += d * 0.08 * (10.0 * s.powi(3) - 15.0 * s.powi(4) + 6.0 * s.powi(5));
+            t -= stroke + rest;
+            if t < 0.0 {
+                break;
+            }
+        }
+        p
+    };
+    let t0 = arm.backend.time();
+    let (mut target_path, mut ee_path) = (Vec::new(), Vec::new());
+    let mut next_setpoint = 0.0;
+    let mut command = track(RESPONSE_START, down(), 0.0);
+    let mut seq = 1000;
+    while arm.backend.time() - t0 < 12.0 {
+        let t = arm.backend.time() - t0;
+        if t >= next_setpoint {
+            let p = path_at(t);
+            command = track(p, down(), 0.0);
+            seq += 1;
+            target_path.push((sim_ns(t0 + t), p.into()));
+            next_setpoint += 1.0 / 30.0;
+        }
+        let _ = arm.command(0, &command, seq);
+        arm.step()?;
+        ee_path.push((sim_ns(arm.backend.time()), arm.ee(0).position.into()));
+    }
+    let fit = shared_types::lag::follow_lag(&target_path, &ee_path, 500.0);
+    Ok(Response {
+        overshoot_mm: steps.iter().map(|s| s.overshoot_mm).fold(0.0, f64::max),
+        steps,
+        follow_lag_ms: fit.map(|f| f.lag_ms),
+        follow_rms_mm: fit.map(|f| f.rms_mm),
+    })
+}

@@ -378,8 +378,34 @@ pub fn run(cli: Cli) -> Result<()> {
                     r.render_cpu_percent
                 );
             }
+            let response = crate::bench::response(ControllerConfig::default())?;
+            println!("\nthe controller's response (default settings), simulated time:");
+            println!(
+                "{:<6} {:>14} {:>10} {:>11} {:>16}",
+                "5 cm step", "overshoot mm", "rise ms", "settle ms", "error at 1.5 s mm"
+            );
+            for s in &response.steps {
+                println!(
+                    "{:<9} {:>11.2} {:>10.0} {:>11.0} {:>16.2}",
+                    s.axis, s.overshoot_mm, s.rise_ms, s.settle_ms, s.final_error_mm
+                );
+            }
+            let cell = |v: Option<f64>| v.map_or_else(|| "-".to_owned(), |v| format!("{v:.0}"));
+            println!(
+                "following a hand-like path (8 cm strokes, setpoints at 30 Hz): lag {} ms, RMS {} mm",
+                cell(response.follow_lag_ms),
+                response
+                    .follow_rms_mm
+                    .map_or_else(|| "-".to_owned(), |v| format!("{v:.1}"))
+            );
             if let Some(path) = json {
-                let v = serde_json::json!({ "period_cost": rows, "render_cost": render });
+                let v = serde_json::json!({
+                    "period_cost": rows,
+                    "render_cost": render,
+                    "response": response,
+                    "overshoot_mm": response.overshoot_mm,
+                    "follow_lag_ms": response.follow_lag_ms,
+                });
                 std::fs::write(&path, serde_json::to_string_pretty(&v)? + "\n")?;
             }
         }

@@ -33,10 +33,13 @@ impl Default for ControllerConfig {
     fn default() -> Self {
         Self {
             control_hz: 100.0,
-            kp: 600.0,
-            kd: 60.0,
+            // Tuned with `arm-bridge bench`: a 5 cm step overshoots by 0.9-1.3 mm and settles
+            // within 1 mm in 0.18-0.29 s; a hand-like path is followed 50 ms late (600 / 60 /
+            // 12 rad/s^2 before: 1.1-3.2 mm, 60 ms).
+            kp: 1000.0,
+            kd: 120.0,
             max_joint_speed: 2.0,
-            max_joint_accel: 12.0,
+            max_joint_accel: 20.0,
             unreachable_m: 0.01,
             latency_s: 0.0,
         }
@@ -172,8 +175,12 @@ impl JointController {
         for j in 0..DOF {
             let want = ((self.q_goal[j] - self.q_cmd[j]) / dt)
                 .clamp(-self.config.max_joint_speed, self.config.max_joint_speed);
-            // slow down in time to stop at the goal
-            let stop = (2.0 * self.config.max_joint_accel * (self.q_goal[j] - self.q_cmd[j]).abs()).sqrt();
+            // Slow down in time to stop at the goal: the fastest speed from which decelerating
+            // at the limit, one period at a time, stops on the goal and not past it (the
+            // continuous sqrt(2 a d) overshoots by up to a period's travel).
+            let a_dt = self.config.max_joint_accel * dt;
+            let gap = (self.q_goal[j] - self.q_cmd[j]).abs();
+            let stop = a_dt * ((0.25 + 2.0 * gap / (a_dt * dt)).sqrt() - 0.5);
             let want = want.clamp(-stop, stop);
             let dv = (want - self.qd_cmd[j]).clamp(
                 -self.config.max_joint_accel * dt,

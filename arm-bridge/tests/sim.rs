@@ -188,3 +188,16 @@ fn a_restored_simulation_continues_from_the_published_state() {
         .sqrt();
     assert!(moved < 0.01, "the cube is where it was: {moved}");
 }
+
+#[test]
+fn a_5_cm_step_overshoots_by_at_most_2_mm_and_a_hand_path_is_followed_within_100_ms() {
+    // Simulated time, so this is the controller's behaviour, not the machine's speed.
+    let r = arm_bridge::bench::response(ControllerConfig::default()).unwrap();
+    for s in &r.steps {
+        assert!(s.overshoot_mm <= 2.0, "{s:?}");
+        assert!(s.settle_ms < 600.0 && s.final_error_mm < 1.0, "{s:?}");
+    }
+    let lag = r.follow_lag_ms.expect("the path moved long enough to fit");
+    assert!(lag <= 100.0 && lag > 0.0, "lag {lag} ms");
+    assert!(r.follow_rms_mm.unwrap() < 3.0, "{r:?}");
+}

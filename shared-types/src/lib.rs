@@ -38,6 +38,7 @@ pub mod config;
 pub mod control;
 pub mod frame;
 pub mod hands;
+pub mod lag;
 pub mod message;
 pub mod operator;
 pub mod paths;

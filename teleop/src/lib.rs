@@ -11,7 +11,6 @@ pub mod config;
 pub mod console;
 pub mod contact_sheet;
 pub mod demo;
-pub mod lag;
 pub mod link;
 pub mod lock;
 pub mod monitor;
