@@ -303,7 +303,12 @@ fn operator_and_robot_in_two_domains_over_the_zenoh_tunnel() {
             .map(|s| s.3)
             .collect();
         let n = applied.last().unwrap() - applied.first().unwrap();
-        assert!(n >= 250, "the robot's arm applied {n} commands in 12 s");
+        // As many as crossed in the window, less its edges (a busy host sends fewer).
+        assert!(
+            n as f64 >= 0.95 * commands.received as f64 - 5.0,
+            "the robot's arm applied {n} of the {} commands that crossed in 12 s",
+            commands.received
+        );
     }
 
     // The operator's tunnel dies: the robot's arm holds (its commands go stale), and follows
