@@ -16,6 +16,12 @@ checksums=$here/checksums.sha256
 ORT_VERSION=1.31.1
 MUJOCO_VERSION=3.17.0
 MEDIAPIPE_VERSION=0.10.21
+# OpenVINO, the optional second inference backend (`pose-node` feature `openvino`): its C API and
+# CPU plugin from the PyPI wheel.
+OPENVINO_VERSION=2026.4.1
+OPENVINO_WHEEL=openvino-2026.4.1-22982-cp311-cp311-manylinux_2_28_x86_64.whl
+OPENVINO_LIBS=(libopenvino_c.so.2641 libopenvino.so.2641 libopenvino_intel_cpu_plugin.so
+  libopenvino_onnx_frontend.so.2641 libtbb.so.12 libtbbbind_2_5.so.3 libhwloc.so.15)
 # iceoryx2's Zenoh tunnel (two machines): the same version as the iceoryx2 in Cargo.lock.
 TUNNEL_VERSION=0.10.0
 OPENCV_DOC_VERSION=4.6.0+dfsg-12
@@ -90,6 +96,22 @@ install_onnxruntime() {
   verify "$tmp/onnxruntime/capi/$lib"
   cp "$tmp/onnxruntime-$ORT_VERSION.dist-info/METADATA" "$dir/LICENSE-METADATA.txt"
   mv "$tmp/onnxruntime/capi/$lib" "$dir/$lib"
+}
+
+install_openvino() {
+  local dir=$home/openvino-$OPENVINO_VERSION f present=1
+  for f in "${OPENVINO_LIBS[@]}"; do cached "$dir/$f" || present=0; done
+  if ((present)) && [[ -L $dir/libopenvino_c.so ]]; then log "OpenVINO $OPENVINO_VERSION: present"; return; fi
+  fetch_wheel "openvino==$OPENVINO_VERSION" "$OPENVINO_WHEEL"
+  log "OpenVINO $OPENVINO_VERSION: extracting its C API and CPU plugin"
+  local tmp=$work/$FUNCNAME; mkdir -p "$tmp"
+  unzip -q -o "$downloads/$OPENVINO_WHEEL" "${OPENVINO_LIBS[@]/#/openvino/libs/}" \
+    "openvino-$OPENVINO_VERSION.dist-info/METADATA" -d "$tmp"
+  for f in "${OPENVINO_LIBS[@]}"; do verify "$tmp/openvino/libs/$f"; done
+  cp "$tmp/openvino-$OPENVINO_VERSION.dist-info/METADATA" "$tmp/openvino/libs/LICENSE-METADATA.txt"
+  # The libraries find each other and the plugin through their RPATH ($ORIGIN): one folder.
+  ln -sfn libopenvino_c.so.2641 "$tmp/openvino/libs/libopenvino_c.so"
+  rm -rf "$dir" && mv "$tmp/openvino/libs" "$dir"
 }
 
 install_mujoco() {
@@ -304,6 +326,7 @@ main() {
   ((apt)) && install_apt
   command -v python3 >/dev/null || die "python3 is needed to download the wheels"
   install_onnxruntime
+  install_openvino
   install_mujoco
   install_robot_assets
   install_photos

@@ -5,8 +5,9 @@
 
 use crate::estimator::{Estimator, EstimatorConfig};
 use crate::image::OwnedRgb;
-use crate::models::ModelKind;
+use crate::models::{Inference, ModelKind};
 use serde::Serialize;
+use shared_types::config::value_name;
 use shared_types::frame::Intrinsics;
 use shared_types::stats::Percentiles;
 use std::path::{Path, PathBuf};
@@ -16,6 +17,8 @@ use std::time::Instant;
 /// One row of the table.
 #[derive(Debug, Serialize)]
 pub struct Row {
+    /// Backend (`ort`, `openvino`, `openvino-bf16`).
+    pub backend: String,
     /// Model pair.
     pub model: ModelKind,
     /// "detection" or "tracking".
@@ -95,7 +98,11 @@ fn time_mediapipe(model: ModelKind, paths: &[PathBuf], n: usize) -> Result<(Vec<
 
 /// Mean distance in pixels between the Rust keypoints and MediaPipe's reference keypoints for
 /// the same images (static mode), or `None` without a reference.
-fn landmark_difference(model: ModelKind, images: &[(String, OwnedRgb)]) -> anyhow::Result<Option<f64>> {
+fn landmark_difference(
+    model: ModelKind,
+    inference: Inference,
+    images: &[(String, OwnedRgb)],
+) -> anyhow::Result<Option<f64>> {
     let path = shared_types::paths::data_dir().join("reference/mediapipe_hands.json");
     let Ok(text) = std::fs::read_to_string(&path) else {
         return Ok(None);
@@ -109,6 +116,7 @@ fn landmark_difference(model: ModelKind, images: &[(String, OwnedRgb)]) -> anyho
         EstimatorConfig {
             model,
             track: false,
+            inference,
             ..Default::default()
         },
         None,
@@ -131,25 +139,30 @@ fn landmark_difference(model: ModelKind, images: &[(String, OwnedRgb)]) -> anyho
     Ok((count > 0).then(|| total / count as f64))
 }
 
-/// The benchmark's outcome: the table's rows and, per model pair, the mean landmark difference
-/// from MediaPipe (px; `None` without the reference landmarks).
+/// The benchmark's outcome: the table's rows and, per backend and model pair, the mean landmark
+/// difference from MediaPipe (px; `None` without the reference landmarks).
 #[derive(Debug)]
 pub struct Report {
     /// The rows, in the table's order.
     pub rows: Vec<Row>,
-    /// Mean landmark difference per model pair.
-    pub landmark_px: Vec<(ModelKind, Option<f64>)>,
+    /// Mean landmark difference per (backend, model pair).
+    pub landmark_px: Vec<(String, ModelKind, Option<f64>)>,
+    /// The backend the top-level figures are for (the first measured).
+    pub primary: String,
 }
 
 impl Report {
-    /// `{"full": {"detection": {"rust_p50_ms", "mediapipe_p50_ms", "speedup"}, "tracking":
-    /// {...}, "mean_landmark_px"}, "lite": {...}}` (MediaPipe's figures null when it could not
-    /// run), with the p99s beside the p50s.
-    pub fn to_json(&self) -> serde_json::Value {
+    /// One backend's `{"full": {"detection": {"rust_p50_ms", "mediapipe_p50_ms", "speedup"},
+    /// "tracking": {...}, "mean_landmark_px"}, "lite": {...}}`.
+    fn backend_json(&self, backend: &str) -> serde_json::Map<String, serde_json::Value> {
         let mut out = serde_json::Map::new();
-        for (model, px) in &self.landmark_px {
+        for (_, model, px) in self.landmark_px.iter().filter(|(b, ..)| b == backend) {
             let mut m = serde_json::Map::new();
-            for r in self.rows.iter().filter(|r| r.model == *model) {
+            for r in self
+                .rows
+                .iter()
+                .filter(|r| r.model == *model && r.backend == backend)
+            {
                 m.insert(
                     r.frames.to_owned(),
                     serde_json::json!({
@@ -162,15 +175,37 @@ impl Report {
                 );
             }
             m.insert("mean_landmark_px".to_owned(), serde_json::json!(px));
-            out.insert(format!("{model:?}").to_lowercase(), serde_json::Value::Object(m));
+            out.insert(value_name(model), serde_json::Value::Object(m));
         }
+        out
+    }
+
+    /// The first backend's figures at the top level (`"full"`, `"lite"`, and `"backend"` naming
+    /// it), MediaPipe's null when it could not run, the p99s beside the p50s; every backend
+    /// measured under `"backends"`.
+    pub fn to_json(&self) -> serde_json::Value {
+        let mut out = self.backend_json(&self.primary);
+        out.insert("backend".to_owned(), serde_json::json!(self.primary));
+        let mut all = serde_json::Map::new();
+        for (backend, ..) in &self.landmark_px {
+            if !all.contains_key(backend) {
+                all.insert(
+                    backend.clone(),
+                    serde_json::Value::Object(self.backend_json(backend)),
+                );
+            }
+        }
+        out.insert("backends".to_owned(), serde_json::Value::Object(all));
         serde_json::Value::Object(out)
     }
 }
 
-/// Runs the benchmark on `paths` with `n` timed frames per image and kind, prints the table and
-/// returns it.
-pub fn run(paths: &[PathBuf], n: usize) -> anyhow::Result<Report> {
+/// Runs the benchmark on `paths` with `n` timed frames per image and kind for each of
+/// `backends` (MediaPipe once per model pair, in the same run), prints the table and returns it.
+pub fn run(paths: &[PathBuf], n: usize, backends: &[Inference]) -> anyhow::Result<Report> {
+    let Some(primary) = backends.first() else {
+        anyhow::bail!("no backend to measure");
+    };
     let mut images = Vec::new();
     for p in paths {
         let name = p
@@ -190,70 +225,87 @@ pub fn run(paths: &[PathBuf], n: usize) -> anyhow::Result<Report> {
     let mut rows = Vec::new();
     let mut landmark_px = Vec::new();
     println!(
-        "{:<6} {:<10} {:>12} {:>12} {:>14} {:>14} {:>8}",
-        "model", "frames", "rust p50 ms", "rust p99 ms", "mediapipe p50", "mediapipe p99", "speedup"
+        "{:<14} {:<6} {:<10} {:>12} {:>12} {:>14} {:>14} {:>8} {:>9}",
+        "backend",
+        "model",
+        "frames",
+        "rust p50 ms",
+        "rust p99 ms",
+        "mediapipe p50",
+        "mediapipe p99",
+        "speedup",
+        "vs mp px"
     );
     for model in [ModelKind::Full, ModelKind::Lite] {
-        // One hand per photo, so both pipelines look for one: then tracking frames skip the
-        // palm detector (with two wanted and one seen, both would detect on every frame).
-        let config = EstimatorConfig {
-            model,
-            max_hands: 1,
-            ..Default::default()
-        };
-        let mut detect = Estimator::new(
-            EstimatorConfig {
-                track: false,
-                ..config
-            },
-            None,
-        )?;
-        let det = time_rust(&mut detect, &owned, n, false)?;
-        let mut track = Estimator::new(
-            EstimatorConfig {
-                track: true,
-                ..config
-            },
-            None,
-        )?;
-        let trk = time_rust(&mut track, &owned, n, true)?;
         let mp = time_mediapipe(model, paths, n);
         if let Err(why) = &mp {
             println!("(MediaPipe Python not measured: {why})");
         }
-        for (frames, rust, mp_times) in [
-            ("detection", det, mp.as_ref().ok().map(|m| m.1.clone())),
-            ("tracking", trk, mp.as_ref().ok().map(|m| m.0.clone())),
-        ] {
-            let r = Percentiles::of(&rust).expect("timed frames");
-            let m = mp_times.as_deref().and_then(Percentiles::of);
-            let cell = |v: Option<f64>| v.map_or_else(|| "-".to_owned(), |v| format!("{v:.2}"));
-            println!(
-                "{:<6} {:<10} {:>12.2} {:>12.2} {:>14} {:>14} {:>8}",
-                format!("{model:?}").to_lowercase(),
-                frames,
-                r.p50,
-                r.p99,
-                cell(m.map(|m| m.p50)),
-                cell(m.map(|m| m.p99)),
-                m.map_or_else(|| "-".to_owned(), |m| format!("{:.2}x", m.p50 / r.p50)),
-            );
-            rows.push(Row {
+        for inference in backends {
+            // One hand per photo, so both pipelines look for one: then tracking frames skip the
+            // palm detector (with two wanted and one seen, both would detect on every frame).
+            let config = EstimatorConfig {
                 model,
-                frames,
-                rust_ms: r,
-                mediapipe_ms: m,
-            });
-        }
-        let px = landmark_difference(model, &images)?;
-        landmark_px.push((model, px));
-        match px {
-            Some(d) => println!(
-                "{:<6} mean landmark difference vs MediaPipe (static mode): {d:.2} px",
-                format!("{model:?}").to_lowercase()
-            ),
-            None => println!("(no MediaPipe reference landmarks: run scripts/setup.sh)"),
+                max_hands: 1,
+                inference: *inference,
+                ..Default::default()
+            };
+            let mut detect = Estimator::new(
+                EstimatorConfig {
+                    track: false,
+                    ..config
+                },
+                None,
+            )?;
+            let det = time_rust(&mut detect, &owned, n, false)?;
+            let mut track = Estimator::new(
+                EstimatorConfig {
+                    track: true,
+                    ..config
+                },
+                None,
+            )?;
+            let trk = time_rust(&mut track, &owned, n, true)?;
+            let px = landmark_difference(model, *inference, &images)?;
+            let backend = inference.label();
+            for (frames, rust, mp_times) in [
+                ("detection", det, mp.as_ref().ok().map(|m| m.1.clone())),
+                ("tracking", trk, mp.as_ref().ok().map(|m| m.0.clone())),
+            ] {
+                let r = Percentiles::of(&rust).expect("timed frames");
+                let m = mp_times.as_deref().and_then(Percentiles::of);
+                let cell = |v: Option<f64>| v.map_or_else(|| "-".to_owned(), |v| format!("{v:.2}"));
+                println!(
+                    "{:<14} {:<6} {:<10} {:>12.2} {:>12.2} {:>14} {:>14} {:>8} {:>9}",
+                    backend,
+                    value_name(&model),
+                    frames,
+                    r.p50,
+                    r.p99,
+                    cell(m.map(|m| m.p50)),
+                    cell(m.map(|m| m.p99)),
+                    m.map_or_else(|| "-".to_owned(), |m| format!("{:.2}x", m.p50 / r.p50)),
+                    cell(px),
+                );
+                rows.push(Row {
+                    backend: backend.clone(),
+                    model,
+                    frames,
+                    rust_ms: r,
+                    mediapipe_ms: m,
+                });
+            }
+            landmark_px.push((backend, model, px));
         }
     }
-    Ok(Report { rows, landmark_px })
+    if landmark_px.iter().all(|(.., px)| px.is_none()) {
+        println!("(no MediaPipe reference landmarks: run scripts/setup.sh)");
+    } else {
+        println!("vs mp px: mean keypoint distance from MediaPipe's own landmarks (static mode)");
+    }
+    Ok(Report {
+        rows,
+        landmark_px,
+        primary: primary.label(),
+    })
 }

@@ -2,7 +2,7 @@
 //! and what each subcommand runs.
 
 use crate::estimator::{Estimator, EstimatorConfig, Variant};
-use crate::models::ModelKind;
+use crate::models::{Inference, InferenceBackend, ModelKind, Precision};
 use anyhow::{bail, Result};
 use clap::{Parser, Subcommand};
 use shared_types::frame::Intrinsics;
@@ -46,6 +46,14 @@ pub struct EstimatorArgs {
     /// stages; on a 2-core machine 2 threads make the palm detector ~20% faster when idle.
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=16))]
     threads: u8,
+    /// Inference library: ort (ONNX Runtime, the default) or openvino (needs a pose-node built
+    /// with `--features openvino`).
+    #[arg(long, value_enum, default_value_t = InferenceBackend::Ort)]
+    backend: InferenceBackend,
+    /// Arithmetic: f32 (the default) or bf16 (OpenVINO on CPUs with AVX512-BF16/AMX: faster,
+    /// keypoints less exact; `pose-node bench` measures both).
+    #[arg(long, value_enum, default_value_t = Precision::F32)]
+    precision: Precision,
 }
 
 impl EstimatorArgs {
@@ -64,7 +72,11 @@ impl EstimatorArgs {
             hand_size_c: self.hand_size_c,
             max_hands: usize::from(self.max_hands),
             track: true,
-            threads: usize::from(self.threads),
+            inference: Inference {
+                backend: self.backend,
+                precision: self.precision,
+                threads: usize::from(self.threads),
+            },
         })
     }
 }
@@ -121,6 +133,19 @@ pub enum Command {
         #[arg(long, default_value_t = 0.001, allow_negative_numbers = true)]
         depth_scale: f64,
     },
+    /// List the inference backends and precisions this build can run (one per line), or with
+    /// --check say whether it can run one (exit 1 and why if not).
+    Backends {
+        /// Check --backend/--precision instead of listing.
+        #[arg(long)]
+        check: bool,
+        /// The backend to check.
+        #[arg(long, value_enum, default_value_t = InferenceBackend::Ort)]
+        backend: InferenceBackend,
+        /// Its precision.
+        #[arg(long, value_enum, default_value_t = Precision::F32)]
+        precision: Precision,
+    },
     /// Time the pipeline on real photos against MediaPipe's Python pipeline.
     Bench {
         /// Timed frames per image and model.
@@ -130,6 +155,16 @@ pub enum Command {
         /// (rust_p50_ms, mediapipe_p50_ms, speedup) and mean_landmark_px.
         #[arg(long)]
         json: Option<PathBuf>,
+        /// The backend whose figures are the JSON's top level (the others built in are
+        /// measured after it unless --only).
+        #[arg(long, value_enum, default_value_t = InferenceBackend::Ort)]
+        backend: InferenceBackend,
+        /// Its precision.
+        #[arg(long, value_enum, default_value_t = Precision::F32)]
+        precision: Precision,
+        /// Measure only --backend/--precision.
+        #[arg(long)]
+        only: bool,
         /// Images (default: the opencv-doc hand photos the set-up installed).
         images: Vec<PathBuf>,
     },
@@ -195,14 +230,48 @@ pub fn run(cli: Cli) -> Result<()> {
                 crate::offline::calibrate_mono(&image, depth.as_deref(), distance, intrinsics, depth_scale)?;
             println!("{out}");
         }
-        Command::Bench { frames, json, images } => {
+        Command::Backends {
+            check,
+            backend,
+            precision,
+        } => {
+            if check {
+                Inference {
+                    backend,
+                    precision,
+                    threads: 1,
+                }
+                .check()?;
+            } else {
+                for b in Inference::built_in() {
+                    println!("{}", b.label());
+                }
+            }
+        }
+        Command::Bench {
+            frames,
+            json,
+            backend,
+            precision,
+            only,
+            images,
+        } => {
+            let primary = Inference {
+                backend,
+                precision,
+                threads: 1,
+            };
+            let mut backends = vec![primary];
+            if !only {
+                backends.extend(Inference::built_in().into_iter().filter(|b| *b != primary));
+            }
             let images = if images.is_empty() {
                 let dir = shared_types::paths::data_dir().join("photos");
                 vec![dir.join("handSrc.jpg"), dir.join("handDst.jpg")]
             } else {
                 images
             };
-            let report = crate::bench::run(&images, frames.max(1))?;
+            let report = crate::bench::run(&images, frames.max(1), &backends)?;
             if let Some(path) = json {
                 std::fs::write(&path, serde_json::to_string_pretty(&report.to_json())?)
                     .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))?;

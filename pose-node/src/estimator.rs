@@ -3,7 +3,7 @@
 
 use crate::image::{DepthImage, RgbImage};
 use crate::landmark::Label;
-use crate::models::{ModelError, ModelKind};
+use crate::models::{Inference, ModelError, ModelKind};
 use crate::pipeline::{Hand, HandPipeline};
 use crate::wrist::{self, WristPosition};
 use nalgebra::Matrix3;
@@ -40,8 +40,9 @@ pub struct EstimatorConfig {
     pub max_hands: usize,
     /// Follow hands between frames (video) instead of detecting in every frame (photos).
     pub track: bool,
-    /// Inference threads per model (1: the other cores stay free for the other stages).
-    pub threads: usize,
+    /// Backend, precision and threads per model (1 thread: the other cores stay free for the
+    /// other stages).
+    pub inference: Inference,
 }
 
 impl Default for EstimatorConfig {
@@ -53,7 +54,7 @@ impl Default for EstimatorConfig {
             hand_size_c: 1.0,
             max_hands: 2,
             track: true,
-            threads: 1,
+            inference: Inference::threads(1),
         }
     }
 }
@@ -83,7 +84,7 @@ impl Estimator {
     /// Loads the models.
     pub fn new(config: EstimatorConfig, models_dir: Option<&Path>) -> Result<Self, ModelError> {
         Ok(Self {
-            pipeline: HandPipeline::new(config.model, models_dir, config.max_hands, config.threads)?,
+            pipeline: HandPipeline::new(config.model, models_dir, config.max_hands, config.inference)?,
             config,
         })
     }

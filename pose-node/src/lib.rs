@@ -16,6 +16,8 @@ pub mod landmark;
 pub mod models;
 pub mod node;
 pub mod offline;
+#[cfg(feature = "openvino")]
+pub mod openvino_backend;
 pub mod output;
 pub mod palm;
 pub mod pipeline;

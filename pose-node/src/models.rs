@@ -1,5 +1,5 @@
-//! The two ONNX models (palm detector, landmark model) on ONNX Runtime, loaded from where
-//! `scripts/setup.sh` installed them.
+//! The two ONNX models (palm detector, landmark model), loaded from where `scripts/setup.sh`
+//! installed them, on ONNX Runtime (the default) or OpenVINO (feature `openvino`).
 
 use ort::environment::Environment;
 use ort::session::builder::GraphOptimizationLevel;
@@ -8,7 +8,8 @@ use ort::value::TensorRef;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-pub use shared_types::config::ModelKind;
+use shared_types::config::value_name;
+pub use shared_types::config::{InferenceBackend, ModelKind, Precision};
 
 /// The file names of (palm detector, landmark model) of a model pair.
 pub fn model_files(kind: ModelKind) -> (&'static str, &'static str) {
@@ -29,6 +30,14 @@ pub enum ModelError {
         /// What went wrong.
         message: String,
     },
+    /// The OpenVINO library is missing or unusable.
+    #[error("cannot load OpenVINO from {}: {message}; run `scripts/setup.sh` (or set OPENVINO_DYLIB_PATH)", path.display())]
+    OpenvinoRuntime {
+        /// Where it was looked for.
+        path: PathBuf,
+        /// What went wrong.
+        message: String,
+    },
     /// The model file is missing.
     #[error("model file {} not found: run `scripts/setup.sh` to convert MediaPipe's hand models", .0.display())]
     Missing(PathBuf),
@@ -40,12 +49,15 @@ pub enum ModelError {
         /// What was wrong.
         message: String,
     },
+    /// The backend or precision asked for is not available in this build.
+    #[error("{0}")]
+    Unsupported(String),
     /// Inference failed.
     #[error("inference failed in {model}: {message}")]
     Run {
         /// Which model.
         model: &'static str,
-        /// ONNX Runtime's message.
+        /// The inference library's message.
         message: String,
     },
 }
@@ -74,23 +86,123 @@ pub fn init_runtime() -> Result<&'static Environment, ModelError> {
     })
 }
 
+/// How a model is run: library, arithmetic, threads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Inference {
+    /// ONNX Runtime or OpenVINO.
+    pub backend: InferenceBackend,
+    /// f32 or bf16 (bf16: OpenVINO only).
+    pub precision: Precision,
+    /// Threads per model (1 leaves the other cores to the other stages).
+    pub threads: usize,
+}
+
+impl Inference {
+    /// The default backend with `threads` threads.
+    pub fn threads(threads: usize) -> Self {
+        Self {
+            threads,
+            ..Self::default()
+        }
+    }
+
+    /// Every backend and precision this build can run, on one thread, the default first.
+    pub fn built_in() -> Vec<Self> {
+        let mut all = vec![Self::threads(1)];
+        if cfg!(feature = "openvino") {
+            for precision in [Precision::F32, Precision::Bf16] {
+                all.push(Self {
+                    backend: InferenceBackend::Openvino,
+                    precision,
+                    threads: 1,
+                });
+            }
+        }
+        all
+    }
+
+    /// Whether this build can run it, and if not what to do.
+    pub fn check(&self) -> Result<(), ModelError> {
+        if self.backend == InferenceBackend::Ort && self.precision != Precision::F32 {
+            return Err(ModelError::Unsupported(
+                "ONNX Runtime runs these models in f32 only: set precision = \"f32\" or backend = \"openvino\"".into(),
+            ));
+        }
+        if self.backend == InferenceBackend::Openvino && !cfg!(feature = "openvino") {
+            return Err(ModelError::Unsupported(
+                "this pose-node was built without OpenVINO: rebuild with `cargo build --release --features pose-node/openvino` or use backend = \"ort\"".into(),
+            ));
+        }
+        Ok(())
+    }
+
+    /// `ort`, `openvino`, `openvino-bf16`: how the bench and the logs name it.
+    pub fn label(&self) -> String {
+        let backend = value_name(&self.backend);
+        match self.precision {
+            Precision::F32 => backend,
+            p => format!("{backend}-{}", value_name(&p)),
+        }
+    }
+}
+
 /// One loaded model with its input name and output names.
 pub struct Model {
-    session: Session,
-    input: String,
-    outputs: Vec<String>,
+    engine: Engine,
     name: &'static str,
 }
 
+enum Engine {
+    Ort(OrtModel),
+    #[cfg(feature = "openvino")]
+    Openvino(crate::openvino_backend::OpenvinoModel),
+}
+
 impl Model {
-    /// Loads `path`, checking it has one input and `n_outputs` outputs; inference uses
-    /// `threads` threads (1 leaves the other cores to the other stages).
+    /// Loads `path`, checking it has one input and `n_outputs` outputs, to run as `inference`
+    /// says.
     pub fn load(
         path: &Path,
         name: &'static str,
         n_outputs: usize,
-        threads: usize,
+        inference: Inference,
     ) -> Result<Self, ModelError> {
+        inference.check()?;
+        let engine = match inference.backend {
+            InferenceBackend::Ort => Engine::Ort(OrtModel::load(path, n_outputs, inference.threads)?),
+            #[cfg(feature = "openvino")]
+            InferenceBackend::Openvino => Engine::Openvino(crate::openvino_backend::OpenvinoModel::load(
+                path, n_outputs, inference,
+            )?),
+            #[cfg(not(feature = "openvino"))]
+            InferenceBackend::Openvino => unreachable!("refused by Inference::check"),
+        };
+        Ok(Self { engine, name })
+    }
+
+    /// Runs the model on an NHWC float image and returns every output as (name, values).
+    pub fn run(&mut self, input: &[f32], size: usize) -> Result<ModelOutputs, ModelError> {
+        let result = match &mut self.engine {
+            Engine::Ort(m) => m.run(input, size),
+            #[cfg(feature = "openvino")]
+            Engine::Openvino(m) => m.run(input, size),
+        };
+        result.map_err(|message| ModelError::Run {
+            model: self.name,
+            message,
+        })
+    }
+}
+
+/// A model on ONNX Runtime.
+struct OrtModel {
+    session: Session,
+    input: String,
+    outputs: Vec<String>,
+}
+
+impl OrtModel {
+    fn load(path: &Path, n_outputs: usize, threads: usize) -> Result<Self, ModelError> {
         let env = init_runtime()?;
         if !path.is_file() {
             return Err(ModelError::Missing(path.to_path_buf()));
@@ -110,29 +222,18 @@ impl Model {
         let session = builder
             .commit_from_file(path)
             .map_err(|e| corrupt(e.to_string()))?;
-        if session.inputs().len() != 1 || session.outputs().len() != n_outputs {
-            return Err(corrupt(format!(
-                "{} inputs and {} outputs, expected 1 and {n_outputs}",
-                session.inputs().len(),
-                session.outputs().len()
-            )));
-        }
+        check_arity(path, session.inputs().len(), session.outputs().len(), n_outputs)?;
         let input = session.inputs()[0].name().to_owned();
         let outputs = session.outputs().iter().map(|o| o.name().to_owned()).collect();
         Ok(Self {
             session,
             input,
             outputs,
-            name,
         })
     }
 
-    /// Runs the model on an NHWC float image and returns every output as (name, values).
-    pub fn run(&mut self, input: &[f32], size: usize) -> Result<ModelOutputs, ModelError> {
-        let err = |e: ort::Error| ModelError::Run {
-            model: self.name,
-            message: e.to_string(),
-        };
+    fn run(&mut self, input: &[f32], size: usize) -> Result<ModelOutputs, String> {
+        let err = |e: ort::Error| e.to_string();
         let tensor = TensorRef::from_array_view(([1usize, size, size, 3], input)).map_err(err)?;
         let outputs = self
             .session
@@ -145,6 +246,22 @@ impl Model {
         }
         Ok(out)
     }
+}
+
+/// A model must have one input and `n_outputs` outputs.
+pub(crate) fn check_arity(
+    path: &Path,
+    inputs: usize,
+    outputs: usize,
+    n_outputs: usize,
+) -> Result<(), ModelError> {
+    if inputs != 1 || outputs != n_outputs {
+        return Err(ModelError::Corrupt {
+            path: path.to_path_buf(),
+            message: format!("{inputs} inputs and {outputs} outputs, expected 1 and {n_outputs}"),
+        });
+    }
+    Ok(())
 }
 
 /// A model's outputs: (name, values) in the model's order.

@@ -30,8 +30,14 @@ pub fn run(node: &TeleopNode, estimator: &mut Estimator, log_every: Duration) ->
     let frames = FrameSubscriber::new(node)?;
     let publisher = StreamPublisher::<HandPoses>::new(node)?;
     let variant = estimator.config().variant;
-    tracing::info!(?variant, model = ?estimator.config().model, "pose-node ready, waiting for frames");
-    let mut times_ms = Vec::new();
+    tracing::info!(
+        ?variant,
+        model = ?estimator.config().model,
+        inference = estimator.config().inference.label(),
+        "pose-node ready, waiting for frames"
+    );
+    // (ms, whether the palm detector ran) per frame of the log window
+    let mut times_ms: Vec<(f64, bool)> = Vec::new();
     let mut rejected = 0u64;
     let mut window = Instant::now();
     let mut published = 0u64;
@@ -74,7 +80,7 @@ pub fn run(node: &TeleopNode, estimator: &mut Estimator, log_every: Duration) ->
                         tracing::warn!("the depth variant got an RGB-only frame: no wrist positions (use --variant mono)");
                         warned_no_depth = true;
                     }
-                    let (estimates, _) = estimator.estimate(&image, depth.as_ref(), &h.intrinsics)?;
+                    let (estimates, detected) = estimator.estimate(&image, depth.as_ref(), &h.intrinsics)?;
                     let mut msg = HandPoses {
                         header: MessageHeader::new(h.frame_id(), h.capture_time_ns, h.stamps),
                         image_width: h.width,
@@ -85,16 +91,27 @@ pub fn run(node: &TeleopNode, estimator: &mut Estimator, log_every: Duration) ->
                     msg.header.stamps.set(Stage::Pose, monotonic_ns());
                     publisher.publish(&msg)?;
                     published += 1;
-                    times_ms.push(t0.elapsed().as_secs_f64() * 1e3);
+                    times_ms.push((t0.elapsed().as_secs_f64() * 1e3, detected));
                 }
                 Wake::Tick => {
                     if window.elapsed() >= log_every && !times_ms.is_empty() {
                         let rate = times_ms.len() as f64 / window.elapsed().as_secs_f64();
-                        let p = Percentiles::of(&times_ms).expect("non-empty");
+                        let all: Vec<f64> = times_ms.iter().map(|t| t.0).collect();
+                        let p = Percentiles::of(&all).expect("non-empty");
+                        // the palm detector runs while a wanted hand is not tracked: a share
+                        // near 1 with two hands wanted means one is out of view
+                        let detecting: Vec<f64> = times_ms.iter().filter(|t| t.1).map(|t| t.0).collect();
+                        let tracking: Vec<f64> = times_ms.iter().filter(|t| !t.1).map(|t| t.0).collect();
+                        let p50 = |v: &[f64]| {
+                            Percentiles::of(v).map_or("-".to_owned(), |p| format!("{:.1}", p.p50))
+                        };
                         tracing::info!(
                             rate_hz = format!("{rate:.1}"),
                             p50_ms = format!("{:.1}", p.p50),
                             p99_ms = format!("{:.1}", p.p99),
+                            detection_share = format!("{:.2}", detecting.len() as f64 / all.len() as f64),
+                            detection_p50_ms = p50(&detecting),
+                            tracking_p50_ms = p50(&tracking),
                             skipped = frames.skipped(),
                             "pose-node"
                         );

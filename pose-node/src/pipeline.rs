@@ -6,7 +6,7 @@ use crate::crop::{crop_to_tensor, pad_to_aspect, Border};
 use crate::geometry::{overlap, rect_from_landmarks, NormRect};
 use crate::image::RgbImage;
 use crate::landmark::{self, Landmarks};
-use crate::models::{model_files, output, Model, ModelError, ModelKind, ModelOutputs};
+use crate::models::{model_files, output, Inference, Model, ModelError, ModelKind, ModelOutputs};
 use crate::palm;
 use std::path::{Path, PathBuf};
 
@@ -52,12 +52,12 @@ pub struct HandPipeline {
 
 impl HandPipeline {
     /// Loads the `kind` models from `models_dir` (default: where the set-up put them), each
-    /// running on `threads` threads.
+    /// run as `inference` says.
     pub fn new(
         kind: ModelKind,
         models_dir: Option<&Path>,
         max_hands: usize,
-        threads: usize,
+        inference: Inference,
     ) -> Result<Self, ModelError> {
         let dir = models_dir
             .map(Path::to_path_buf)
@@ -67,9 +67,9 @@ impl HandPipeline {
         // The sessions are built at the same time (a restarted pose node is back sooner).
         let (palm, landmarks) = std::thread::scope(|s| {
             let landmarks: Vec<_> = (0..max_hands.max(1))
-                .map(|_| s.spawn(|| Model::load(&landmark_path, "landmark model", 4, threads)))
+                .map(|_| s.spawn(|| Model::load(&landmark_path, "landmark model", 4, inference)))
                 .collect();
-            let palm = Model::load(&palm_path, "palm detector", 2, threads);
+            let palm = Model::load(&palm_path, "palm detector", 2, inference);
             let landmarks = landmarks
                 .into_iter()
                 .map(|h| {
@@ -180,7 +180,9 @@ impl HandPipeline {
         regions: &[(NormRect, f32)],
     ) -> Vec<Result<ModelOutputs, ModelError>> {
         let sessions = &mut self.landmarks[..regions.len()];
-        for ((rect, _), (_, input)) in regions.iter().zip(sessions.iter_mut()) {
+        // Each hand's crop and landmark run on a thread of its own (the crop is a fifth of a
+        // hand's time).
+        let one = |(model, input): &mut (Model, Vec<f32>), rect: &NormRect| {
             // Regions are square in pixels, so the crop needs no letterbox.
             crop_to_tensor(
                 image,
@@ -190,16 +192,18 @@ impl HandPipeline {
                 Border::Replicate,
                 input,
             );
-        }
-        let Some(((first, first_input), rest)) = sessions.split_first_mut() else {
+            model.run(input, landmark::INPUT)
+        };
+        let Some((first, rest)) = sessions.split_first_mut() else {
             return Vec::new();
         };
         std::thread::scope(|s| {
             let others: Vec<_> = rest
                 .iter_mut()
-                .map(|(model, input)| s.spawn(move || model.run(input, landmark::INPUT)))
+                .zip(&regions[1..])
+                .map(|(session, (rect, _))| s.spawn(move || one(session, rect)))
                 .collect();
-            let mut out = vec![first.run(first_input, landmark::INPUT)];
+            let mut out = vec![one(first, &regions[0].0)];
             out.extend(others.into_iter().map(|h| {
                 h.join().unwrap_or_else(|_| {
                     Err(ModelError::Run {

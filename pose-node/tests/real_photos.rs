@@ -3,7 +3,7 @@
 
 use pose_node::estimator::{Estimator, EstimatorConfig, HandEstimate, Side, Variant};
 use pose_node::image::{load_rgb, scaled_on_canvas, DepthImage, OwnedRgb};
-use pose_node::models::ModelKind;
+use pose_node::models::{Inference, ModelKind};
 use shared_types::frame::Intrinsics;
 use shared_types::paths;
 use std::path::PathBuf;
@@ -21,16 +21,21 @@ fn reference() -> serde_json::Value {
 }
 
 fn estimator(model: ModelKind, variant: Variant, track: bool) -> Estimator {
+    estimator_on(model, variant, track, Inference::default())
+}
+
+fn estimator_on(model: ModelKind, variant: Variant, track: bool, inference: Inference) -> Estimator {
     Estimator::new(
         EstimatorConfig {
             model,
             variant,
             track,
+            inference,
             ..Default::default()
         },
         None,
     )
-    .expect("models load")
+    .unwrap_or_else(|e| panic!("models load on {}: {e}", inference.label()))
 }
 
 fn run(est: &mut Estimator, img: &OwnedRgb) -> Vec<HandEstimate> {
@@ -51,9 +56,15 @@ fn mean_px_error(hand: &HandEstimate, reference: &serde_json::Value) -> f64 {
 #[test]
 fn each_photo_has_one_hand_within_two_pixels_of_mediapipe_with_its_label() {
     let reference = reference();
-    for model in [ModelKind::Full, ModelKind::Lite] {
+    // every backend and precision this build has (ONNX Runtime; OpenVINO f32 and bf16 with the
+    // `openvino` feature)
+    for (inference, model) in Inference::built_in()
+        .into_iter()
+        .flat_map(|i| [(i, ModelKind::Full), (i, ModelKind::Lite)])
+    {
         let key = if model == ModelKind::Full { "full" } else { "lite" };
-        let mut est = estimator(model, Variant::Depth, false);
+        let on = inference.label();
+        let mut est = estimator_on(model, Variant::Depth, false, inference);
         for name in ["handSrc.jpg", "handDst.jpg"] {
             for flipped in [false, true] {
                 let img = if flipped {
@@ -73,15 +84,18 @@ fn each_photo_has_one_hand_within_two_pixels_of_mediapipe_with_its_label() {
                     "MediaPipe sees one hand in {ref_key}"
                 );
                 let hands = run(&mut est, &img);
-                assert_eq!(hands.len(), 1, "{ref_key} ({key}): exactly one hand");
+                assert_eq!(hands.len(), 1, "{ref_key} ({key}, {on}): exactly one hand");
                 let hand = &hands[0];
                 assert_eq!(
                     hand.hand.landmarks.label.as_str(),
                     expected[0]["label"].as_str().unwrap(),
-                    "{ref_key} ({key})"
+                    "{ref_key} ({key}, {on})"
                 );
                 let err = mean_px_error(hand, &expected[0]);
-                assert!(err < 2.0, "{ref_key} ({key}): mean keypoint error {err:.2} px");
+                assert!(
+                    err < 2.0,
+                    "{ref_key} ({key}, {on}): mean keypoint error {err:.2} px"
+                );
                 assert!(hand.hand.landmarks.presence > 0.5);
             }
         }
@@ -112,8 +126,11 @@ fn flipping_a_photo_flips_the_label_and_the_physical_hand() {
 
 #[test]
 fn a_photo_without_a_hand_gives_no_hand() {
-    for model in [ModelKind::Full, ModelKind::Lite] {
-        let mut est = estimator(model, Variant::Depth, false);
+    for (inference, model) in Inference::built_in()
+        .into_iter()
+        .flat_map(|i| [(i, ModelKind::Full), (i, ModelKind::Lite)])
+    {
+        let mut est = estimator_on(model, Variant::Depth, false, inference);
         assert!(run(&mut est, &photo("astra_color.jpg")).is_empty());
         assert!(run(&mut est, &photo("astra_color.jpg").flipped()).is_empty());
     }

@@ -66,6 +66,28 @@ pub enum ModelKind {
     Lite,
 }
 
+/// Which inference library runs the hand models.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum InferenceBackend {
+    /// ONNX Runtime (the default; always built).
+    #[default]
+    Ort,
+    /// Intel's OpenVINO (pose-node built with the `openvino` feature, library from the set-up).
+    Openvino,
+}
+
+/// The arithmetic the models run in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Precision {
+    /// 32-bit floats, as the models were trained (the default).
+    #[default]
+    F32,
+    /// bfloat16 where the CPU has it (AVX512-BF16 / AMX; OpenVINO only): faster, less exact.
+    Bf16,
+}
+
 /// The name clap and serde both give a value (`PoseVariant::Mono` -> "mono").
 pub fn value_name<T: clap::ValueEnum>(value: &T) -> String {
     value
@@ -95,6 +117,12 @@ mod tests {
             assert_eq!(serde_json::to_value(v).unwrap(), value_name(v).as_str());
         }
         for v in ModelKind::value_variants() {
+            assert_eq!(serde_json::to_value(v).unwrap(), value_name(v).as_str());
+        }
+        for v in InferenceBackend::value_variants() {
+            assert_eq!(serde_json::to_value(v).unwrap(), value_name(v).as_str());
+        }
+        for v in Precision::value_variants() {
             assert_eq!(serde_json::to_value(v).unwrap(), value_name(v).as_str());
         }
     }

@@ -9,6 +9,9 @@ pub const HOME_ENV: &str = "RGBD_TELEOP_HOME";
 /// ONNX Runtime version the set-up installs (ort 2.0.0-rc.15 needs >= 1.31).
 pub const ONNXRUNTIME_VERSION: &str = "1.31.1";
 
+/// OpenVINO version the set-up installs (the optional second inference backend).
+pub const OPENVINO_VERSION: &str = "2026.4.1";
+
 /// The install root.
 pub fn home() -> PathBuf {
     if let Some(dir) = std::env::var_os(HOME_ENV) {
@@ -25,6 +28,13 @@ pub fn onnxruntime_library() -> PathBuf {
     home()
         .join(format!("onnxruntime-{ONNXRUNTIME_VERSION}"))
         .join(format!("libonnxruntime.so.{ONNXRUNTIME_VERSION}"))
+}
+
+/// OpenVINO's C API library (next to its CPU plugin, which it finds by itself).
+pub fn openvino_library() -> PathBuf {
+    home()
+        .join(format!("openvino-{OPENVINO_VERSION}"))
+        .join("libopenvino_c.so")
 }
 
 /// The converted MediaPipe hand models (`palm_detection_full.onnx`, ...).

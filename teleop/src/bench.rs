@@ -7,7 +7,7 @@ use crate::config::TeleopConfig;
 use crate::monitor::{percentiles, Trip};
 use crate::stages::StageEvent;
 use crate::supervise::Supervisor;
-use shared_types::config::{value_name, Performance, PoseVariant};
+use shared_types::config::{value_name, InferenceBackend, Performance, PoseVariant, Precision};
 use shared_types::stats::Percentiles;
 use shared_types::Stage;
 use std::time::{Duration, Instant};
@@ -71,7 +71,12 @@ fn machine() -> serde_json::Value {
 
 /// Runs the benchmark; returns the JSON it also prints as a table: one entry per run (depth,
 /// mono, depth with the console open, then depth and mono under load) and `machine`.
-pub fn run(seconds: f64, rate: f64) -> anyhow::Result<serde_json::Value> {
+pub fn run(
+    seconds: f64,
+    rate: f64,
+    backend: InferenceBackend,
+    precision: Precision,
+) -> anyhow::Result<serde_json::Value> {
     anyhow::ensure!(
         seconds > 0.0 && seconds.is_finite(),
         "--seconds must be a positive number, got {seconds}"
@@ -88,6 +93,19 @@ pub fn run(seconds: f64, rate: f64) -> anyhow::Result<serde_json::Value> {
         m["cores"]
     );
     results.insert("machine".into(), m);
+    let mut base = TeleopConfig::default();
+    base.pose.backend = backend;
+    base.pose.precision = precision;
+    crate::preflight::check(&base)?;
+    println!(
+        "pose inference: {} {}",
+        value_name(&backend),
+        value_name(&precision)
+    );
+    results.insert(
+        "pose_inference".into(),
+        serde_json::json!({ "backend": backend, "precision": precision }),
+    );
     let cal = crate::calibrate::scripted_calibration(&crate::run_dir("bench-calibration"))?;
     for spec in [
         RunSpec {
@@ -117,7 +135,7 @@ pub fn run(seconds: f64, rate: f64) -> anyhow::Result<serde_json::Value> {
         },
     ] {
         let name = spec.name();
-        let value = run_one(&spec, &cal, seconds, rate)?;
+        let value = run_one(&spec, &base, &cal, seconds, rate)?;
         results.insert(name, value);
     }
     Ok(serde_json::Value::Object(results))
@@ -125,6 +143,7 @@ pub fn run(seconds: f64, rate: f64) -> anyhow::Result<serde_json::Value> {
 
 fn run_one(
     spec: &RunSpec,
+    base: &TeleopConfig,
     cal: &std::path::Path,
     seconds: f64,
     rate: f64,
@@ -133,7 +152,7 @@ fn run_one(
     let console = spec
         .console
         .then(|| std::net::SocketAddr::from(([127, 0, 0, 1], 0)));
-    let mut config = TeleopConfig::default();
+    let mut config = base.clone();
     config.pose.variant = spec.variant;
     config.correspondence.calibration = Some(cal.to_path_buf());
     config.camera.rate_hz = Some(rate);
@@ -223,7 +242,7 @@ fn run_one(
         .monitor
         .paths
         .as_ref()
-        .and_then(|p| crate::lag::follow_lag(&p.target, &p.ee_monotonic(), 500.0));
+        .and_then(|p| shared_types::lag::follow_lag(&p.target, &p.ee_monotonic(), 500.0));
     println!(
             "{name:<6} start-up {:.2} s (start -> the arm tracking the operator); follow lag {} (RMS {} mm over {} s of motion)",
             startup_s.unwrap_or(f64::NAN),

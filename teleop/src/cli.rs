@@ -164,6 +164,12 @@ pub enum Command {
         /// Camera rate, Hz.
         #[arg(long, default_value_t = 30.0, allow_negative_numbers = true)]
         rate: f64,
+        /// The pose node's inference library (as `[pose] backend`).
+        #[arg(long, value_enum, default_value_t = shared_types::config::InferenceBackend::Ort)]
+        backend: shared_types::config::InferenceBackend,
+        /// Its precision (as `[pose] precision`).
+        #[arg(long, value_enum, default_value_t = shared_types::config::Precision::F32)]
+        precision: shared_types::config::Precision,
     },
 }
 
@@ -381,8 +387,14 @@ pub fn run(cli: Cli) -> Result<()> {
             );
             Ok(())
         }
-        Command::Bench { seconds, json, rate } => {
-            let results = crate::bench::run(seconds, rate)?;
+        Command::Bench {
+            seconds,
+            json,
+            rate,
+            backend,
+            precision,
+        } => {
+            let results = crate::bench::run(seconds, rate, backend, precision)?;
             if let Some(path) = json {
                 std::fs::write(&path, serde_json::to_string_pretty(&results)? + "\n")?;
                 println!("wrote {}", path.display());

@@ -4,7 +4,9 @@
 //! process starts.
 
 use serde::{Deserialize, Serialize};
-use shared_types::config::{ArmBackendKind, CameraSource, ModelKind, Performance, PoseVariant};
+use shared_types::config::{
+    ArmBackendKind, CameraSource, InferenceBackend, ModelKind, Performance, PoseVariant, Precision,
+};
 use std::path::{Path, PathBuf};
 
 /// The camera stage's settings.
@@ -54,6 +56,11 @@ pub struct PoseConfig {
     pub model: ModelKind,
     /// Inference threads per model (1..16).
     pub threads: u32,
+    /// Inference library: `ort` (ONNX Runtime, the default) or `openvino` (pose-node built with
+    /// `--features pose-node/openvino`, as `scripts/test.sh` builds it).
+    pub backend: InferenceBackend,
+    /// `f32` (the default) or `bf16` (OpenVINO on CPUs with AVX512-BF16/AMX).
+    pub precision: Precision,
     /// The monocular variant's hand-size constant C (1 = the model's average hand).
     pub hand_size_c: f64,
 }
@@ -64,6 +71,8 @@ impl Default for PoseConfig {
             variant: PoseVariant::Depth,
             model: ModelKind::Full,
             threads: 1,
+            backend: InferenceBackend::Ort,
+            precision: Precision::F32,
             hand_size_c: 1.0,
         }
     }

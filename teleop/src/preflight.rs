@@ -37,6 +37,16 @@ pub enum PreflightError {
     /// correspondence-node refused its configuration.
     #[error("correspondence-node refuses its configuration: {0}")]
     Correspondence(String),
+    /// The pose node cannot run the configured backend.
+    #[error("pose.backend = \"{backend}\" with pose.precision = \"{precision}\": {why}")]
+    Backend {
+        /// The backend.
+        backend: String,
+        /// The precision.
+        precision: String,
+        /// What pose-node said.
+        why: String,
+    },
     /// The RealSense camera process is not installed.
     #[error("camera.source = \"realsense\" needs scripts/realsense-camera and its venv: run scripts/setup.sh ({0})")]
     Realsense(String),
@@ -83,6 +93,41 @@ fn check_models(model: shared_types::config::ModelKind) -> Result<(), PreflightE
                 dir: dir.display().to_string(),
             });
         }
+    }
+    Ok(())
+}
+
+/// Asks the pose-node binary whether it can run the configured backend and precision (a build
+/// without the `openvino` feature cannot), and checks OpenVINO's library is installed.
+fn check_backend(config: &TeleopConfig) -> Result<(), PreflightError> {
+    use shared_types::config::{InferenceBackend, Precision};
+    let (backend, precision) = (config.pose.backend, config.pose.precision);
+    if backend == InferenceBackend::Ort && precision == Precision::F32 {
+        return Ok(());
+    }
+    let fail = |why: String| PreflightError::Backend {
+        backend: value_name(&backend),
+        precision: value_name(&precision),
+        why,
+    };
+    let bin = crate::stages::bin_dir().map_err(|e| fail(e.to_string()))?;
+    let out = std::process::Command::new(bin.join("pose-node"))
+        .args(["backends", "--check"])
+        .args([
+            "--backend",
+            &value_name(&backend),
+            "--precision",
+            &value_name(&precision),
+        ])
+        .output()
+        .map_err(|e| fail(e.to_string()))?;
+    if !out.status.success() {
+        let msg = String::from_utf8_lossy(&out.stderr);
+        let msg = msg.trim().strip_prefix("pose-node: ").unwrap_or(msg.trim());
+        return Err(fail(msg.to_owned()));
+    }
+    if backend == InferenceBackend::Openvino {
+        shared_types::paths::require(shared_types::paths::openvino_library(), "OpenVINO")?;
     }
     Ok(())
 }
@@ -135,6 +180,7 @@ pub fn check(config: &TeleopConfig) -> Result<(), PreflightError> {
     if crate::link::local_stages(config.link.role).contains(&shared_types::Stage::Pose) {
         shared_types::paths::require(shared_types::paths::onnxruntime_library(), "ONNX Runtime")?;
         check_models(config.pose.model)?;
+        check_backend(config)?;
     }
     Ok(())
 }

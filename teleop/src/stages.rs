@@ -100,6 +100,8 @@ pub fn stage_args(stage: Stage, c: &TeleopConfig, state: &RunState) -> Vec<Strin
             opt(&mut a, "variant", &value_name(&state.pose_variant));
             opt(&mut a, "model", &value_name(&c.pose.model));
             opt(&mut a, "threads", &c.pose.threads);
+            opt(&mut a, "backend", &value_name(&c.pose.backend));
+            opt(&mut a, "precision", &value_name(&c.pose.precision));
             opt(&mut a, "hand-size-c", &c.pose.hand_size_c);
         }
         Stage::Correspondence => {
