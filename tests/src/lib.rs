@@ -23,6 +23,15 @@ pub fn binary(name: &str) -> PathBuf {
     path
 }
 
+/// Held by each test that runs a whole pipeline: the tests of one binary run in parallel, and
+/// two pipelines at once on a 2-core machine starve each other (a 30 Hz operator that cannot
+/// keep its rate is not what these tests test). Poisoning is ignored: a failed test must not
+/// fail the next.
+pub fn one_pipeline_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    static PIPELINE: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    PIPELINE.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
 /// A scratch folder for one test, emptied first.
 pub fn scratch(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("rgbd_teleop_{name}"));

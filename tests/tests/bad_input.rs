@@ -210,6 +210,7 @@ fn the_stages_refuse_bad_flags_and_files_with_what_is_wrong() {
 
 #[test]
 fn a_stage_that_keeps_dying_is_restarted_with_backoff_then_left_down_with_its_error() {
+    let _one = system_tests::one_pipeline_at_a_time();
     let dir = scratch("dying_stage");
     let config = dir.join("teleop.toml");
     std::fs::write(
@@ -260,6 +261,7 @@ fn a_stage_that_keeps_dying_is_restarted_with_backoff_then_left_down_with_its_er
 
 #[test]
 fn the_domain_comes_from_rgbd_teleop_domain_and_a_second_supervisor_is_refused() {
+    let _one = system_tests::one_pipeline_at_a_time();
     let mut first = Teleop::start_with_env(
         &["run", "--seconds", "30"],
         &[("RGBD_TELEOP_DOMAIN", "test_env_domain")],

@@ -41,6 +41,7 @@ fn wait_state(
 
 #[test]
 fn the_demo_serves_a_console_with_live_views_and_state_that_a_browser_renders() {
+    let _one = system_tests::one_pipeline_at_a_time();
     let dir = scratch("console_demo");
     let config = dir.join("teleop.toml");
     std::fs::write(&config, "[supervisor]\ndomain = \"test_console_demo\"\n").unwrap();
@@ -145,6 +146,7 @@ fn the_demo_serves_a_console_with_live_views_and_state_that_a_browser_renders() 
 
 #[test]
 fn the_wizard_clicked_in_a_browser_calibrates_as_the_cli_does_on_the_same_strokes() {
+    let _one = system_tests::one_pipeline_at_a_time();
     let dir = scratch("console_wizard");
     let config = dir.join("teleop.toml");
     std::fs::write(&config, "[supervisor]\ndomain = \"test_console_wizard\"\n").unwrap();

@@ -50,6 +50,7 @@ fn wait_commands(commands: &StreamSubscriber<ArmCommands>, n: usize, timeout: Du
 
 #[test]
 fn a_killed_pose_node_is_restarted_within_2_s_while_the_arm_holds() {
+    let _one = system_tests::one_pipeline_at_a_time();
     let domain = "test_supervisor_kill";
     let node = TeleopNode::in_domain("test-observer", domain).unwrap();
     let commands = StreamSubscriber::<ArmCommands>::with_buffer(&node, 16).unwrap();
@@ -106,6 +107,7 @@ fn a_killed_pose_node_is_restarted_within_2_s_while_the_arm_holds() {
 
 #[test]
 fn swapping_the_pose_node_keeps_the_other_three_processes() {
+    let _one = system_tests::one_pipeline_at_a_time();
     let domain = "test_supervisor_swap";
     let node = TeleopNode::in_domain("test-observer", domain).unwrap();
     let commands = StreamSubscriber::<ArmCommands>::with_buffer(&node, 16).unwrap();
