@@ -113,21 +113,55 @@ impl HandPipeline {
             Vec::new()
         };
         self.tracks.clear();
-        let detected = regions.len() < self.max_hands;
-        if detected {
-            for palm in self.detect_palms(image)?.into_iter().take(self.max_hands) {
-                let rect = palm::hand_rect(&palm, w, h);
-                // A tracked hand takes precedence over a new detection of the same hand.
-                if regions
+        regions.truncate(self.max_hands);
+        let tracked = regions.len();
+        let detected = tracked < self.max_hands;
+        // The tracked hands' landmarks run while the palm detector looks for the missing ones
+        // (on a detection frame that is most of the time saved); the new hands' landmarks after.
+        let (palms, mut outputs) = {
+            let Self {
+                palm,
+                palm_input,
+                anchors,
+                palm_path,
+                landmarks,
+                ..
+            } = self;
+            let (tracked_sessions, _) = landmarks.split_at_mut(tracked);
+            let tracked_regions = &regions[..];
+            if detected {
+                std::thread::scope(|s| {
+                    let others = (tracked > 0)
+                        .then(|| s.spawn(move || run_landmarks(tracked_sessions, image, tracked_regions)));
+                    let palms = detect_palms(palm, palm_input, anchors, palm_path, image);
+                    let outputs = others.map_or_else(Vec::new, |h| {
+                        h.join()
+                            .unwrap_or_else(|_| (0..tracked).map(|_| Err(thread_panicked())).collect())
+                    });
+                    (palms, outputs)
+                })
+            } else {
+                (
+                    Ok(Vec::new()),
+                    run_landmarks(tracked_sessions, image, tracked_regions),
+                )
+            }
+        };
+        for palm in palms?.into_iter().take(self.max_hands) {
+            let rect = palm::hand_rect(&palm, w, h);
+            // A tracked hand takes precedence over a new detection of the same hand.
+            if regions.len() < self.max_hands
+                && regions
                     .iter()
                     .all(|(r, _)| overlap(r, &rect) <= SAME_HAND_OVERLAP)
-                {
-                    regions.push((rect, palm.score));
-                }
+            {
+                regions.push((rect, palm.score));
             }
         }
-        regions.truncate(self.max_hands);
-        let outputs = self.run_landmarks(image, &regions);
+        if regions.len() > tracked {
+            let sessions = &mut self.landmarks[tracked..regions.len()];
+            outputs.extend(run_landmarks(sessions, image, &regions[tracked..]));
+        }
         let mut hands = Vec::with_capacity(regions.len());
         for ((rect, detection_score), outputs) in regions.into_iter().zip(outputs) {
             let Some(lm) = self.decode_landmarks(&outputs?, &rect)? else {
@@ -146,76 +180,6 @@ impl HandPipeline {
         Ok(FrameHands { hands, detected })
     }
 
-    fn detect_palms(&mut self, image: &RgbImage) -> Result<Vec<palm::Palm>, ModelError> {
-        let mut rect = NormRect::WHOLE;
-        let pad = pad_to_aspect(&mut rect, image, palm::INPUT, palm::INPUT);
-        crop_to_tensor(
-            image,
-            &rect,
-            palm::INPUT,
-            palm::INPUT,
-            Border::Zero,
-            &mut self.palm_input,
-        );
-        let outputs = self.palm.run(&self.palm_input, palm::INPUT)?;
-        let boxes = output(
-            &outputs,
-            "Identity",
-            palm::ANCHORS * palm::COORDS,
-            &self.palm_path,
-        )?;
-        let scores = output(&outputs, "Identity_1", palm::ANCHORS, &self.palm_path)?;
-        let palms = palm::weighted_nms(palm::decode(boxes, scores, &self.anchors));
-        Ok(palms
-            .into_iter()
-            .map(|p| palm::remove_letterbox(p, pad))
-            .collect())
-    }
-
-    /// The landmark model's outputs for each region: the first on this thread, the others
-    /// each on a thread of its own at the same time.
-    fn run_landmarks(
-        &mut self,
-        image: &RgbImage,
-        regions: &[(NormRect, f32)],
-    ) -> Vec<Result<ModelOutputs, ModelError>> {
-        let sessions = &mut self.landmarks[..regions.len()];
-        // Each hand's crop and landmark run on a thread of its own (the crop is a fifth of a
-        // hand's time).
-        let one = |(model, input): &mut (Model, Vec<f32>), rect: &NormRect| {
-            // Regions are square in pixels, so the crop needs no letterbox.
-            crop_to_tensor(
-                image,
-                rect,
-                landmark::INPUT,
-                landmark::INPUT,
-                Border::Replicate,
-                input,
-            );
-            model.run(input, landmark::INPUT)
-        };
-        let Some((first, rest)) = sessions.split_first_mut() else {
-            return Vec::new();
-        };
-        std::thread::scope(|s| {
-            let others: Vec<_> = rest
-                .iter_mut()
-                .zip(&regions[1..])
-                .map(|(session, (rect, _))| s.spawn(move || one(session, rect)))
-                .collect();
-            let mut out = vec![one(first, &regions[0].0)];
-            out.extend(others.into_iter().map(|h| {
-                h.join().unwrap_or_else(|_| {
-                    Err(ModelError::Run {
-                        model: "landmark model",
-                        message: "its inference thread panicked".into(),
-                    })
-                })
-            }));
-            out
-        })
-    }
-
     fn decode_landmarks(
         &self,
         outputs: &ModelOutputs,
@@ -231,4 +195,72 @@ impl HandPipeline {
         let world = output(outputs, "Identity_3", 63, p)?;
         Ok(Some(landmark::decode(lms, presence, handedness, world, rect)))
     }
+}
+
+fn thread_panicked() -> ModelError {
+    ModelError::Run {
+        model: "landmark model",
+        message: "its inference thread panicked".into(),
+    }
+}
+
+/// The palm detector on the whole image (letterboxed to its square input).
+fn detect_palms(
+    model: &mut Model,
+    input: &mut [f32],
+    anchors: &[[f32; 2]],
+    path: &Path,
+    image: &RgbImage,
+) -> Result<Vec<palm::Palm>, ModelError> {
+    let mut rect = NormRect::WHOLE;
+    let pad = pad_to_aspect(&mut rect, image, palm::INPUT, palm::INPUT);
+    crop_to_tensor(image, &rect, palm::INPUT, palm::INPUT, Border::Zero, input);
+    let outputs = model.run(input, palm::INPUT)?;
+    let boxes = output(&outputs, "Identity", palm::ANCHORS * palm::COORDS, path)?;
+    let scores = output(&outputs, "Identity_1", palm::ANCHORS, path)?;
+    let palms = palm::weighted_nms(palm::decode(boxes, scores, anchors));
+    Ok(palms
+        .into_iter()
+        .map(|p| palm::remove_letterbox(p, pad))
+        .collect())
+}
+
+/// The landmark model's outputs for each region, one session each: the first on this thread,
+/// the others each on a thread of its own at the same time (each hand's crop with it: the crop
+/// is a fifth of a hand's time).
+fn run_landmarks(
+    sessions: &mut [(Model, Vec<f32>)],
+    image: &RgbImage,
+    regions: &[(NormRect, f32)],
+) -> Vec<Result<ModelOutputs, ModelError>> {
+    let one = |(model, input): &mut (Model, Vec<f32>), rect: &NormRect| {
+        // Regions are square in pixels, so the crop needs no letterbox.
+        crop_to_tensor(
+            image,
+            rect,
+            landmark::INPUT,
+            landmark::INPUT,
+            Border::Replicate,
+            input,
+        );
+        model.run(input, landmark::INPUT)
+    };
+    let n = regions.len().min(sessions.len());
+    let Some((first, rest)) = sessions[..n].split_first_mut() else {
+        return Vec::new();
+    };
+    std::thread::scope(|s| {
+        let others: Vec<_> = rest
+            .iter_mut()
+            .zip(&regions[1..])
+            .map(|(session, (rect, _))| s.spawn(move || one(session, rect)))
+            .collect();
+        let mut out = vec![one(first, &regions[0].0)];
+        out.extend(
+            others
+                .into_iter()
+                .map(|h| h.join().unwrap_or_else(|_| Err(thread_panicked()))),
+        );
+        out
+    })
 }
