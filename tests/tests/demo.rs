@@ -58,6 +58,14 @@ fn the_demo_moves_the_cube_and_its_recording_replays_to_the_same_hands() {
         alphas.contains(&0.02),
         "the lowered left hand switched to fine alpha: {alphas:?}"
     );
+    // The clutch as the pose node sees it: of the frames on which the script holds the left
+    // thumb-pinky pinch, the correspondence engaged the clutch on at least 90%.
+    let clutch = summary["clutch_engaged_fraction"].as_f64().unwrap_or(0.0);
+    assert!(
+        clutch >= 0.9,
+        "clutch engaged on {clutch:.2} of the clutch frames: {summary:#}"
+    );
+    assert!(alphas.contains(&0.0), "the clutch set alpha 0: {alphas:?}");
 
     // The contact sheet: pairs of operator view and tripod view, every few seconds, in two
     // columns; the operator moves and the arm moves between the first and the last pair.

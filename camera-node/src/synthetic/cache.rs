@@ -9,7 +9,7 @@ use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 
 /// Bump when the sprites' construction changes.
-const FORMAT: u32 = 1;
+const FORMAT: u32 = 2;
 const MAGIC: &[u8; 8] = b"RGBDSPR\x01";
 
 /// A key from the inputs' bytes (FNV-1a, 64 bit).

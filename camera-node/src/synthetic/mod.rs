@@ -116,6 +116,14 @@ pub fn reference() -> Result<(std::path::PathBuf, serde_json::Value), SourceErro
     Ok((ref_path, reference))
 }
 
+/// How far the thumb and pinky curl at the full clutch, of the curl that lays their tips on
+/// each other: at the full curl the two tips overlap on the palm and MediaPipe's landmark
+/// model loses them (measured, tracking mode, held for 1.5 s at five depths 0.75-0.95 m:
+/// 62% of frames read as a clutch, 6% without the hand); at 0.8 the pads meet with the tips
+/// 0.2 hand sizes apart, as a real thumb-pinky pinch does, and 100% read as one (0.75: 100%,
+/// 0.65: 100% but 0.39 apart, above the 0.35 threshold in the sprite itself).
+pub const CLUTCH_CURL: f64 = 0.8;
+
 /// The hands at pinch levels 0, 1/4, .. 1: the right hand (thumb-index, the gripper) from the
 /// mirrored handDst.jpg, the left (thumb-pinky, the clutch) from handSrc.jpg.
 pub fn build_sprites(reference: &serde_json::Value) -> Result<(Vec<Sprite>, Vec<Sprite>), SourceError> {
@@ -141,10 +149,10 @@ pub fn build_sprites(reference: &serde_json::Value) -> Result<(Vec<Sprite>, Vec<
                 left.clone()
             } else {
                 gesture::pinch(
-                    &gesture::pinch(&left, &gesture::THUMB, 18, a),
+                    &gesture::pinch(&left, &gesture::THUMB, 18, a * CLUTCH_CURL),
                     &gesture::PINKY,
                     4,
-                    a,
+                    a * CLUTCH_CURL,
                 )
             }
         })
