@@ -180,6 +180,52 @@ impl Model {
         Ok(Self { engine, name })
     }
 
+    /// `copies` sessions of one model that can run at the same time (one per hand): built in
+    /// parallel on ONNX Runtime, compiled once with a stream per copy on OpenVINO.
+    pub fn load_many(
+        path: &Path,
+        name: &'static str,
+        n_outputs: usize,
+        inference: Inference,
+        copies: usize,
+    ) -> Result<Vec<Self>, ModelError> {
+        inference.check()?;
+        match inference.backend {
+            InferenceBackend::Ort => std::thread::scope(|s| {
+                let loads: Vec<_> = (0..copies.max(1))
+                    .map(|_| s.spawn(|| OrtModel::load(path, n_outputs, inference.threads)))
+                    .collect();
+                loads
+                    .into_iter()
+                    .map(|h| {
+                        let model = h.join().unwrap_or_else(|_| {
+                            Err(ModelError::Run {
+                                model: name,
+                                message: "its loading thread panicked".into(),
+                            })
+                        })?;
+                        Ok(Self {
+                            engine: Engine::Ort(model),
+                            name,
+                        })
+                    })
+                    .collect()
+            }),
+            #[cfg(feature = "openvino")]
+            InferenceBackend::Openvino => Ok(crate::openvino_backend::OpenvinoModel::load_many(
+                path, n_outputs, inference, copies,
+            )?
+            .into_iter()
+            .map(|m| Self {
+                engine: Engine::Openvino(m),
+                name,
+            })
+            .collect()),
+            #[cfg(not(feature = "openvino"))]
+            InferenceBackend::Openvino => unreachable!("refused by Inference::check"),
+        }
+    }
+
     /// Runs the model on an NHWC float image and returns every output as (name, values).
     pub fn run(&mut self, input: &[f32], size: usize) -> Result<ModelOutputs, ModelError> {
         let result = match &mut self.engine {

@@ -30,18 +30,42 @@ fn init_library() -> Result<(), ModelError> {
         .map_err(|message| ModelError::OpenvinoRuntime { path, message })
 }
 
-/// One compiled model with its inference request and input tensor.
+/// A compiled model shared by the requests made from it.
+struct Compiled {
+    _model: CompiledModel,
+}
+
+// SAFETY: OpenVINO's compiled models are thread-safe (ov::CompiledModel's methods may be
+// called from any thread); this one is never even called after its requests are made, only
+// kept so that it outlives them.
+unsafe impl Sync for Compiled {}
+
+/// One inference request on a compiled model, with its input tensor.
 pub struct OpenvinoModel {
     request: InferRequest,
     input: Tensor,
     outputs: Vec<String>,
     // The request runs the compiled model: it lives as long.
-    _compiled: CompiledModel,
+    _compiled: std::sync::Arc<Compiled>,
 }
 
 impl OpenvinoModel {
     /// Reads and compiles `path` for the CPU with `inference`'s precision and threads.
     pub fn load(path: &Path, n_outputs: usize, inference: Inference) -> Result<Self, ModelError> {
+        let mut one = Self::load_many(path, n_outputs, inference, 1)?;
+        Ok(one.remove(0))
+    }
+
+    /// `copies` requests that can run at the same time (one stream each, `inference.threads`
+    /// threads per stream) on one compilation of `path`: compiling takes most of a pose node's
+    /// start, so the hands' landmark sessions share one.
+    pub fn load_many(
+        path: &Path,
+        n_outputs: usize,
+        inference: Inference,
+        copies: usize,
+    ) -> Result<Vec<Self>, ModelError> {
+        let copies = copies.max(1);
         init_library()?;
         if !path.is_file() {
             return Err(ModelError::Missing(path.to_path_buf()));
@@ -55,13 +79,14 @@ impl OpenvinoModel {
             Precision::F32 => "f32",
             Precision::Bf16 => "bf16",
         };
-        let threads = inference.threads.max(1).to_string();
+        let threads = (inference.threads.max(1) * copies).to_string();
+        let streams = copies.to_string();
         core.set_properties(
             &DeviceType::CPU,
             [
                 (RwPropertyKey::HintInferencePrecision, precision),
                 (RwPropertyKey::HintPerformanceMode, "LATENCY"),
-                (RwPropertyKey::NumStreams, "1"),
+                (RwPropertyKey::NumStreams, streams.as_str()),
                 (RwPropertyKey::InferenceNumThreads, threads.as_str()),
                 // The other stages share these cores: no pinning of OpenVINO's threads to them.
                 (RwPropertyKey::HintEnableCpuPinning, "NO"),
@@ -84,17 +109,25 @@ impl OpenvinoModel {
         let mut compiled = core
             .compile_model(&model, DeviceType::CPU)
             .map_err(|e| corrupt(&e))?;
-        let request = compiled.create_infer_request().map_err(|e| corrupt(&e))?;
+        let requests = (0..copies)
+            .map(|_| compiled.create_infer_request())
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(|e| corrupt(&e))?;
+        let compiled = std::sync::Arc::new(Compiled { _model: compiled });
         // The models take one NHWC float image of a fixed size.
         let dims: Vec<i64> = input_shape.get_dimensions().iter().map(|d| d.get_min()).collect();
         let shape = Shape::new(&dims).map_err(|e| corrupt(&e))?;
-        let input = Tensor::new(ElementType::F32, &shape).map_err(|e| corrupt(&e))?;
-        Ok(Self {
-            request,
-            input,
-            outputs,
-            _compiled: compiled,
-        })
+        requests
+            .into_iter()
+            .map(|request| {
+                Ok(Self {
+                    request,
+                    input: Tensor::new(ElementType::F32, &shape).map_err(|e| corrupt(&e))?,
+                    outputs: outputs.clone(),
+                    _compiled: compiled.clone(),
+                })
+            })
+            .collect()
     }
 
     /// Runs on one NHWC image of `size` x `size`.

@@ -66,25 +66,22 @@ impl HandPipeline {
         let (palm_path, landmark_path) = (dir.join(palm_file), dir.join(landmark_file));
         // The sessions are built at the same time (a restarted pose node is back sooner).
         let (palm, landmarks) = std::thread::scope(|s| {
-            let landmarks: Vec<_> = (0..max_hands.max(1))
-                .map(|_| s.spawn(|| Model::load(&landmark_path, "landmark model", 4, inference)))
-                .collect();
+            let landmarks = s
+                .spawn(|| Model::load_many(&landmark_path, "landmark model", 4, inference, max_hands.max(1)));
             let palm = Model::load(&palm_path, "palm detector", 2, inference);
-            let landmarks = landmarks
-                .into_iter()
-                .map(|h| {
-                    let model = h.join().unwrap_or_else(|_| {
-                        Err(ModelError::Run {
-                            model: "landmark model",
-                            message: "its loading thread panicked".into(),
-                        })
-                    })?;
-                    Ok((model, vec![0.0; landmark::INPUT * landmark::INPUT * 3]))
+            let landmarks = landmarks.join().unwrap_or_else(|_| {
+                Err(ModelError::Run {
+                    model: "landmark model",
+                    message: "its loading thread panicked".into(),
                 })
-                .collect::<Result<Vec<_>, ModelError>>();
+            });
             (palm, landmarks)
         });
-        let (palm, landmarks) = (palm?, landmarks?);
+        let landmarks = landmarks?
+            .into_iter()
+            .map(|m| (m, vec![0.0; landmark::INPUT * landmark::INPUT * 3]))
+            .collect();
+        let palm = palm?;
         Ok(Self {
             palm,
             landmarks,
