@@ -7,5 +7,7 @@ set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 scripts/setup.sh
 source scripts/env.sh
-cargo build --release --workspace --locked
+# The same features as scripts/test.sh (one set of build artifacts; `[pose] backend =
+# "openvino"` works in the demo's configuration).
+cargo build --release --workspace --locked --features pose-node/openvino
 exec target/release/teleop demo "$@"
