@@ -14,6 +14,7 @@ use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use nalgebra::{UnitQuaternion, Vector3};
 use shared_types::config::ArmBackendKind;
+use shared_types::task::Task;
 use std::path::PathBuf;
 
 /// The command line.
@@ -57,6 +58,13 @@ pub enum Command {
     },
     /// A scripted pick-and-place with no operator.
     PickDemo,
+    /// Solve a task's scene with scripted end-effector moves (no operator, no noise) and print
+    /// the task's progress as the simulation judges it: shows that the scene can be done.
+    TaskDemo {
+        /// The task.
+        #[arg(long, value_enum, default_value_t = Task::PickAndPlace)]
+        task: Task,
+    },
     /// Stream: take commands, drive the arm (the simulation, or a real xArm), publish its state.
     Run {
         /// Which arm: the MuJoCo simulation, or a UFACTORY xArm over its controller's TCP
@@ -70,8 +78,12 @@ pub enum Command {
         #[arg(long, default_value_t = 0)]
         port_offset: u16,
         /// Two arms and a large container (the paper's two-arm task; simulation only).
-        #[arg(long)]
+        #[arg(long, conflicts_with = "task")]
         dual: bool,
+        /// The scene of a task: its objects, target zones and fixtures (simulation only; the
+        /// default is the one-cube lift scene).
+        #[arg(long, value_enum)]
+        task: Option<Task>,
         /// Model a vendor controller's latency: seconds to reach a new pose (the paper's
         /// controller took 2-3 s); 0 = responsive.
         #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
@@ -201,6 +213,16 @@ pub fn run(cli: Cli) -> Result<()> {
             let result = demos::goto(&mut arm, Vector3::new(x, y, z), r, gripper, timeout);
             println!("{}", serde_json::to_string(&result)?);
         }
+        Command::TaskDemo { task } => {
+            let result = demos::task_demo(task, ControllerConfig::default())?;
+            println!("{}", serde_json::to_string(&result)?);
+            if !result.progress.done {
+                bail!(
+                    "the scripted moves did not complete {task}: {:?}",
+                    result.progress
+                );
+            }
+        }
         Command::PickDemo => {
             println!(
                 "{}",
@@ -212,6 +234,7 @@ pub fn run(cli: Cli) -> Result<()> {
             host,
             port_offset,
             dual,
+            task,
             latency,
             restore,
             start_ee,
@@ -219,8 +242,8 @@ pub fn run(cli: Cli) -> Result<()> {
             seconds,
             ..
         } => {
-            if dual || latency != 0.0 || restore.is_some() || start_ee.is_some() || render {
-                bail!("--dual, --latency, --restore, --start-ee and --render are simulation options; a real xArm has its own state and cameras");
+            if dual || task.is_some() || latency != 0.0 || restore.is_some() || start_ee.is_some() || render {
+                bail!("--dual, --task, --latency, --restore, --start-ee and --render are simulation options; a real xArm has its own state and cameras");
             }
             check_seconds(seconds)?;
             let config = XArmConfig {
@@ -287,6 +310,7 @@ pub fn run(cli: Cli) -> Result<()> {
             host: _,
             port_offset: _,
             dual,
+            task,
             latency,
             restore,
             start_ee,
@@ -300,7 +324,11 @@ pub fn run(cli: Cli) -> Result<()> {
                 bail!("--latency must be 0..10 seconds, got {latency}");
             }
             check_seconds(seconds)?;
-            let kind = if dual { SceneKind::Dual } else { SceneKind::Single };
+            let kind = match (dual, task) {
+                (true, _) => SceneKind::Dual,
+                (false, Some(t)) => SceneKind::for_task(t),
+                (false, None) => SceneKind::Single,
+            };
             let config = ControllerConfig {
                 latency_s: latency,
                 ..Default::default()

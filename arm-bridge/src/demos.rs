@@ -11,6 +11,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 use serde::Serialize;
 use shared_types::arm::ArmStatus;
 use shared_types::command::{ArmCommand, CommandMode};
+use shared_types::task::{Progress, Task, INSERTION_DEPTH_M, TABLE_TOP_Z_M};
 
 /// The gripper pointing down (the default orientation of targets).
 pub fn down() -> UnitQuaternion<f64> {
@@ -148,5 +149,78 @@ pub fn pick_demo(config: ControllerConfig) -> Result<PickResult, SimError> {
         lifted_m: lifted,
         held_s: held,
         success: lifted >= 0.05 && held >= 2.0,
+    })
+}
+
+/// What `task-demo` reports.
+#[derive(Debug, Clone, Serialize)]
+pub struct TaskDemoResult {
+    /// The task.
+    pub task: Task,
+    /// Its progress at the end, judged from the simulation's object poses.
+    pub progress: Progress,
+    /// Simulated seconds the moves took.
+    pub time_s: f64,
+}
+
+/// Solves `task` with scripted moves: for each object, above it, down, close, up, over its
+/// target, down, open, up. Only contact physics carries the objects.
+pub fn task_demo(task: Task, config: ControllerConfig) -> Result<TaskDemoResult, SimError> {
+    let mut arm = sim_bridge(SceneKind::for_task(task), config, GateConfig::default())?;
+    let r = down();
+    let hold = |arm: &mut Bridge<SimArm>, p: Vector3<f64>, g: f64, s: f64| {
+        let t = arm.backend.time();
+        while arm.backend.time() - t < s {
+            let _ = arm.command(0, &track(p, r, g), 1);
+            let _ = arm.step();
+        }
+    };
+    let here = arm.ee(0).position;
+    hold(&mut arm, here, 0.0, 0.3); // the objects settle
+    let start = arm.backend.time();
+    let carry_z = TABLE_TOP_Z_M + 0.17;
+    for (i, o) in task.objects().iter().enumerate() {
+        let now = Vector3::from(arm.backend.sim.objects()[i].pos_m);
+        let grasp = now + Vector3::new(0.0, 0.0, o.grasp_offset_m());
+        let above = Vector3::new(grasp.x, grasp.y, carry_z);
+        goto(&mut arm, above, r, 0.0, 4.0);
+        goto(&mut arm, grasp, r, 0.0, 3.0);
+        hold(&mut arm, grasp, 1.0, 0.8);
+        goto(&mut arm, above, r, 1.0, 3.0);
+        // Where the object must end; the grasp point keeps its offset in the gripper.
+        let held = Vector3::from(arm.backend.sim.objects()[i].pos_m);
+        let offset = arm.ee(0).position - held;
+        let end = match task.hole() {
+            Some(h) => Vector3::new(
+                h.center_xy_m[0],
+                h.center_xy_m[1],
+                h.top_z_m() - INSERTION_DEPTH_M - 0.005 + o.shape.half_height_m(),
+            ),
+            None => Vector3::from(o.target_m()) + Vector3::new(0.0, 0.0, 0.003),
+        };
+        let over = Vector3::new(end.x + offset.x, end.y + offset.y, carry_z);
+        goto(&mut arm, over, r, 1.0, 4.0);
+        if task.hole().is_some() {
+            // Line up just above the socket, then correct for where the peg really hangs.
+            let above_hole = end + offset + Vector3::new(0.0, 0.0, o.shape.half_height_m() + 0.01);
+            goto(&mut arm, above_hole, r, 1.0, 3.0);
+            let peg = Vector3::from(arm.backend.sim.objects()[i].pos_m);
+            let fix = Vector3::new(end.x - peg.x, end.y - peg.y, 0.0);
+            goto(&mut arm, above_hole + fix, r, 1.0, 2.0);
+            goto(&mut arm, end + offset + fix, r, 1.0, 3.0);
+        } else {
+            goto(&mut arm, end + offset, r, 1.0, 3.0);
+        }
+        let placed = arm.ee(0).position;
+        hold(&mut arm, placed, 0.0, 0.8);
+        goto(&mut arm, Vector3::new(placed.x, placed.y, carry_z), r, 0.0, 3.0);
+    }
+    let end = arm.ee(0).position;
+    hold(&mut arm, end, 0.0, 0.5);
+    let progress = task.progress(&arm.backend.sim.objects());
+    Ok(TaskDemoResult {
+        task,
+        progress,
+        time_s: arm.backend.time() - start,
     })
 }

@@ -201,3 +201,18 @@ fn a_5_cm_step_overshoots_by_at_most_2_mm_and_a_hand_path_is_followed_within_100
     assert!(lag <= 100.0 && lag > 0.0, "lag {lag} ms");
     assert!(r.follow_rms_mm.unwrap() < 3.0, "{r:?}");
 }
+
+/// Each task's scene can be done: scripted end-effector moves (no operator, no noise) carry
+/// the three objects into their zones and push the peg 2 cm into its hole, as the simulation
+/// itself judges from the objects' poses.
+#[test]
+fn scripted_moves_complete_each_task_scene() {
+    use shared_types::task::Task;
+    for task in [Task::PickAndPlace, Task::PegInHole] {
+        let r = arm_bridge::demos::task_demo(task, ControllerConfig::default()).unwrap();
+        assert!(r.progress.done, "{task}: {:?}", r.progress);
+        if task == Task::PegInHole {
+            assert!(r.progress.insertion_m.unwrap() >= 0.02, "{:?}", r.progress);
+        }
+    }
+}

@@ -45,6 +45,7 @@ pub mod paths;
 pub mod process;
 pub mod sequence;
 pub mod stats;
+pub mod task;
 pub mod text;
 pub mod time;
 pub mod transport;

@@ -144,7 +144,7 @@ impl Sim {
                 site,
             });
         }
-        let object_qpos: Vec<usize> = scene::OBJECT_JOINTS
+        let object_qpos: Vec<usize> = scene::object_joints(kind)
             .iter()
             .filter_map(|name| model.name_to_id(MjtObjBase::mjOBJ_JOINT, name))
             .map(|j| model.jnt_qposadr()[j] as usize)

@@ -4,6 +4,7 @@
 //! container between them. Contact physics alone decides whether an object is held.
 
 use super::decimate;
+use shared_types::task::{Shape, Task, TABLE_TOP_Z_M, ZONE_HALF_M};
 use std::path::{Path, PathBuf};
 
 /// Where an arm stands, and its name prefix in the model.
@@ -24,6 +25,26 @@ pub enum SceneKind {
     Single,
     /// Two arms facing a large container (the paper's two-arm task).
     Dual,
+    /// One arm and the objects and fixtures of a task ([`Task`]).
+    Task(Task),
+}
+
+impl SceneKind {
+    /// The single-arm scene of `task` (the lift is the original one-cube scene).
+    pub fn for_task(task: Task) -> Self {
+        match task {
+            Task::Lift => SceneKind::Single,
+            t => SceneKind::Task(t),
+        }
+    }
+
+    /// Arms in the scene.
+    pub fn arm_count(self) -> usize {
+        match self {
+            SceneKind::Dual => 2,
+            _ => 1,
+        }
+    }
 }
 
 /// Why a scene could not be built.
@@ -44,8 +65,99 @@ pub enum SceneError {
     },
 }
 
-/// The free joints of the task objects, in the order the arm state reports them.
-pub const OBJECT_JOINTS: [&str; 1] = ["cube_joint"];
+/// The free joints of the scene's objects, in the order the arm state reports them.
+pub fn object_joints(kind: SceneKind) -> Vec<String> {
+    match kind {
+        SceneKind::Single => vec!["cube_joint".to_owned()],
+        SceneKind::Dual => Vec::new(),
+        SceneKind::Task(t) => t.objects().iter().map(|o| format!("{}_joint", o.name)).collect(),
+    }
+}
+
+/// Where arm 0's base stands in the world (gym-xarm's placement), metres.
+pub const BASE_M: [f64; 3] = [1.09, 0.28, 0.655];
+
+/// The MJCF of a task's objects, target zones and fixtures (base-frame positions moved to the
+/// world), on gym-xarm's table.
+fn task_objects(task: Task) -> String {
+    let w = |p: [f64; 3]| [p[0] + BASE_M[0], p[1] + BASE_M[1], p[2] + BASE_M[2]];
+    let f = |v: [f64; 3]| format!("{:.4} {:.4} {:.4}", v[0], v[1], v[2]);
+    let rgba = |c: [f32; 4]| format!("{} {} {} {}", c[0], c[1], c[2], c[3]);
+    let mut out = String::from(
+        r#"
+    <body pos="1.5 0.075 0.3425" name="table0">
+      <geom name="tablegeom0" size="0.3 0.6 0.2" type="box" material="view_table_mat" friction="1 1 1"/>
+    </body>"#,
+    );
+    for o in task.objects() {
+        let (kind, size) = match o.shape {
+            Shape::Box { half_m } => ("box", f(half_m)),
+            Shape::Cylinder {
+                radius_m,
+                half_height_m,
+            } => ("cylinder", format!("{radius_m:.4} {half_height_m:.4}")),
+        };
+        // The free object, resting on the table (lifted 1 mm: it settles in the first steps).
+        let mut start = w(o.start_m());
+        start[2] += 0.001;
+        out.push_str(&format!(
+            r#"
+    <body name="{n}" pos="{pos}">
+      <freejoint name="{n}_joint"/>
+      <geom name="{n}" type="{kind}" size="{size}" rgba="{c}" mass="{m}" condim="4" friction="1.5 0.05 0.001"/>
+    </body>"#,
+            n = o.name,
+            pos = f(start),
+            c = rgba(o.rgba),
+            m = o.mass_kg,
+        ));
+        if task == Task::PickAndPlace {
+            // Its target zone: a flat square of its colour, seen but never touched.
+            let mut zone = w(o.target_m());
+            zone[2] = BASE_M[2] + TABLE_TOP_Z_M + 0.0005;
+            let [r, g, b, _] = o.rgba;
+            out.push_str(&format!(
+                r#"
+    <geom name="{n}_zone" type="box" pos="{pos}" size="{h} {h} 0.0005" rgba="{r} {g} {b} 0.35" contype="0" conaffinity="0"/>"#,
+                n = o.name,
+                pos = f(zone),
+                h = ZONE_HALF_M,
+            ));
+        }
+    }
+    if let Some(hole) = task.hole() {
+        // A block with a square socket: a floor and four walls, fixed to the table.
+        let (a, b) = (hole.inner_half_m, hole.outer_half_m);
+        let [x, y] = hole.center_xy_m;
+        let top = TABLE_TOP_Z_M + hole.height_m;
+        let floor = hole.height_m - hole.depth_m;
+        let c = w([x, y, 0.0]);
+        let wall_z = top - hole.depth_m / 2.0 + BASE_M[2];
+        let t = (b - a) / 2.0;
+        let m = (a + b) / 2.0;
+        let d = hole.depth_m / 2.0;
+        let geoms = [
+            (
+                [c[0], c[1], BASE_M[2] + TABLE_TOP_Z_M + floor / 2.0],
+                [b, b, floor / 2.0],
+            ),
+            ([c[0] + m, c[1], wall_z], [t, b, d]),
+            ([c[0] - m, c[1], wall_z], [t, b, d]),
+            ([c[0], c[1] + m, wall_z], [a, t, d]),
+            ([c[0], c[1] - m, wall_z], [a, t, d]),
+        ];
+        out.push_str("\n    <body name=\"hole_block\">");
+        for (i, (pos, size)) in geoms.iter().enumerate() {
+            out.push_str(&format!(
+                "\n      <geom name=\"hole_{i}\" type=\"box\" pos=\"{}\" size=\"{}\" rgba=\"0.45 0.45 0.5 1\" friction=\"0.3 0.005 0.0001\"/>",
+                f(*pos),
+                f(*size)
+            ));
+        }
+        out.push_str("\n    </body>");
+    }
+    out
+}
 
 /// Peak torques of the xArm7's joints, N m (its datasheet's figures, rounded).
 pub const JOINT_TORQUE_NM: [f64; 7] = [50.0, 50.0, 32.0, 32.0, 32.0, 20.0, 20.0];
@@ -200,9 +312,9 @@ pub fn build_with(kind: SceneKind, detail: MeshDetail) -> Result<(String, Vec<Ar
     let body = with_wrist_camera(body).ok_or_else(|| asset_err(&xarm_path, "xarm.xml"))?;
     let body = body.as_str();
     let placements = match kind {
-        SceneKind::Single => vec![ArmPlacement {
+        SceneKind::Single | SceneKind::Task(_) => vec![ArmPlacement {
             prefix: String::new(),
-            base: [1.09, 0.28, 0.655],
+            base: BASE_M,
             yaw_deg: 0.0,
         }],
         SceneKind::Dual => vec![
@@ -275,6 +387,7 @@ pub fn build_with(kind: SceneKind, detail: MeshDetail) -> Result<(String, Vec<Ar
       <geom name="container_wall_ny" type="box" size="0.25 0.005 0.06" pos="0 -0.25 0.06" material="pedestal_mat"/>
     </body>"#
             .to_owned(),
+        SceneKind::Task(task) => task_objects(task),
     };
     let xml = format!(
         r#"<mujoco model="rgbd-teleop {kind:?}">

@@ -1,0 +1,355 @@
+//! The simulated tasks: which objects a scene holds and where, where they must go, and whether
+//! the task is done, judged from the simulation's own object poses (the arm state's
+//! `objects`), never from what an operator believes. Three processes read this: arm-bridge
+//! builds the scene from it, the scripted operator plans from it, the supervisor scores it.
+//!
+//! Positions are in arm 0's base frame (x forward, y left, z up), metres; the table top is at
+//! [`TABLE_TOP_Z_M`].
+
+use crate::arm::ObjectPose;
+use serde::{Deserialize, Serialize};
+
+/// The table top in arm 0's base frame, metres (gym-xarm's table, the arm on its edge).
+pub const TABLE_TOP_Z_M: f64 = -0.1125;
+
+/// A simulated task.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Task {
+    /// One cube lifted off the table (the original scripted demo; open-loop script).
+    Lift,
+    /// Three objects of different shapes, each carried at least 0.6 m to its target zone.
+    #[default]
+    PickAndPlace,
+    /// A peg grasped and inserted 2 cm deep into a hole with 2 mm clearance.
+    PegInHole,
+}
+
+/// A graspable object's shape.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Shape {
+    /// A box of these half sizes, metres.
+    Box {
+        /// Half sizes x, y, z.
+        half_m: [f64; 3],
+    },
+    /// An upright cylinder.
+    Cylinder {
+        /// Radius, metres.
+        radius_m: f64,
+        /// Half height, metres.
+        half_height_m: f64,
+    },
+}
+
+impl Shape {
+    /// Half of the object's height, metres.
+    pub fn half_height_m(&self) -> f64 {
+        match *self {
+            Shape::Box { half_m } => half_m[2],
+            Shape::Cylinder { half_height_m, .. } => half_height_m,
+        }
+    }
+}
+
+/// One free object of a task.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TaskObject {
+    /// Its name in the scene (its free joint is `<name>_joint`).
+    pub name: &'static str,
+    /// Its shape.
+    pub shape: Shape,
+    /// Mass, kg.
+    pub mass_kg: f64,
+    /// Colour, RGBA.
+    pub rgba: [f32; 4],
+    /// Where it starts, resting on the table: its centre's x, y (z follows from the shape).
+    pub start_xy_m: [f64; 2],
+    /// Where it must end (pick-and-place: the centre of its target zone), x, y.
+    pub target_xy_m: [f64; 2],
+}
+
+impl TaskObject {
+    /// Its centre at the start, resting on the table.
+    pub fn start_m(&self) -> [f64; 3] {
+        [
+            self.start_xy_m[0],
+            self.start_xy_m[1],
+            TABLE_TOP_Z_M + self.shape.half_height_m(),
+        ]
+    }
+
+    /// Its centre resting on the table at its target.
+    pub fn target_m(&self) -> [f64; 3] {
+        [
+            self.target_xy_m[0],
+            self.target_xy_m[1],
+            TABLE_TOP_Z_M + self.shape.half_height_m(),
+        ]
+    }
+
+    /// The end effector holds it this far above its centre, metres: the finger pads straddle
+    /// a point 1 cm above the end-effector point, at most 2.5 cm below the object's top and
+    /// at least 1.5 cm above the table.
+    pub fn grasp_offset_m(&self) -> f64 {
+        let half = self.shape.half_height_m();
+        (half - 0.035).max(-0.01).max(-(half - 0.015))
+    }
+
+    /// The height its centre travels at when carried: its bottom [`CARRY_CLEARANCE_M`] above
+    /// the table, clear of every object standing on it.
+    pub fn carry_z_m(&self) -> f64 {
+        TABLE_TOP_Z_M + CARRY_CLEARANCE_M + self.shape.half_height_m()
+    }
+
+    /// How far it must be carried, metres.
+    pub fn carry_m(&self) -> f64 {
+        let [a, b] = self.start_xy_m;
+        let [c, d] = self.target_xy_m;
+        ((c - a).powi(2) + (d - b).powi(2)).sqrt()
+    }
+}
+
+/// How high above the table a carried object's bottom travels, metres: above the tallest
+/// object (8 cm) and the hole's block, with room for the fingers.
+pub const CARRY_CLEARANCE_M: f64 = 0.11;
+
+/// Half size of a pick-and-place target zone (a square on the table), metres.
+pub const ZONE_HALF_M: f64 = 0.05;
+
+/// An object counts as placed when resting: its centre at most this far above where it would
+/// rest on the table, metres.
+pub const RESTING_TOLERANCE_M: f64 = 0.015;
+
+/// The hole of the peg-in-hole task: a square socket in a block fixed to the table.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Hole {
+    /// Centre of the socket, x, y.
+    pub center_xy_m: [f64; 2],
+    /// Half width of the square socket, metres (the peg's radius plus half the clearance).
+    pub inner_half_m: f64,
+    /// Half width of the block, metres.
+    pub outer_half_m: f64,
+    /// Height of the block above the table, metres.
+    pub height_m: f64,
+    /// Depth of the socket from the block's top, metres.
+    pub depth_m: f64,
+}
+
+impl Hole {
+    /// The block's top, base frame z.
+    pub fn top_z_m(&self) -> f64 {
+        TABLE_TOP_Z_M + self.height_m
+    }
+}
+
+/// The peg-in-hole task's hole.
+pub const HOLE: Hole = Hole {
+    center_xy_m: [0.38, 0.10],
+    inner_half_m: PEG_RADIUS_M + 0.001,
+    outer_half_m: 0.045,
+    height_m: 0.035,
+    depth_m: 0.030,
+};
+
+/// The peg's radius, metres (a 20 mm peg in a 22 mm socket: 2 mm clearance).
+pub const PEG_RADIUS_M: f64 = 0.010;
+
+/// How deep the peg must be in the hole for the task to count as done, metres.
+pub const INSERTION_DEPTH_M: f64 = 0.020;
+
+const PICK_AND_PLACE: [TaskObject; 3] = [
+    TaskObject {
+        name: "cube",
+        shape: Shape::Box {
+            half_m: [0.025, 0.025, 0.025],
+        },
+        mass_kg: 0.05,
+        rgba: [0.85, 0.25, 0.2, 1.0],
+        start_xy_m: [0.30, -0.31],
+        target_xy_m: [0.30, 0.31],
+    },
+    TaskObject {
+        name: "cylinder",
+        shape: Shape::Cylinder {
+            radius_m: 0.022,
+            half_height_m: 0.03,
+        },
+        mass_kg: 0.05,
+        rgba: [0.2, 0.55, 0.85, 1.0],
+        start_xy_m: [0.40, -0.31],
+        target_xy_m: [0.40, 0.31],
+    },
+    TaskObject {
+        name: "bar",
+        shape: Shape::Box {
+            half_m: [0.018, 0.018, 0.04],
+        },
+        mass_kg: 0.05,
+        rgba: [0.3, 0.75, 0.3, 1.0],
+        start_xy_m: [0.48, -0.30],
+        target_xy_m: [0.48, 0.30],
+    },
+];
+
+const PEG: [TaskObject; 1] = [TaskObject {
+    name: "peg",
+    shape: Shape::Cylinder {
+        radius_m: PEG_RADIUS_M,
+        half_height_m: 0.04,
+    },
+    mass_kg: 0.03,
+    rgba: [0.9, 0.7, 0.2, 1.0],
+    start_xy_m: [0.32, -0.14],
+    target_xy_m: HOLE.center_xy_m,
+}];
+
+/// How far along a task is, from the simulation's object poses.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Progress {
+    /// The task is done.
+    pub done: bool,
+    /// Objects where they must be (pick-and-place: resting in their zone; peg: inserted).
+    pub objects_done: usize,
+    /// Objects in the task.
+    pub objects: usize,
+    /// Per object: its distance from its target (x, y), metres.
+    pub distance_m: Vec<f64>,
+    /// Peg in hole: how deep the peg's bottom is below the block's top, metres.
+    pub insertion_m: Option<f64>,
+}
+
+impl Task {
+    /// Its name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Task::Lift => "lift",
+            Task::PickAndPlace => "pick-and-place",
+            Task::PegInHole => "peg-in-hole",
+        }
+    }
+
+    /// Its free objects, in the order the arm state reports them.
+    pub fn objects(self) -> &'static [TaskObject] {
+        match self {
+            Task::Lift => &[],
+            Task::PickAndPlace => &PICK_AND_PLACE,
+            Task::PegInHole => &PEG,
+        }
+    }
+
+    /// Its fixed socket, if it has one.
+    pub fn hole(self) -> Option<Hole> {
+        (self == Task::PegInHole).then_some(HOLE)
+    }
+
+    /// Where the end effector starts (base frame, gripper down): above the middle of the work.
+    pub fn start_ee_m(self) -> Option<[f64; 3]> {
+        match self {
+            Task::Lift => None,
+            Task::PickAndPlace => Some([0.36, -0.10, 0.02]),
+            Task::PegInHole => Some([0.34, -0.02, 0.02]),
+        }
+    }
+
+    /// How far along the task is, given the simulation's object poses (arm 0's base frame).
+    pub fn progress(self, objects: &[ObjectPose]) -> Progress {
+        let specs = self.objects();
+        let mut distance = Vec::with_capacity(specs.len());
+        let mut done = 0;
+        let mut insertion = None;
+        for (spec, pose) in specs.iter().zip(objects) {
+            let p = pose.pos_m;
+            let [tx, ty] = spec.target_xy_m;
+            let (dx, dy) = (p[0] - tx, p[1] - ty);
+            distance.push((dx * dx + dy * dy).sqrt());
+            let ok = match self {
+                Task::Lift => false,
+                Task::PickAndPlace => {
+                    dx.abs() <= ZONE_HALF_M
+                        && dy.abs() <= ZONE_HALF_M
+                        && p[2] <= spec.target_m()[2] + RESTING_TOLERANCE_M
+                }
+                Task::PegInHole => {
+                    let bottom = p[2] - spec.shape.half_height_m();
+                    let depth = HOLE.top_z_m() - bottom;
+                    insertion = Some(depth);
+                    // Only a peg inside the socket can be this low this close to its axis.
+                    dx.abs() <= HOLE.inner_half_m
+                        && dy.abs() <= HOLE.inner_half_m
+                        && depth >= INSERTION_DEPTH_M
+                }
+            };
+            done += usize::from(ok);
+        }
+        Progress {
+            done: !specs.is_empty() && done == specs.len() && objects.len() >= specs.len(),
+            objects_done: done,
+            objects: specs.len(),
+            distance_m: distance,
+            insertion_m: insertion,
+        }
+    }
+}
+
+impl std::fmt::Display for Task {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn at(p: [f64; 3]) -> ObjectPose {
+        ObjectPose {
+            pos_m: p,
+            quat_wxyz: [1.0, 0.0, 0.0, 0.0],
+        }
+    }
+
+    #[test]
+    fn every_pick_and_place_object_travels_at_least_60_cm_and_none_starts_placed() {
+        for o in Task::PickAndPlace.objects() {
+            assert!(o.carry_m() >= 0.6, "{} is carried {:.3} m", o.name, o.carry_m());
+        }
+        let start: Vec<_> = Task::PickAndPlace
+            .objects()
+            .iter()
+            .map(|o| at(o.start_m()))
+            .collect();
+        let p = Task::PickAndPlace.progress(&start);
+        assert!(!p.done);
+        assert_eq!(p.objects_done, 0);
+    }
+
+    #[test]
+    fn placed_means_resting_in_the_zone_not_held_above_it() {
+        let objs = Task::PickAndPlace.objects();
+        let mut poses: Vec<_> = objs.iter().map(|o| at(o.target_m())).collect();
+        assert!(Task::PickAndPlace.progress(&poses).done);
+        poses[1].pos_m[2] += 0.05; // still in the gripper
+        let p = Task::PickAndPlace.progress(&poses);
+        assert!(!p.done);
+        assert_eq!(p.objects_done, 2);
+        poses[1] = at(objs[1].target_m());
+        poses[1].pos_m[0] += ZONE_HALF_M + 0.005; // just outside its zone
+        assert!(!Task::PickAndPlace.progress(&poses).done);
+    }
+
+    #[test]
+    fn a_peg_counts_only_inside_the_socket_and_deep_enough() {
+        let peg = Task::PegInHole.objects()[0];
+        let half = peg.shape.half_height_m();
+        // standing on the table at the start: lower than an inserted peg, but not in the hole
+        assert!(!Task::PegInHole.progress(&[at(peg.start_m())]).done);
+        let [x, y] = HOLE.center_xy_m;
+        let deep = HOLE.top_z_m() - INSERTION_DEPTH_M + half - 0.001;
+        let p = Task::PegInHole.progress(&[at([x + 0.0005, y, deep])]);
+        assert!(p.done, "{p:?}");
+        let shallow = HOLE.top_z_m() - 0.01 + half;
+        assert!(!Task::PegInHole.progress(&[at([x, y, shallow])]).done);
+        assert!(!Task::PegInHole.progress(&[]).done, "no state: not done");
+    }
+}
