@@ -65,6 +65,9 @@ pub struct ScalingConfig {
     pub clutch_off_above: f64,
     /// Alpha when no left hand is seen.
     pub alpha_without_left_hand: f64,
+    /// One alpha whatever the left hand does: no fine mode and no clutch (the paper's
+    /// ablation of dynamic scaling). Unset: dynamic scaling.
+    pub constant_alpha: Option<f64>,
 }
 
 impl Default for ScalingConfig {
@@ -77,6 +80,7 @@ impl Default for ScalingConfig {
             clutch_on_below: 0.35,
             clutch_off_above: 0.55,
             alpha_without_left_hand: 0.3,
+            constant_alpha: None,
         }
     }
 }
@@ -254,6 +258,7 @@ impl Config {
             ("scaling.alpha_fine", s.alpha_fine),
             ("scaling.alpha_without_left_hand", s.alpha_without_left_hand),
             ("dual_arm.alpha", self.dual_arm.alpha),
+            ("scaling.constant_alpha", s.constant_alpha.unwrap_or(0.3)),
         ] {
             check(in_range(v, 0.0, 10.0), key, v, "an alpha in 0..10")?;
         }

@@ -291,6 +291,10 @@ impl Teleop {
         if self.config.dual_arm.enabled {
             return (self.config.dual_arm.alpha, false);
         }
+        if let Some(alpha) = s.constant_alpha {
+            self.alpha = alpha;
+            return (alpha, false);
+        }
         let (alpha, reason) = if left.is_present() {
             let clutch = pinch_ratio(left, kp::THUMB_TIP, kp::PINKY_TIP)
                 .map(|r| self.clutch.update(r))

@@ -316,6 +316,42 @@ fn in_dual_arm_mode_each_hand_drives_its_own_arm_at_a_fixed_alpha() {
 }
 
 #[test]
+fn a_constant_alpha_ignores_the_left_hand_no_fine_mode_no_clutch() {
+    let mut rng = Rng::new(11);
+    let p = Vector3::new(0.0, 0.0, 0.7);
+    let dirs = [Vector3::x(), -Vector3::y(), -Vector3::z()];
+    let s: Vec<Vec<[f64; 3]>> = dirs
+        .iter()
+        .map(|d| stroke(p, *d, 0.3, 40, 0.001, 0.0, &mut rng))
+        .collect();
+    let cal = calibrate([&s[0], &s[1], &s[2]], &StrokeLimits::default()).unwrap();
+    let mut config = Config::default();
+    config.scaling.constant_alpha = Some(0.5);
+    config.position_filter.enabled = false;
+    let mut teleop = Teleop::new(config, Some(OperatorFrame::new(&cal)));
+    let (mut first, mut last) = (None, None);
+    for i in 0..30 {
+        let dx = 0.004 * i as f64;
+        // the left hand goes low, then pinches thumb to pinky: neither changes alpha
+        let left_y = if i < 10 { 0.0 } else { 0.3 };
+        let pinky = if i < 20 { 1.5 } else { 0.1 };
+        let out = teleop.step(
+            &poses(
+                Some(hand([dx, 0.0, 0.7], 1.0, 1.5)),
+                Some(hand([-0.2, left_y, 0.7], 1.0, pinky)),
+            ),
+            i as f64 / 30.0,
+        );
+        assert_eq!(out.alpha, 0.5, "frame {i}");
+        assert!(!out.clutch && out.commands[0].clutch == 0, "frame {i}");
+        first.get_or_insert(pos(&out.commands[0]));
+        last = Some(pos(&out.commands[0]));
+    }
+    let d = last.unwrap() - first.unwrap();
+    assert!((d - Vector3::new(0.5 * 0.116, 0.0, 0.0)).norm() < 1e-3, "{d}");
+}
+
+#[test]
 fn a_wrist_rotation_turns_the_end_effector_about_the_matching_robot_axis() {
     use nalgebra::{Rotation3, UnitQuaternion};
     let mut rng = Rng::new(3);
