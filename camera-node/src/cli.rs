@@ -2,11 +2,13 @@
 //! and what each subcommand runs.
 
 use crate::publish::PublishOptions;
-use crate::synthetic::operator::Performance;
+use crate::synthetic::closed_loop::{Params, Scaling};
+use crate::synthetic::operator::{Performance, TaskSpec};
 use crate::SourceSpec;
 use anyhow::{bail, Result};
 use clap::Parser;
 use shared_types::config::CameraSource;
+use shared_types::task::Task;
 use std::path::PathBuf;
 
 /// The command line.
@@ -52,6 +54,27 @@ pub struct Cli {
     /// wizard's prompts (then the task once calibrated).
     #[arg(long, value_enum, default_value_t = Performance::Fixed)]
     performance: Performance,
+    /// The synthetic operator performs this task closed loop once calibrated (with
+    /// --performance follow-wizard): it watches the arm state and moves its hands to do the
+    /// task (arm-bridge must run the same task's scene).
+    #[arg(long, value_enum, requires = "performance")]
+    task: Option<Task>,
+    /// The correspondence's coarse alpha, as the operator knows it (--task).
+    #[arg(long, default_value_t = 0.3, allow_negative_numbers = true)]
+    alpha_coarse: f64,
+    /// The correspondence's fine alpha, as the operator knows it (--task).
+    #[arg(long, default_value_t = 0.02, allow_negative_numbers = true)]
+    alpha_fine: f64,
+    /// The correspondence uses this one alpha (no fine mode, no clutch), as in the paper's
+    /// ablation; the operator knows it (--task).
+    #[arg(long, allow_negative_numbers = true)]
+    constant_alpha: Option<f64>,
+    /// Seed of the operator's tremor and motion errors (--task).
+    #[arg(long, default_value_t = 7)]
+    operator_seed: u64,
+    /// The operator gives up the task after this many seconds (--task).
+    #[arg(long, default_value_t = 240.0, allow_negative_numbers = true)]
+    time_limit: f64,
     /// Webcam device for --source v4l2 (/dev/videoN or N).
     #[arg(long, default_value = "0")]
     device: String,
@@ -103,12 +126,47 @@ pub fn run(cli: Cli) -> Result<()> {
         println!("{}", serde_json::json!({ "strokes": path }));
         return Ok(());
     }
+    let task = match cli.task {
+        None => None,
+        Some(task) => {
+            if cli.performance != Performance::FollowWizard {
+                bail!("--task needs --performance follow-wizard: the operator does the task once calibrated");
+            }
+            let ok = |a: f64| a.is_finite() && a > 0.0 && a <= 2.0;
+            if !ok(cli.alpha_coarse) || !ok(cli.alpha_fine) || !cli.constant_alpha.is_none_or(ok) {
+                bail!("alphas must be in (0, 2]");
+            }
+            if !(cli.time_limit > 0.0 && cli.time_limit.is_finite()) {
+                bail!(
+                    "--time-limit must be a positive number of seconds, got {}",
+                    cli.time_limit
+                );
+            }
+            let scaling = match cli.constant_alpha {
+                Some(a) => Scaling::Constant(a),
+                None => Scaling::Dynamic {
+                    coarse: cli.alpha_coarse,
+                    fine: cli.alpha_fine,
+                },
+            };
+            Some(TaskSpec {
+                task,
+                scaling,
+                params: Params {
+                    seed: cli.operator_seed,
+                    time_limit_s: cli.time_limit,
+                    ..Params::default()
+                },
+            })
+        }
+    };
     let mut source = crate::open(&SourceSpec {
         source: cli.source,
         file: cli.file.clone(),
         device: cli.device.clone(),
         size: cli.size,
         performance: cli.performance,
+        task,
     })?;
     let limit = if cli.frames == 0 { u64::MAX } else { cli.frames };
     if let Some(dir) = &cli.dump {

@@ -29,6 +29,8 @@ pub struct SourceSpec {
     pub size: (u32, u32),
     /// How the synthetic operator performs.
     pub performance: synthetic::operator::Performance,
+    /// The task the synthetic operator performs closed loop (none: the script's own task).
+    pub task: Option<synthetic::operator::TaskSpec>,
 }
 
 /// Why a source cannot be opened from a spec.
@@ -59,6 +61,7 @@ pub fn open(spec: &SourceSpec) -> Result<Box<dyn FrameSource>, OpenError> {
             Box::new(synthetic::SyntheticSource::new(
                 synthetic::script::Script::new(),
                 spec.performance,
+                spec.task,
             )?)
         }
         CameraSource::RealsenseBag => {

@@ -47,7 +47,7 @@ fn replay_all(path: &Path) -> Result<usize, SourceError> {
 fn a_recording_replays_the_frames_that_were_recorded() {
     let path = record(12, "camera_node_replay.mcap");
     let mut replay = McapSource::open(&path).unwrap();
-    let mut live = SyntheticSource::new(Script::new(), Performance::Fixed).unwrap();
+    let mut live = SyntheticSource::new(Script::new(), Performance::Fixed, None).unwrap();
     assert_eq!(replay.format(), live.format());
     assert_eq!(replay.intrinsics(), live.intrinsics());
     assert_eq!(replay.depth_scale_m(), live.depth_scale_m());

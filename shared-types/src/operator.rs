@@ -46,6 +46,14 @@ pub enum Phase {
     Release,
     /// The script is over.
     Done,
+    /// Lowering a carried object onto its target.
+    Place,
+    /// Lining the carried peg up over the hole, at fine alpha.
+    Align,
+    /// Pushing the peg into the hole.
+    Insert,
+    /// Moving the gripper up and away after letting go.
+    Retreat,
 }
 
 impl Phase {
@@ -69,6 +77,10 @@ impl Phase {
             Phase::Move => (14, 0),
             Phase::Release => (15, 0),
             Phase::Done => (16, 0),
+            Phase::Place => (17, 0),
+            Phase::Align => (18, 0),
+            Phase::Insert => (19, 0),
+            Phase::Retreat => (20, 0),
         }
     }
 
@@ -92,6 +104,10 @@ impl Phase {
             14 => Phase::Move,
             15 => Phase::Release,
             16 => Phase::Done,
+            17 => Phase::Place,
+            18 => Phase::Align,
+            19 => Phase::Insert,
+            20 => Phase::Retreat,
             _ => {
                 return Err(MessageError::InvalidField {
                     field: "phase",
@@ -180,6 +196,10 @@ mod tests {
             Phase::Move,
             Phase::Release,
             Phase::Done,
+            Phase::Place,
+            Phase::Align,
+            Phase::Insert,
+            Phase::Retreat,
         ];
         for p in phases {
             let (tag, axis) = p.encode();

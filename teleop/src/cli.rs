@@ -1,12 +1,13 @@
 //! The command line of teleop: its clap definitions (the doc comments are the help text)
 //! and what each subcommand runs.
 
-use crate::config::TeleopConfig;
+use crate::config::{TaskRun, TeleopConfig};
 use crate::supervise::RunOptions;
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 use shared_types::config::PoseVariant;
 use shared_types::control::{RequestKind, SupervisorRequest};
+use shared_types::task::Task;
 use shared_types::transport::{StreamPublisher, TeleopNode};
 use shared_types::Stage;
 use std::path::PathBuf;
@@ -133,6 +134,47 @@ pub enum Command {
         /// 10 frames a second) or a contact sheet (.png, a pair every 3 s).
         #[arg(long)]
         video: Option<PathBuf>,
+        /// A simulated task the scripted operator performs closed loop, watching the arm:
+        /// pick-and-place (three objects, each carried 0.6 m to its zone) or peg-in-hole (2 mm
+        /// clearance, 2 cm deep). Success is judged from the simulation. Without it: the
+        /// original open-loop script lifting one cube.
+        #[arg(long, value_enum)]
+        task: Option<Task>,
+        /// Also write the summary (success, time, alpha over time, clutch use, recording) here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+        /// One alpha whatever the left hand does (the paper's ablation; --task).
+        #[arg(long, requires = "task", allow_negative_numbers = true)]
+        constant_alpha: Option<f64>,
+        /// Seed of the operator's tremor and motion errors (--task).
+        #[arg(long, default_value_t = 7)]
+        seed: u64,
+        /// The operator gives up after this many seconds of task (--task).
+        #[arg(long, default_value_t = 240.0, allow_negative_numbers = true)]
+        time_limit: f64,
+    },
+    /// The paper's ablation of dynamic motion scaling: the same closed-loop operator and seeds
+    /// do a task with dynamic scaling and with constant alphas 0.03, 0.3 and 1.0; writes the
+    /// success rates and times as JSON and the alpha-over-time plot as SVG.
+    Ablation {
+        /// The task.
+        #[arg(long, value_enum, default_value_t = Task::PegInHole)]
+        task: Task,
+        /// Trials per condition (seeds 7, 8, ...).
+        #[arg(long, default_value_t = 3)]
+        trials: u32,
+        /// Where to write the results.
+        #[arg(long)]
+        json: PathBuf,
+        /// Where to write the alpha-over-time plot (default: next to --json, .svg).
+        #[arg(long)]
+        plot: Option<PathBuf>,
+        /// The operator gives up a trial after this many seconds of task.
+        #[arg(long, default_value_t = 120.0, allow_negative_numbers = true)]
+        time_limit: f64,
+        /// Constant alphas compared with dynamic scaling.
+        #[arg(long, value_delimiter = ',', default_value = "0.03,0.3,1.0")]
+        alphas: Vec<f64>,
     },
     /// Run the pipeline and record every stream into an MCAP file.
     Record {
@@ -313,8 +355,22 @@ pub fn run(cli: Cli) -> Result<()> {
             record,
             console,
             video,
+            task,
+            json,
+            constant_alpha,
+            seed,
+            time_limit,
         } => {
-            let config = TeleopConfig::load(config.as_deref())?;
+            let mut config = TeleopConfig::load(config.as_deref())?;
+            if let Some(task) = task {
+                check_task_numbers(constant_alpha, time_limit)?;
+                config.task = Some(TaskRun {
+                    task,
+                    constant_alpha,
+                    seed,
+                    time_limit_s: time_limit,
+                });
+            }
             let record = record.unwrap_or_else(|| crate::run_dir("demo-recording").with_extension("mcap"));
             if let Some(parent) = record.parent() {
                 std::fs::create_dir_all(parent)?;
@@ -327,7 +383,43 @@ pub fn run(cli: Cli) -> Result<()> {
                 );
             }
             let summary = crate::demo::run(config, &record, false, console.0, video.as_deref())?;
-            println!("{}", serde_json::to_string_pretty(&summary)?);
+            let text = serde_json::to_string_pretty(&summary)?;
+            println!("{text}");
+            if let Some(path) = json {
+                std::fs::write(&path, format!("{text}\n"))
+                    .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))?;
+            }
+            Ok(())
+        }
+        Command::Ablation {
+            task,
+            trials,
+            json,
+            plot,
+            time_limit,
+            alphas,
+        } => {
+            check_task_numbers(None, time_limit)?;
+            anyhow::ensure!(
+                (1..=100).contains(&trials),
+                "--trials must be 1..100, got {trials}"
+            );
+            for a in &alphas {
+                check_task_numbers(Some(*a), time_limit)?;
+            }
+            anyhow::ensure!(
+                task != Task::Lift,
+                "the lift is an open-loop script: give --task pick-and-place or peg-in-hole"
+            );
+            let plot = plot.unwrap_or_else(|| json.with_extension("svg"));
+            let result = crate::ablation::run(task, trials, &alphas, time_limit)?;
+            crate::ablation::write(&result, &json, &plot)?;
+            println!("{}", serde_json::to_string_pretty(&result.table())?);
+            eprintln!(
+                "teleop ablation: {} and {} written",
+                json.display(),
+                plot.display()
+            );
             Ok(())
         }
         Command::Swap {
@@ -411,4 +503,19 @@ mod tests {
         use clap::CommandFactory;
         super::Cli::command().debug_assert();
     }
+}
+
+/// Checks the numbers of a task run: a constant alpha in (0, 2], a time limit of 1..3600 s.
+fn check_task_numbers(constant_alpha: Option<f64>, time_limit: f64) -> Result<()> {
+    if let Some(a) = constant_alpha {
+        anyhow::ensure!(
+            a.is_finite() && a > 0.0 && a <= 2.0,
+            "a constant alpha must be in (0, 2], got {a}"
+        );
+    }
+    anyhow::ensure!(
+        time_limit.is_finite() && (1.0..=3600.0).contains(&time_limit),
+        "--time-limit must be 1..3600 seconds, got {time_limit}"
+    );
+    Ok(())
 }

@@ -223,6 +223,49 @@ pub struct TeleopConfig {
     pub supervisor: SupervisorConfig,
     /// The link to another machine.
     pub link: LinkConfig,
+    /// A simulated task the scripted operator performs closed loop (`teleop demo --task`);
+    /// not a file setting.
+    #[serde(skip)]
+    pub task: Option<TaskRun>,
+}
+
+/// A simulated task, performed by the closed-loop scripted operator.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TaskRun {
+    /// The task (the arm's scene and the operator's plan).
+    pub task: shared_types::task::Task,
+    /// One alpha whatever the left hand does (the ablation); `None`: dynamic scaling.
+    pub constant_alpha: Option<f64>,
+    /// Seed of the operator's tremor and motion errors.
+    pub seed: u64,
+    /// The operator gives up after this many seconds of task.
+    pub time_limit_s: f64,
+}
+
+impl TaskRun {
+    /// The correspondence's alphas for this task: the paper's 0.3 / 0.02, except pick-and-place,
+    /// whose long carries (0.6 m) the demo does at a coarse 0.6 (the paper: simple pick and place
+    /// works at a high constant alpha).
+    pub fn alphas(&self) -> (f64, f64) {
+        match self.task {
+            shared_types::task::Task::PickAndPlace => (0.6, 0.02),
+            _ => (0.3, 0.02),
+        }
+    }
+
+    /// The correspondence settings of this run (TOML).
+    pub fn correspondence_toml(&self) -> String {
+        let (coarse, fine) = self.alphas();
+        // Position only: the operator never turns its hand, and the pose node reads the
+        // synthetic pinch as a palm turned by 14-24 degrees, which would twist a held object
+        // out of the gripper.
+        let mut s =
+            format!("lock_orientation = true\n[scaling]\nalpha_coarse = {coarse}\nalpha_fine = {fine}\n");
+        if let Some(a) = self.constant_alpha {
+            s.push_str(&format!("constant_alpha = {a}\n"));
+        }
+        s
+    }
 }
 
 /// A configuration that cannot work.

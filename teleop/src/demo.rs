@@ -15,6 +15,7 @@ use shared_types::command::ArmCommands;
 use shared_types::config::{CameraSource, Performance};
 use shared_types::hands::HandPoses;
 use shared_types::operator::{OperatorStatus, Phase};
+use shared_types::task::{Progress, Task};
 use shared_types::transport::StreamSubscriber;
 use shared_types::Stage;
 use std::collections::HashMap;
@@ -60,12 +61,46 @@ pub struct DemoSummary {
     pub recording: PathBuf,
     /// Alpha values commanded, in order of appearance.
     pub alphas_seen: Vec<f32>,
+    /// Alpha over time: [seconds, alpha] at the start and at every change while the arm was
+    /// driven, on the capture clock from the first driving command (the paper's alpha plot).
+    pub alpha_over_time: Vec<(f64, f32)>,
+    /// How the clutch was used: engagements and seconds engaged (capture clock).
+    pub clutch_use: ClutchUse,
     /// Of the frames on which the script holds the clutch, the fraction whose command had it.
     pub clutch_engaged_fraction: Option<f64>,
     /// End-effector path length while tracking, metres.
     pub ee_path_m: f64,
     /// The operator's phases, in order.
     pub phases: Vec<String>,
+    /// The simulated task, when one was run (`--task`).
+    pub task: Option<TaskOutcome>,
+}
+
+/// How a task went, judged from the simulation's object poses (the arm state), never from
+/// what the operator believes.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct TaskOutcome {
+    /// The task.
+    pub name: String,
+    /// Constant alpha of the run (`None`: dynamic scaling).
+    pub constant_alpha: Option<f64>,
+    /// The operator's seed.
+    pub seed: u64,
+    /// Done at some point (and, for pick-and-place, still done at the end).
+    pub success: bool,
+    /// Seconds from the first driving command to the first moment the task was done.
+    pub time_s: Option<f64>,
+    /// The progress at the end.
+    pub progress: Progress,
+}
+
+/// How the clutch was used.
+#[derive(Debug, Clone, Copy, Default, serde::Serialize)]
+pub struct ClutchUse {
+    /// Times the clutch engaged.
+    pub engagements: u32,
+    /// Seconds it was engaged.
+    pub seconds: f64,
 }
 
 /// Runs the demo; writes the recording to `record`, serves the console on `console` and
@@ -83,10 +118,26 @@ pub fn run(
     config.camera.performance = Performance::FollowWizard;
     config.correspondence.calibration = None;
     config.supervisor.restart = false;
-    config.arm.start_ee_m.get_or_insert(DEMO_START_EE_M);
+    let task = config.task.filter(|t| t.task != Task::Lift);
+    let timeout = match &task {
+        Some(t) => {
+            config.arm.start_ee_m = t.task.start_ee_m();
+            Duration::from_secs_f64(t.time_limit_s + 90.0)
+        }
+        None => {
+            config.arm.start_ee_m.get_or_insert(DEMO_START_EE_M);
+            DEMO_TIMEOUT
+        }
+    };
+    config.task = task;
     let dir = crate::run_dir("demo");
     std::fs::create_dir_all(&dir)?;
-    if config.correspondence.config.is_none() {
+    if let Some(t) = &task {
+        // The task's scaling, which the operator was told: it must be this one.
+        let path = dir.join("correspondence.toml");
+        std::fs::write(&path, t.correspondence_toml())?;
+        config.correspondence.config = Some(path);
+    } else if config.correspondence.config.is_none() {
         let path = dir.join("correspondence.toml");
         std::fs::write(&path, DEMO_CORRESPONDENCE)?;
         config.correspondence.config = Some(path);
@@ -107,7 +158,10 @@ pub fn run(
         }
     };
     say(format!("pipeline started; logs in {}", dir.display()));
-    let mut run = DemoRun::default();
+    let mut run = DemoRun {
+        task: task.map(|t| t.task),
+        ..DemoRun::default()
+    };
     let start = Instant::now();
     let mut camera_done = false;
     while !camera_done {
@@ -151,9 +205,9 @@ pub fn run(
             s.poll()?;
         }
         anyhow::ensure!(
-            start.elapsed() < DEMO_TIMEOUT,
+            start.elapsed() < timeout,
             "the demo did not finish in {} s; see {}",
-            DEMO_TIMEOUT.as_secs(),
+            timeout.as_secs(),
             dir.display()
         );
     }
@@ -162,6 +216,7 @@ pub fn run(
     while t.elapsed() < Duration::from_millis(700) {
         sup.step(Duration::from_millis(20))?;
         recorder.poll()?;
+        run.arm(&sup.monitor);
     }
     sup.pipeline.shutdown();
     recorder.finish()?;
@@ -198,9 +253,23 @@ pub fn run(
         cube_moved: run.cube_moved > 0.01,
         recording: record.to_path_buf(),
         alphas_seen: run.alphas,
+        alpha_over_time: run.alpha_over_time,
+        clutch_use: run.clutch_use,
         clutch_engaged_fraction: (run.clutch_frames > 0)
             .then(|| run.clutch_seen as f64 / run.clutch_frames as f64),
         ee_path_m: run.ee_path,
+        task: task.map(|t| {
+            let progress = run.progress.clone().unwrap_or_else(|| t.task.progress(&[]));
+            TaskOutcome {
+                name: t.task.name().to_owned(),
+                constant_alpha: t.constant_alpha,
+                seed: t.seed,
+                // done at the end, when the operator has let go
+                success: progress.done,
+                time_s: run.done_after,
+                progress,
+            }
+        }),
         phases: run.phases,
     })
 }
@@ -220,8 +289,20 @@ struct DemoRun {
     clutch_frames: u64,
     clutch_seen: u64,
     alphas: Vec<f32>,
+    /// Capture time of the first driving command, ns.
+    driving_since: Option<u64>,
+    alpha_over_time: Vec<(f64, f32)>,
+    clutch_use: ClutchUse,
+    /// Capture time of the last command and whether it had the clutch.
+    last_command: Option<(u64, bool)>,
     cube_start: Option<[f64; 3]>,
     cube_moved: f64,
+    task: Option<Task>,
+    progress: Option<Progress>,
+    /// When the first driving command was seen.
+    driving_started: Option<Instant>,
+    /// Seconds from then to the task first being done.
+    done_after: Option<f64>,
     ee_path: f64,
     last_ee: Option<[f64; 3]>,
 }
@@ -234,7 +315,11 @@ impl DemoRun {
     fn operator(&mut self, o: &OperatorStatus, say: &dyn Fn(String)) {
         let Ok(phase) = o.phase() else { return };
         if self.last_phase != Some(phase) {
-            say(format!("operator: {}", phase.describe()));
+            say(format!(
+                "operator: {} (t = {:.1} s)",
+                phase.describe(),
+                o.script_time_s
+            ));
             self.phases.push(phase.describe());
             self.last_phase = Some(phase);
         }
@@ -251,6 +336,32 @@ impl DemoRun {
         if a.tracking != 0 && self.alphas.last() != Some(&a.alpha) {
             self.alphas.push(a.alpha);
         }
+        let t = c.header.capture_time_ns;
+        // The run drives the arm from the wizard's end (during the strokes it holds).
+        if a.tracking != 0 && self.calibration.is_some() {
+            self.driving_started.get_or_insert_with(Instant::now);
+            let since = *self.driving_since.get_or_insert(t);
+            let s = t.saturating_sub(since) as f64 / 1e9;
+            if self
+                .alpha_over_time
+                .last()
+                .is_none_or(|(_, alpha)| *alpha != a.alpha)
+            {
+                self.alpha_over_time.push((s, a.alpha));
+            }
+        }
+        let clutch = a.clutch != 0;
+        if let Some((t0, was)) = self.last_command {
+            if was && t > t0 {
+                self.clutch_use.seconds += (t - t0) as f64 / 1e9;
+            }
+            if clutch && !was {
+                self.clutch_use.engagements += 1;
+            }
+        } else if clutch {
+            self.clutch_use.engagements += 1;
+        }
+        self.last_command = Some((t, clutch));
         if self
             .clutch_held
             .remove(&(c.header.camera_epoch, c.header.frame_sequence))
@@ -267,6 +378,13 @@ impl DemoRun {
         if let (Some(cube), true) = (s.objects().first(), s.controller_time_ns > 1_000_000_000) {
             let s0 = *self.cube_start.get_or_insert(cube.pos_m);
             self.cube_moved = self.cube_moved.max(dist(cube.pos_m, s0));
+        }
+        if let Some(task) = self.task {
+            let p = task.progress(s.objects());
+            if let (true, None, Some(since)) = (p.done, self.done_after, self.driving_started) {
+                self.done_after = Some(since.elapsed().as_secs_f64());
+            }
+            self.progress = Some(p);
         }
         let e = s.arms[0].ee_pos_m;
         if let Some(l) = self.last_ee {

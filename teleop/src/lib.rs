@@ -4,6 +4,7 @@
 //! wizard.
 #![warn(missing_docs)]
 
+pub mod ablation;
 pub mod bench;
 pub mod calibrate;
 pub mod cli;

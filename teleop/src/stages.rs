@@ -94,6 +94,17 @@ pub fn stage_args(stage: Stage, c: &TeleopConfig, state: &RunState) -> Vec<Strin
                 opt(&mut a, "device", &c.camera.device);
             }
             opt(&mut a, "performance", &value_name(&c.camera.performance));
+            if let Some(t) = &c.task {
+                let (coarse, fine) = t.alphas();
+                opt(&mut a, "task", &t.task);
+                opt(&mut a, "alpha-coarse", &coarse);
+                opt(&mut a, "alpha-fine", &fine);
+                if let Some(k) = t.constant_alpha {
+                    opt(&mut a, "constant-alpha", &k);
+                }
+                opt(&mut a, "operator-seed", &t.seed);
+                opt(&mut a, "time-limit", &t.time_limit_s);
+            }
         }
         Stage::Pose => {
             a.push("run".into());
@@ -128,6 +139,8 @@ pub fn stage_args(stage: Stage, c: &TeleopConfig, state: &RunState) -> Vec<Strin
             a.push("run".into());
             if c.correspondence.dual_arm {
                 a.push("--dual".into());
+            } else if let Some(t) = &c.task {
+                opt(&mut a, "task", &t.task);
             }
             opt(&mut a, "latency", &c.arm.latency_s);
             if c.arm.render {

@@ -66,6 +66,27 @@ fn the_demo_moves_the_cube_and_its_recording_replays_to_the_same_hands() {
         "clutch engaged on {clutch:.2} of the clutch frames: {summary:#}"
     );
     assert!(alphas.contains(&0.0), "the clutch set alpha 0: {alphas:?}");
+    // Alpha over time: from the first driving command, in time order, each entry a change,
+    // fine and clutched among them; the clutch held for about the script's 2.1 s, once.
+    let series: Vec<(f64, f64)> = summary["alpha_over_time"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| (p[0].as_f64().unwrap(), p[1].as_f64().unwrap()))
+        .collect();
+    assert_eq!(series.first().map(|p| p.0), Some(0.0), "{series:?}");
+    assert!(
+        series.windows(2).all(|w| w[1].0 >= w[0].0 && w[1].1 != w[0].1),
+        "{series:?}"
+    );
+    assert!(series.iter().any(|p| (p.1 - 0.02).abs() < 1e-6) && series.iter().any(|p| p.1 == 0.0));
+    let clutch_use = &summary["clutch_use"];
+    assert!(clutch_use["engagements"].as_u64().unwrap() >= 1, "{clutch_use}");
+    let held = clutch_use["seconds"].as_f64().unwrap();
+    assert!(
+        (1.5..4.0).contains(&held),
+        "clutch engaged {held:.2} s: {clutch_use}"
+    );
 
     // The contact sheet: pairs of operator view and tripod view, every few seconds, in two
     // columns; the operator moves and the arm moves between the first and the last pair.

@@ -10,6 +10,7 @@
 //! made by curling the finger bone by bone ([`gesture`]), at five levels from open to closed.
 
 pub mod cache;
+pub mod closed_loop;
 pub mod gesture;
 pub mod operator;
 pub mod render;
@@ -17,7 +18,7 @@ pub mod script;
 pub mod sprite;
 
 use crate::source::{Feedback, FrameInfo, FrameSource, OperatorTruth, SourceError};
-use operator::{Operator, Performance};
+use operator::{Operator, Performance, TaskSpec};
 use render::{draw, draw_forearm, place, sense, WALL_M};
 use script::Script;
 use shared_types::frame::{FrameFormat, Intrinsics};
@@ -176,7 +177,11 @@ pub struct SyntheticSource {
 impl SyntheticSource {
     /// Loads the photos and MediaPipe's landmarks for them (installed by scripts/setup.sh); the
     /// operator performs `script` as `performance` says.
-    pub fn new(script: Script, performance: Performance) -> Result<Self, SourceError> {
+    pub fn new(
+        script: Script,
+        performance: Performance,
+        task: Option<TaskSpec>,
+    ) -> Result<Self, SourceError> {
         let (ref_path, reference) = reference()?;
         let photos = shared_types::paths::data_dir().join("photos");
         let key = cache::key(&[
@@ -219,7 +224,10 @@ impl SyntheticSource {
         opencv::imgproc::cvt_color(&resized, &mut rgb, opencv::imgproc::COLOR_BGR2RGB, 0)?;
         use opencv::core::MatTraitConstManual;
         Ok(Self {
-            operator: Operator::new(script, performance),
+            operator: match task {
+                Some(spec) => Operator::new(script, performance).with_task(spec),
+                None => Operator::new(script, performance),
+            },
             right,
             left,
             background: rgb.data_bytes()?.to_vec(),
@@ -312,8 +320,9 @@ impl FrameSource for SyntheticSource {
     }
 
     fn feedback(&mut self, feedback: Feedback<'_>) {
-        if let Feedback::Wizard(status) = feedback {
-            self.operator.observe(status);
+        match feedback {
+            Feedback::Wizard(status) => self.operator.observe(status),
+            Feedback::Arm(state) => self.operator.observe_arm(state),
         }
     }
 }

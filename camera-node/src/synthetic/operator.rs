@@ -4,9 +4,12 @@
 //! records, wait while the fit is reviewed) and performing the task once a calibration is in
 //! use. Pure: it takes the time and the wizard's state and returns the hands' pose.
 
+use super::closed_loop::{ClosedLoop, Params, Scaling};
 use super::script::{Pose, Script, Timeline};
+use shared_types::arm::ArmStates;
 use shared_types::calibration::{Axis, CalibrationStatus, WizardPhase};
 use shared_types::operator::Phase;
+use shared_types::task::Task;
 
 pub use shared_types::config::Performance;
 
@@ -15,6 +18,17 @@ const REPOSITION_SPEED_M_S: f64 = 0.3;
 /// Fraction of the wizard's recording window the stroke itself takes (the rest: holding still
 /// at its end, as a person finishing early does).
 const STROKE_FRACTION: f64 = 0.8;
+
+/// A task performed closed loop (instead of the script's open-loop keyframes).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TaskSpec {
+    /// The task.
+    pub task: Task,
+    /// How the correspondence scales motion (the operator chose the settings, so it knows).
+    pub scaling: Scaling,
+    /// The operator's behaviour.
+    pub params: Params,
+}
 
 /// What the operator last saw of the wizard.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -36,6 +50,8 @@ pub struct Operator {
     last_t: f64,
     stroke_started: Option<(Axis, f64)>,
     task: Option<(f64, Timeline)>,
+    closed: Option<ClosedLoop>,
+    closed_started: bool,
 }
 
 impl Operator {
@@ -51,6 +67,33 @@ impl Operator {
             last_t: 0.0,
             stroke_started: None,
             task: None,
+            closed: None,
+            closed_started: false,
+        }
+    }
+
+    /// The operator performs `spec`'s task closed loop once calibrated (following the wizard);
+    /// until it has seen the calibration, it inverts the strokes it performed itself.
+    pub fn with_task(mut self, spec: TaskSpec) -> Self {
+        let axes = nalgebra::Matrix3::from_columns(&self.script.strokes.map(|s| {
+            let d = nalgebra::Vector3::from(s.to) - nalgebra::Vector3::from(s.from);
+            d.normalize()
+        }));
+        self.closed = Some(ClosedLoop::new(
+            spec.task,
+            spec.scaling,
+            axes,
+            spec.params,
+            self.script.rest,
+        ));
+        self
+    }
+
+    /// Shows the operator the arm's state.
+    pub fn observe_arm(&mut self, state: &ArmStates) {
+        let t = self.last_t;
+        if let Some(c) = &mut self.closed {
+            c.observe(state, t);
         }
     }
 
@@ -64,6 +107,15 @@ impl Operator {
         let (Ok(phase), Ok(axis)) = (status.phase(), status.axis()) else {
             return;
         };
+        if let (Some(c), WizardPhase::Done, false) = (&mut self.closed, phase, status.path.is_empty()) {
+            let path = std::path::Path::new(status.path.as_str());
+            match shared_types::calibration::Calibration::load(path) {
+                Ok(cal) => c.set_axes(cal.axes()),
+                Err(e) => {
+                    tracing::warn!(error = %e, "the operator cannot read the calibration; it goes by its own strokes")
+                }
+            }
+        }
         self.wizard = Some(WizardView {
             phase,
             axis,
@@ -76,6 +128,7 @@ impl Operator {
     /// wizard-following operator performs the task again.
     pub fn rewind(&mut self) {
         self.task = None;
+        self.closed_started = false;
         self.last_t = 0.0;
     }
 
@@ -108,6 +161,13 @@ impl Operator {
         if !calibrating {
             let calibrated = w.is_some_and(|w| w.phase == WizardPhase::Done || w.calibrated);
             if calibrated {
+                if let Some(c) = &mut self.closed {
+                    if !self.closed_started {
+                        c.start_from(self.pose);
+                        self.closed_started = true;
+                    }
+                    return c.at(t, dt);
+                }
                 let from = self.pose;
                 let (t0, task) = self
                     .task

@@ -1,0 +1,798 @@
+//! The closed-loop scripted operator: like a person watching the robot, it knows the task,
+//! sees the arm's state (end effector, gripper, the objects) a reaction delay late, and moves
+//! its hands in front of the camera to bring the end effector where the task needs it. It
+//! turns a wanted end-effector motion into a wrist motion by inverting the calibrated operator
+//! frame for the alpha in force, lowers its left hand for fine work near a precise goal,
+//! clutches (left thumb-pinky pinch) to re-centre when its right hand nears the edge of its
+//! reach or of the camera's view, and pinches (right thumb-index) to grasp.
+//!
+//! It is imperfect the way people are: a physiological tremor (8-12 Hz, [`Params::tremor_m`]),
+//! a motion error that grows with speed (a slowly wandering gain and direction error,
+//! [`Params::speed_error`]) and a reaction delay ([`Params::reaction_delay_s`]). It never reads
+//! the pose-node's output: what the pipeline makes of its hands shows only in where the arm
+//! goes. Pure: no I/O; the camera-node feeds it time and arm states, seeds are fixed.
+//!
+//! Every parameter is in [`Params`]; its `Default` is what the demos and the ablation use.
+
+use super::script::{Pose, LEFT_HIGH, LEFT_LOW};
+use nalgebra::{Matrix3, Vector3};
+use rand::rngs::StdRng;
+use rand::{Rng, SeedableRng};
+use shared_types::arm::ArmStates;
+use shared_types::operator::Phase;
+use shared_types::task::{Task, INSERTION_DEPTH_M, TABLE_TOP_Z_M};
+use std::collections::VecDeque;
+
+/// How the correspondence scales motion, as the operator knows it (it chose the settings).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Scaling {
+    /// The paper's dynamic scaling: left hand high = `coarse`, low = `fine`, the left
+    /// thumb-pinky pinch = 0 (the clutch).
+    Dynamic {
+        /// Alpha with the left hand high.
+        coarse: f64,
+        /// Alpha with the left hand low.
+        fine: f64,
+    },
+    /// One alpha whatever the left hand does (no fine mode, no clutch): the paper's ablation.
+    Constant(f64),
+}
+
+/// Everything that shapes the operator's behaviour, in one place.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Params {
+    /// Seconds between the arm doing something and the operator acting on it.
+    pub reaction_delay_s: f64,
+    /// Fastest the right wrist moves while working, m/s.
+    pub hand_speed_m_s: f64,
+    /// Fraction of the remaining end-effector error the operator asks for per second (1/s).
+    pub gain_per_s: f64,
+    /// Tremor amplitude per axis, metres (physiological tremor: a fraction of a mm to 1 mm).
+    pub tremor_m: f64,
+    /// Tremor frequencies are drawn from this band, Hz.
+    pub tremor_hz: [f64; 2],
+    /// Motion error per unit of speed: the executed wrist velocity is off the intended one by
+    /// a wandering error of this standard deviation times the speed.
+    pub speed_error: f64,
+    /// Time constant of that wandering error, seconds.
+    pub speed_error_tau_s: f64,
+    /// The right wrist's reach and the camera's view, camera frame: lower corner, metres.
+    pub reach_min_m: [f64; 3],
+    /// Upper corner.
+    pub reach_max_m: [f64; 3],
+    /// Seconds to close or open a pinch (clutch, grasp, release).
+    pub pinch_s: f64,
+    /// Seconds to lower or raise the left hand.
+    pub left_move_s: f64,
+    /// A precise goal switches to fine alpha once the end effector is this close, metres (and
+    /// back to coarse beyond twice that). Grasps and releases then happen at fine alpha, where
+    /// the jump of the estimated wrist as the hand closes moves the arm by a fraction of a mm.
+    pub fine_within_m: f64,
+    /// A goal counts as reached after the error stayed below its tolerance this long, seconds.
+    pub settle_s: f64,
+    /// The operator gives up after this many seconds of task.
+    pub time_limit_s: f64,
+    /// Seed of every random choice.
+    pub seed: u64,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        Self {
+            reaction_delay_s: 0.25,
+            hand_speed_m_s: 0.30,
+            gain_per_s: 2.0,
+            tremor_m: 0.0005,
+            tremor_hz: [8.0, 12.0],
+            speed_error: 0.08,
+            speed_error_tau_s: 0.4,
+            // camera x: operator's left; y: down; z: away from the camera.
+            reach_min_m: [-0.30, -0.08, 0.64],
+            reach_max_m: [0.05, 0.22, 0.95],
+            pinch_s: 0.35,
+            left_move_s: 0.5,
+            fine_within_m: 0.012,
+            settle_s: 0.3,
+            time_limit_s: 240.0,
+            seed: 7,
+        }
+    }
+}
+
+/// What a move brings where (base frame).
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Aim {
+    /// The end effector to a point.
+    Ee(Vector3<f64>),
+    /// The end effector to object `i` as seen when the move starts, plus an offset, at height
+    /// `z` if given.
+    AtObject(usize, Vector3<f64>, Option<f64>),
+    /// The end effector straight up (or down) from where it is when the move starts, to `z`.
+    EeToZ(f64),
+    /// Object `i`'s centre to a point, by moving the end effector that holds it; if the object
+    /// is no longer in the gripper, start that object again from step `retry`.
+    Object(usize, Vector3<f64>, usize),
+}
+
+/// What a move does when it runs out of patience.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Impatience {
+    /// Goes on to the next step as if the goal were reached (a person tries anyway).
+    Proceed,
+    /// Goes back this many steps (a stuck insertion: line up again).
+    Back(usize),
+}
+
+/// One step of a plan.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Step {
+    /// Move until the aim is within `tol_m`; `precise`: fine alpha near the goal.
+    Move {
+        aim: Aim,
+        tol_m: f64,
+        precise: bool,
+        phase: Phase,
+        patience: Option<(f64, Impatience)>,
+    },
+    /// Close (or open) the right thumb-index pinch and wait until the gripper follows.
+    Gripper { close: bool, phase: Phase },
+    /// Check that object `i` came up with the gripper; if not, retry from step `retry`.
+    CheckLifted { object: usize, retry: usize },
+}
+
+/// The operator's view of the arm: end effector, gripper, objects (base frame).
+#[derive(Debug, Clone, PartialEq)]
+struct View {
+    ee: Vector3<f64>,
+    gripper: f64,
+    objects: Vec<Vector3<f64>>,
+}
+
+/// What the left hand is doing about alpha.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Mode {
+    Coarse,
+    Fine,
+}
+
+/// A clutch in progress: pinch, re-centre to `to`, release.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Clutch {
+    since: f64,
+    to: Vector3<f64>,
+    stage: u8,
+}
+
+/// The closed-loop operator.
+#[derive(Debug, Clone)]
+pub struct ClosedLoop {
+    task: Task,
+    params: Params,
+    scaling: Scaling,
+    /// Camera-frame direction of each robot axis (columns): the inverse operator frame.
+    axes: Matrix3<f64>,
+    rng: StdRng,
+    tremor: [(f64, f64); 3],
+    wander: Vector3<f64>,
+    seen: VecDeque<(f64, View)>,
+    plan: Vec<Step>,
+    step: usize,
+    step_since: f64,
+    settled_since: Option<f64>,
+    /// Goals fixed when their step starts (where to grasp an object is decided once).
+    fixed_aim: Option<Aim>,
+    mode: Mode,
+    mode_since: f64,
+    clutch: Option<Clutch>,
+    /// The hands as the operator means them (tremor is added on top).
+    pose: Pose,
+    start: Option<f64>,
+    /// Clutches so far.
+    pub clutches: u32,
+    /// Grasps retried.
+    pub retries: u32,
+}
+
+fn v(a: [f64; 3]) -> Vector3<f64> {
+    Vector3::from(a)
+}
+
+impl ClosedLoop {
+    /// An operator for `task` that knows the correspondence scales as `scaling` and that its
+    /// calibration strokes point along `axes` (columns: robot x, y, z in the camera frame),
+    /// starting with its hands at `pose`.
+    pub fn new(task: Task, scaling: Scaling, axes: Matrix3<f64>, params: Params, pose: Pose) -> Self {
+        let mut rng = StdRng::seed_from_u64(params.seed);
+        let tremor = std::array::from_fn(|_| {
+            (
+                rng.random_range(params.tremor_hz[0]..params.tremor_hz[1]),
+                rng.random_range(0.0..std::f64::consts::TAU),
+            )
+        });
+        Self {
+            task,
+            params,
+            scaling,
+            axes,
+            rng,
+            tremor,
+            wander: Vector3::zeros(),
+            seen: VecDeque::new(),
+            plan: plan(task),
+            step: 0,
+            step_since: 0.0,
+            settled_since: None,
+            fixed_aim: None,
+            mode: Mode::Coarse,
+            mode_since: f64::NEG_INFINITY,
+            clutch: None,
+            pose: Pose {
+                left: LEFT_HIGH,
+                left_pinch: 0.0,
+                right_pinch: 0.0,
+                ..pose
+            },
+            start: None,
+            clutches: 0,
+            retries: 0,
+        }
+    }
+
+    /// The task.
+    pub fn task(&self) -> Task {
+        self.task
+    }
+
+    /// Uses the calibrated operator frame: `axes`' columns are the fitted camera-frame
+    /// directions of the robot's x, y and z.
+    pub fn set_axes(&mut self, axes: Matrix3<f64>) {
+        self.axes = axes;
+    }
+
+    /// Starts (or starts again) the task from the hands at `pose`.
+    pub fn start_from(&mut self, pose: Pose) {
+        self.pose = Pose {
+            left: pose.left,
+            right: pose.right,
+            right_pinch: 0.0,
+            left_pinch: 0.0,
+        };
+        self.step = 0;
+        self.start = None;
+        self.clutch = None;
+        self.fixed_aim = None;
+        self.settled_since = None;
+        self.mode = Mode::Coarse;
+    }
+
+    /// Shows the operator the arm's state at time `t` (it acts on it a reaction delay later).
+    pub fn observe(&mut self, state: &ArmStates, t: f64) {
+        let Some(a) = state.active().first() else { return };
+        let view = View {
+            ee: v(a.ee_pos_m),
+            gripper: f64::from(a.gripper),
+            objects: state.objects().iter().map(|o| v(o.pos_m)).collect(),
+        };
+        self.seen.push_back((t, view));
+        while self.seen.len() > 2 && self.seen[1].0 <= t - self.params.reaction_delay_s {
+            self.seen.pop_front();
+        }
+    }
+
+    /// The newest view at least a reaction delay old.
+    fn view(&self, t: f64) -> Option<&View> {
+        self.seen
+            .iter()
+            .rev()
+            .find(|(ts, _)| *ts <= t - self.params.reaction_delay_s)
+            .map(|(_, v)| v)
+    }
+
+    /// The alpha the operator believes is in force.
+    fn alpha(&self) -> f64 {
+        match (self.scaling, self.mode) {
+            (Scaling::Constant(a), _) => a,
+            (Scaling::Dynamic { coarse, .. }, Mode::Coarse) => coarse,
+            (Scaling::Dynamic { fine, .. }, Mode::Fine) => fine,
+        }
+    }
+
+    /// The hands at time `t` (seconds, increasing by `dt`) and what the operator is doing;
+    /// `None` once the plan is done or the time limit passed.
+    pub fn at(&mut self, t: f64, dt: f64) -> Option<(Pose, Phase)> {
+        let t0 = *self.start.get_or_insert(t);
+        if t - t0 > self.params.time_limit_s || self.step >= self.plan.len() {
+            return None;
+        }
+        let phase = self.act(t, dt);
+        Some((self.with_tremor(t), phase))
+    }
+
+    fn act(&mut self, t: f64, dt: f64) -> Phase {
+        let Some(view) = self.view(t).cloned() else {
+            return Phase::WaitForPrompt; // nothing seen of the arm yet
+        };
+        if let Some(phase) = self.clutching(t, dt) {
+            return phase;
+        }
+        match self.plan[self.step] {
+            Step::Gripper { close, phase } => {
+                let target = if close { 1.0 } else { 0.0 };
+                self.pose.right_pinch = approach(self.pose.right_pinch, target, dt / self.params.pinch_s);
+                let follows = if close {
+                    view.gripper > 0.8
+                } else {
+                    view.gripper < 0.2
+                };
+                let waited = t - self.step_since;
+                if self.pose.right_pinch == target
+                    && (follows || waited > 2.0)
+                    && waited > self.params.pinch_s + 0.3
+                {
+                    self.next(t);
+                }
+                phase
+            }
+            Step::CheckLifted { object, retry } => {
+                let rest = TABLE_TOP_Z_M + self.task.objects()[object].shape.half_height_m();
+                let lifted = view.objects.get(object).is_some_and(|o| o.z > rest + 0.03);
+                if lifted {
+                    self.next(t);
+                } else {
+                    // It slipped or was never held: open, and start that object again.
+                    self.retries += 1;
+                    self.step = retry;
+                    self.step_since = t;
+                    self.fixed_aim = None;
+                    self.pose.right_pinch = 0.0;
+                }
+                Phase::Grasp
+            }
+            Step::Move {
+                aim,
+                tol_m,
+                precise,
+                phase,
+                patience,
+            } => {
+                if let Some((secs, what)) = patience {
+                    if t - self.step_since > secs && self.clutch.is_none() {
+                        match what {
+                            Impatience::Proceed => self.next(t),
+                            Impatience::Back(n) => {
+                                self.retries += 1;
+                                self.step = self.step.saturating_sub(n);
+                                self.step_since = t;
+                                self.settled_since = None;
+                                self.fixed_aim = None;
+                            }
+                        }
+                        return phase;
+                    }
+                }
+                let aim = *self.fixed_aim.get_or_insert_with(|| resolve(aim, &view));
+                if let Aim::Object(i, _, retry) = aim {
+                    let offset = self.task.objects()[i].grasp_offset_m();
+                    let held = view
+                        .objects
+                        .get(i)
+                        .is_some_and(|o| (o + Vector3::new(0.0, 0.0, offset) - view.ee).norm() < 0.04);
+                    if !held && self.clutch.is_none() {
+                        // Dropped: open the hand, and go and get it again.
+                        self.retries += 1;
+                        self.step = retry;
+                        self.step_since = t;
+                        self.settled_since = None;
+                        self.fixed_aim = None;
+                        self.pose.right_pinch = 0.0;
+                        return phase;
+                    }
+                }
+                let error = match aim {
+                    Aim::Ee(p) => p - view.ee,
+                    Aim::AtObject(..) | Aim::EeToZ(_) => Vector3::zeros(), // resolved above
+                    Aim::Object(i, p, _) => view.objects.get(i).map_or(Vector3::zeros(), |o| p - o),
+                };
+                if error.norm() < tol_m {
+                    let since = *self.settled_since.get_or_insert(t);
+                    if t - since >= self.params.settle_s {
+                        self.next(t);
+                        return phase;
+                    }
+                } else {
+                    self.settled_since = None;
+                }
+                let want = match self.scaling {
+                    Scaling::Constant(_) => Mode::Coarse,
+                    Scaling::Dynamic { .. } if precise && error.norm() < self.params.fine_within_m => {
+                        Mode::Fine
+                    }
+                    Scaling::Dynamic { .. }
+                        if precise
+                            && self.mode == Mode::Fine
+                            && error.norm() < 2.0 * self.params.fine_within_m =>
+                    {
+                        Mode::Fine
+                    }
+                    Scaling::Dynamic { .. } => Mode::Coarse,
+                };
+                if let Some(p) = self.switch_mode(want, t, dt) {
+                    return p;
+                }
+                self.servo(error, t, dt);
+                phase
+            }
+        }
+    }
+
+    fn next(&mut self, t: f64) {
+        self.step += 1;
+        self.step_since = t;
+        self.settled_since = None;
+        self.fixed_aim = None;
+    }
+
+    /// Lowers or raises the left hand (right hand still) until the mode is `want`; returns the
+    /// phase while it moves.
+    fn switch_mode(&mut self, want: Mode, t: f64, dt: f64) -> Option<Phase> {
+        if want != self.mode {
+            self.mode = want;
+            self.mode_since = t;
+        }
+        let (goal, phase) = match self.mode {
+            Mode::Fine => (LEFT_LOW, Phase::LowerLeftHand),
+            Mode::Coarse => (LEFT_HIGH, Phase::RaiseLeftHand),
+        };
+        if self.pose.left == goal {
+            return None;
+        }
+        let step = (LEFT_LOW[1] - LEFT_HIGH[1]).abs() * dt / self.params.left_move_s;
+        self.pose.left = move_towards(v(self.pose.left), v(goal), step).into();
+        Some(phase)
+    }
+
+    /// Moves the right wrist to reduce an end-effector `error` (base frame) at the alpha in
+    /// force; at the edge of its reach, starts a clutch (dynamic scaling) or stays there.
+    fn servo(&mut self, error: Vector3<f64>, t: f64, dt: f64) {
+        let p = self.params;
+        let alpha = self.alpha();
+        let wrist = v(self.pose.right);
+        // The wanted end-effector velocity, then the wrist velocity that makes it.
+        let mut ee_vel = error * p.gain_per_s;
+        let max_ee = p.hand_speed_m_s * alpha;
+        if ee_vel.norm() > max_ee {
+            ee_vel *= max_ee / ee_vel.norm();
+        }
+        let mut u = self.axes * ee_vel / alpha.max(1e-6);
+        if u.norm() > p.hand_speed_m_s {
+            u *= p.hand_speed_m_s / u.norm();
+        }
+        // Motion error that grows with speed: a wandering relative error.
+        let k = dt / p.speed_error_tau_s;
+        let noise = Vector3::from_fn(|_, _| gaussian(&mut self.rng));
+        self.wander = self.wander * (1.0 - k) + noise * (p.speed_error * (2.0 * k).sqrt());
+        let executed = u + self.wander * u.norm();
+        let next = wrist + executed * dt;
+        let (lo, hi) = (v(p.reach_min_m), v(p.reach_max_m));
+        let inside = (0..3).all(|i| next[i] >= lo[i] && next[i] <= hi[i]);
+        if inside {
+            self.pose.right = next.into();
+            return;
+        }
+        match self.scaling {
+            Scaling::Dynamic { .. } if error.norm() > 0.002 => {
+                // Re-centre on the far side of the middle, so the next stroke has room.
+                let centre = (lo + hi) / 2.0;
+                let half = (hi - lo) / 2.0;
+                let dir = u.normalize();
+                let to = centre - dir.component_mul(&half) * 0.6;
+                self.clutch = Some(Clutch {
+                    since: t,
+                    to,
+                    stage: 0,
+                });
+                self.clutches += 1;
+            }
+            _ => {
+                // As far as the arm reaches and the camera sees: no further.
+                self.pose.right = next.zip_zip_map(&lo, &hi, |x, l, h| x.clamp(l, h)).into();
+            }
+        }
+    }
+
+    /// A clutch in progress: pinch, re-centre under it, release. `None` when none is.
+    fn clutching(&mut self, t: f64, dt: f64) -> Option<Phase> {
+        let p = self.params;
+        let c = self.clutch.as_mut()?;
+        match c.stage {
+            0 => {
+                self.pose.left_pinch = approach(self.pose.left_pinch, 1.0, dt / p.pinch_s);
+                if self.pose.left_pinch == 1.0 && t - c.since > p.pinch_s + 0.2 {
+                    c.stage = 1;
+                }
+                Some(Phase::Clutch)
+            }
+            1 => {
+                let now = v(self.pose.right);
+                self.pose.right = move_towards(now, c.to, p.hand_speed_m_s * dt).into();
+                if (v(self.pose.right) - c.to).norm() < 1e-9 {
+                    c.stage = 2;
+                    c.since = t;
+                }
+                Some(Phase::RecentreUnderClutch)
+            }
+            _ => {
+                self.pose.left_pinch = approach(self.pose.left_pinch, 0.0, dt / p.pinch_s);
+                if self.pose.left_pinch == 0.0 && t - c.since > p.pinch_s + 0.2 {
+                    self.clutch = None;
+                    // What the arm did during the clutch is seen a reaction delay later.
+                    self.settled_since = None;
+                }
+                Some(Phase::ReleaseClutch)
+            }
+        }
+    }
+
+    /// The intended pose plus tremor on both wrists.
+    fn with_tremor(&self, t: f64) -> Pose {
+        let a = self.params.tremor_m;
+        let d: [f64; 3] = std::array::from_fn(|i| {
+            let (f, ph) = self.tremor[i];
+            a * (std::f64::consts::TAU * f * t + ph).sin()
+        });
+        let add = |w: [f64; 3]| [w[0] + d[0], w[1] + d[1], w[2] + d[2]];
+        Pose {
+            right: add(self.pose.right),
+            left: add(self.pose.left),
+            ..self.pose
+        }
+    }
+}
+
+/// A move's aim with what the operator sees filled in where it depends on it.
+fn resolve(aim: Aim, view: &View) -> Aim {
+    match aim {
+        Aim::AtObject(i, offset, z) => {
+            let Some(o) = view.objects.get(i) else {
+                return Aim::Ee(view.ee);
+            };
+            let mut p = o + offset;
+            if let Some(z) = z {
+                p.z = z;
+            }
+            Aim::Ee(p)
+        }
+        Aim::EeToZ(z) => Aim::Ee(Vector3::new(view.ee.x, view.ee.y, z)),
+        other => other,
+    }
+}
+
+fn approach(x: f64, target: f64, step: f64) -> f64 {
+    if (target - x).abs() <= step {
+        target
+    } else {
+        x + step * (target - x).signum()
+    }
+}
+
+fn move_towards(from: Vector3<f64>, to: Vector3<f64>, step: f64) -> Vector3<f64> {
+    let d = to - from;
+    if d.norm() <= step {
+        to
+    } else {
+        from + d * (step / d.norm())
+    }
+}
+
+/// A standard normal draw (Box-Muller).
+fn gaussian(rng: &mut StdRng) -> f64 {
+    let u1: f64 = rng.random_range(f64::EPSILON..1.0);
+    let u2: f64 = rng.random_range(0.0..1.0);
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}
+
+/// The steps of a task: for each object, over it, down to it (fine), grasp, up, check it came
+/// along, over its target, down (fine: the peg lined up over the hole, then in), release, up.
+fn plan(task: Task) -> Vec<Step> {
+    let mut steps = Vec::new();
+    let mv = |aim, tol_m, precise, phase| Step::Move {
+        aim,
+        tol_m,
+        precise,
+        phase,
+        patience: None,
+    };
+    for (i, o) in task.objects().iter().enumerate() {
+        let offset = Vector3::new(0.0, 0.0, o.grasp_offset_m());
+        let up = o.carry_z_m() + o.grasp_offset_m();
+        let retry = steps.len();
+        steps.push(mv(Aim::AtObject(i, offset, Some(up)), 0.015, false, Phase::Reach));
+        steps.push(mv(
+            Aim::AtObject(i, offset, None),
+            0.004,
+            true,
+            Phase::FineApproach,
+        ));
+        steps.push(Step::Gripper {
+            close: true,
+            phase: Phase::Grasp,
+        });
+        steps.push(mv(Aim::EeToZ(up), 0.02, false, Phase::Lift));
+        steps.push(Step::CheckLifted { object: i, retry });
+        let half = o.shape.half_height_m();
+        match task.hole() {
+            Some(h) => {
+                let [x, y] = h.center_xy_m;
+                let over = Vector3::new(x, y, h.top_z_m() + half + 0.008);
+                // Down to the socket's floor; within 8 mm of it the peg is more than 2 cm in.
+                let floor = Vector3::new(x, y, h.top_z_m() - h.depth_m + half);
+                let high = Vector3::new(x, y, o.carry_z_m());
+                steps.push(mv(Aim::Object(i, high, retry), 0.015, false, Phase::Move));
+                steps.push(Step::Move {
+                    aim: Aim::Object(i, over, retry),
+                    tol_m: 0.0008,
+                    precise: true,
+                    phase: Phase::Align,
+                    patience: Some((10.0, Impatience::Proceed)),
+                });
+                steps.push(Step::Move {
+                    aim: Aim::Object(i, floor, retry),
+                    tol_m: h.depth_m - INSERTION_DEPTH_M - 0.002,
+                    precise: true,
+                    phase: Phase::Insert,
+                    patience: Some((20.0, Impatience::Back(1))),
+                });
+            }
+            None => {
+                let target = Vector3::from(o.target_m());
+                let high = Vector3::new(target.x, target.y, o.carry_z_m());
+                steps.push(mv(Aim::Object(i, high, retry), 0.02, false, Phase::Move));
+                steps.push(mv(
+                    Aim::Object(i, target + Vector3::new(0.0, 0.0, 0.004), retry),
+                    0.008,
+                    true,
+                    Phase::Place,
+                ));
+            }
+        }
+        steps.push(Step::Gripper {
+            close: false,
+            phase: Phase::Release,
+        });
+        steps.push(mv(Aim::EeToZ(up + 0.03), 0.03, false, Phase::Retreat));
+    }
+    steps
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synthetic::script::Script;
+    use shared_types::arm::{ArmState, ObjectPose};
+
+    /// An ideal pipeline: the correspondence's dynamic scaling rules (left wrist low -> fine,
+    /// left pinch -> 0, origin reset at every change) and an arm that is where it was commanded.
+    struct IdealPipeline {
+        axes_inv: Matrix3<f64>,
+        ee: Vector3<f64>,
+        origin: Option<(Vector3<f64>, Vector3<f64>, f64)>,
+        objects: Vec<Vector3<f64>>,
+    }
+
+    impl IdealPipeline {
+        fn step(&mut self, pose: &Pose, scaling: Scaling) -> f64 {
+            let alpha = match scaling {
+                Scaling::Constant(a) => a,
+                Scaling::Dynamic { .. } if pose.left_pinch > 0.5 => 0.0,
+                Scaling::Dynamic { fine, .. } if pose.left[1] > 0.10 => fine,
+                Scaling::Dynamic { coarse, .. } => coarse,
+            };
+            let w = v(pose.right);
+            match self.origin {
+                Some((_, _, a)) if a == alpha => {}
+                _ => self.origin = Some((w, self.ee, alpha)),
+            }
+            let (o, ee0, a) = self.origin.expect("set");
+            self.ee = ee0 + a * self.axes_inv * (w - o);
+            alpha
+        }
+
+        fn state(&self) -> ArmStates {
+            let mut s = ArmStates {
+                arm_count: 1,
+                object_count: self.objects.len() as u32,
+                ..Default::default()
+            };
+            s.arms[0] = ArmState {
+                ee_pos_m: self.ee.into(),
+                ..Default::default()
+            };
+            for (i, o) in self.objects.iter().enumerate() {
+                s.objects[i] = ObjectPose {
+                    pos_m: (*o).into(),
+                    quat_wxyz: [1.0, 0.0, 0.0, 0.0],
+                };
+            }
+            s
+        }
+    }
+
+    fn run(
+        scaling: Scaling,
+        seconds: f64,
+    ) -> (ClosedLoop, IdealPipeline, Vec<(Pose, Phase, f64, Vector3<f64>)>) {
+        let script = Script::new();
+        let axes = Matrix3::from_columns(&script.strokes.map(|s| (v(s.to) - v(s.from)).normalize()));
+        let task = Task::PickAndPlace;
+        let mut pipe = IdealPipeline {
+            axes_inv: axes.try_inverse().expect("strokes span 3D"),
+            ee: v(task.start_ee_m().expect("a start")),
+            origin: None,
+            objects: task.objects().iter().map(|o| v(o.start_m())).collect(),
+        };
+        let mut op = ClosedLoop::new(task, scaling, axes, Params::default(), script.rest);
+        let mut log = Vec::new();
+        let dt = 1.0 / 30.0;
+        for k in 0..(seconds / dt) as usize {
+            let t = k as f64 * dt;
+            op.observe(&pipe.state(), t);
+            let Some((pose, phase)) = op.at(t, dt) else { break };
+            let alpha = pipe.step(&pose, scaling);
+            log.push((pose, phase, alpha, pipe.ee));
+        }
+        (op, pipe, log)
+    }
+
+    #[test]
+    fn it_brings_the_gripper_onto_the_first_object_with_fine_alpha_and_clutches_within_reach() {
+        let scaling = Scaling::Dynamic {
+            coarse: 0.6,
+            fine: 0.02,
+        };
+        let (op, pipe, log) = run(scaling, 40.0);
+        // It got to the grasp: the plan moved past the fine approach, the gripper closing.
+        assert!(log.iter().any(|l| l.1 == Phase::Grasp), "never grasped");
+        let cube = Task::PickAndPlace.objects()[0];
+        let grasp = v(cube.start_m()) + Vector3::new(0.0, 0.0, cube.grasp_offset_m());
+        let at_grasp = log.iter().position(|l| l.1 == Phase::Grasp).expect("grasped");
+        assert!(
+            log[..at_grasp].iter().any(|l| l.2 == 0.02),
+            "fine alpha before the grasp"
+        );
+        assert!(op.clutches >= 1, "the carry needs the clutch");
+        // The wrist stayed within reach and view, give or take the tremor.
+        let p = Params::default();
+        for (pose, ..) in &log {
+            for i in 0..3 {
+                assert!(
+                    pose.right[i] >= p.reach_min_m[i] - 0.002 && pose.right[i] <= p.reach_max_m[i] + 0.002,
+                    "{pose:?}"
+                );
+            }
+        }
+        // The gripper closed where the cube is held (the operator acted on a delayed view).
+        let ee = log[at_grasp].3;
+        assert!(
+            (ee - grasp).norm() < 0.006,
+            "grasped at {ee}, the cube's grasp point is {grasp}"
+        );
+        assert!(pipe.ee.z > grasp.z + 0.05, "and lifted afterwards: {}", pipe.ee);
+    }
+
+    #[test]
+    fn with_a_tiny_constant_alpha_the_hand_runs_out_of_reach_before_the_arm_arrives() {
+        let (op, pipe, log) = run(Scaling::Constant(0.03), 30.0);
+        assert_eq!(op.clutches, 0, "no clutch without dynamic scaling");
+        assert!(
+            log.iter().all(|l| l.1 != Phase::Grasp),
+            "cannot have reached the cube"
+        );
+        let cube = Task::PickAndPlace.objects()[0];
+        let above = v(cube.start_m());
+        assert!(
+            (pipe.ee.xy() - above.xy()).norm() > 0.1,
+            "the arm is still far: {}",
+            pipe.ee
+        );
+    }
+}
