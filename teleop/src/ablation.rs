@@ -18,7 +18,6 @@ pub struct Condition {
     /// Each trial's outcome.
     pub trials: Vec<TaskOutcome>,
     /// Each trial's alpha over time ([seconds, alpha]).
-    #[serde(skip)]
     pub alpha_over_time: Vec<Vec<(f64, f32)>>,
     /// Clutch engagements per trial.
     pub clutches: Vec<u32>,
@@ -50,6 +49,7 @@ impl Condition {
             "time_s": self.time_s(),
             "trials": self.trials,
             "clutches": self.clutches,
+            "alpha_over_time": self.alpha_over_time,
         })
     }
 }
@@ -98,13 +98,15 @@ fn condition(
     };
     for trial in 0..trials {
         let seed = 7 + u64::from(trial);
-        let mut config = TeleopConfig::default();
-        config.task = Some(TaskRun {
-            task,
-            constant_alpha,
-            seed,
-            time_limit_s,
-        });
+        let config = TeleopConfig {
+            task: Some(TaskRun {
+                task,
+                constant_alpha,
+                seed,
+                time_limit_s,
+            }),
+            ..TeleopConfig::default()
+        };
         let name = match constant_alpha {
             Some(a) => format!("ablation-{}-alpha{a}-seed{seed}", task.name()),
             None => format!("ablation-{}-dynamic-seed{seed}", task.name()),
@@ -118,7 +120,7 @@ fn condition(
             constant_alpha.map_or("dynamic scaling".to_owned(), |a| format!("constant alpha {a}")),
             trial + 1
         );
-        let summary: DemoSummary = crate::demo::run(config, &record, true, None, None)?;
+        let summary: DemoSummary = crate::demo::run(config, &record, true, None, None, false)?;
         let outcome = summary
             .task
             .ok_or_else(|| anyhow::anyhow!("the demo ran no task"))?;
@@ -171,11 +173,6 @@ pub fn svg(a: &Ablation) -> String {
         .filter_map(|s| s.last().map(|p| p.0))
         .fold(a.time_limit_s.min(30.0), f64::max)
         .max(1.0);
-    let a_max = conditions
-        .iter()
-        .flat_map(|c| c.alpha_over_time.first().into_iter().flatten())
-        .map(|p| f64::from(p.1))
-        .fold(0.35, f64::max);
     let mut out = format!(
         "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" font-family=\"sans-serif\" font-size=\"12\">\n\
          <rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n\
@@ -187,7 +184,9 @@ pub fn svg(a: &Ablation) -> String {
         let y0 = top + ph * k as f64;
         let (py, pheight) = (y0 + 10.0, ph - 40.0);
         let x = |t: f64| left + pw * (t / t_max).clamp(0.0, 1.0);
-        let y = |v: f64| py + pheight * (1.0 - v / a_max);
+        // A square-root scale: 0, the fine 0.02 and the coarse 0.3 all apart.
+        let a_max = c.constant_alpha.unwrap_or(0.0).max(0.3);
+        let y = |v: f64| py + pheight * (1.0 - (v / a_max).max(0.0).sqrt());
         let label = match c.constant_alpha {
             Some(v) => format!("constant alpha {v}"),
             None => "dynamic scaling".to_owned(),
@@ -204,7 +203,7 @@ pub fn svg(a: &Ablation) -> String {
              <text x=\"{left}\" y=\"{}\">{label}{outcome}</text>\n",
             py - 2.0
         ));
-        for v in [0.0, 0.02, 0.3] {
+        for v in [0.0, 0.02, 0.3, 1.0] {
             if v <= a_max {
                 out.push_str(&format!(
                     "<text x=\"{}\" y=\"{}\" text-anchor=\"end\" font-size=\"10\">{v}</text>\n",
@@ -239,7 +238,7 @@ pub fn svg(a: &Ablation) -> String {
     }
     let base = top + ph * conditions.len() as f64;
     out.push_str(&format!(
-        "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">seconds from the first driving command (0 - {t_max:.0} s)</text>\n</svg>\n",
+        "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">seconds from the first driving command (0 - {t_max:.0} s); alpha on a square-root scale</text>\n</svg>\n",
         left + pw / 2.0,
         base
     ));

@@ -137,12 +137,16 @@ pub enum Command {
         /// A simulated task the scripted operator performs closed loop, watching the arm:
         /// pick-and-place (three objects, each carried 0.6 m to its zone) or peg-in-hole (2 mm
         /// clearance, 2 cm deep). Success is judged from the simulation. Without it: the
-        /// original open-loop script lifting one cube.
-        #[arg(long, value_enum)]
+        /// original open-loop script lifting one cube. `--task` alone: pick-and-place.
+        #[arg(long, value_enum, num_args = 0..=1, default_missing_value = "pick-and-place")]
         task: Option<Task>,
         /// Also write the summary (success, time, alpha over time, clutch use, recording) here.
         #[arg(long)]
         json: Option<PathBuf>,
+        /// Record every stream but the camera images (uncompressed they are ~46 MB/s: a
+        /// 4-minute task writes ~10 GB with them).
+        #[arg(long)]
+        no_images: bool,
         /// One alpha whatever the left hand does (the paper's ablation; --task).
         #[arg(long, requires = "task", allow_negative_numbers = true)]
         constant_alpha: Option<f64>,
@@ -360,6 +364,7 @@ pub fn run(cli: Cli) -> Result<()> {
             constant_alpha,
             seed,
             time_limit,
+            no_images,
         } => {
             let mut config = TeleopConfig::load(config.as_deref())?;
             if let Some(task) = task {
@@ -382,7 +387,7 @@ pub fn run(cli: Cli) -> Result<()> {
                     v.display()
                 );
             }
-            let summary = crate::demo::run(config, &record, false, console.0, video.as_deref())?;
+            let summary = crate::demo::run(config, &record, false, console.0, video.as_deref(), !no_images)?;
             let text = serde_json::to_string_pretty(&summary)?;
             println!("{text}");
             if let Some(path) = json {
@@ -496,15 +501,6 @@ pub fn run(cli: Cli) -> Result<()> {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    #[test]
-    fn the_command_line_is_consistent() {
-        use clap::CommandFactory;
-        super::Cli::command().debug_assert();
-    }
-}
-
 /// Checks the numbers of a task run: a constant alpha in (0, 2], a time limit of 1..3600 s.
 fn check_task_numbers(constant_alpha: Option<f64>, time_limit: f64) -> Result<()> {
     if let Some(a) = constant_alpha {
@@ -518,4 +514,13 @@ fn check_task_numbers(constant_alpha: Option<f64>, time_limit: f64) -> Result<()
         "--time-limit must be 1..3600 seconds, got {time_limit}"
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn the_command_line_is_consistent() {
+        use clap::CommandFactory;
+        super::Cli::command().debug_assert();
+    }
 }

@@ -103,14 +103,15 @@ pub struct ClutchUse {
     pub seconds: f64,
 }
 
-/// Runs the demo; writes the recording to `record`, serves the console on `console` and
-/// writes a contact sheet to `video`.
+/// Runs the demo; writes the recording to `record` (camera images too if `record_images`),
+/// serves the console on `console` and writes a contact sheet to `video`.
 pub fn run(
     mut config: TeleopConfig,
     record: &Path,
     quiet: bool,
     console: Option<std::net::SocketAddr>,
     video: Option<&Path>,
+    record_images: bool,
 ) -> anyhow::Result<DemoSummary> {
     config.camera.source = CameraSource::Synthetic;
     config.camera.file = None;
@@ -148,7 +149,7 @@ pub fn run(
     let operator = StreamSubscriber::<OperatorStatus>::with_buffer(&sup.node, 64)?;
     let wizard_status = StreamSubscriber::<CalibrationStatus>::with_buffer(&sup.node, 16)?;
     let mut wizard = WizardClient::new(&sup.node)?;
-    let mut recorder = Recorder::new(&sup.node, record)?;
+    let mut recorder = Recorder::with_images(&sup.node, record, record_images)?;
     let mut sheet = video
         .map(|v| crate::contact_sheet::ContactSheet::new(&sup.node, v))
         .transpose()?;

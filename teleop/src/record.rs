@@ -26,11 +26,18 @@ pub struct Recorder {
     wizard: StreamSubscriber<CalibrationStatus>,
     applied: SequenceTracker,
     calibration_id: u64,
+    images: bool,
 }
 
 impl Recorder {
     /// Creates `path` and subscribes to the streams.
     pub fn new(node: &TeleopNode, path: &Path) -> anyhow::Result<Self> {
+        Self::with_images(node, path, true)
+    }
+
+    /// As [`Recorder::new`]; without `images`, the camera images are left out (everything
+    /// else is recorded): they are ~46 MB/s uncompressed.
+    pub fn with_images(node: &TeleopNode, path: &Path, images: bool) -> anyhow::Result<Self> {
         Ok(Self {
             out: McapWriter::create(path, 0.001)?,
             path: path.to_path_buf(),
@@ -51,6 +58,7 @@ impl Recorder {
             wizard: StreamSubscriber::new(node)?,
             applied: SequenceTracker::new(),
             calibration_id: 0,
+            images,
         })
     }
 
@@ -62,13 +70,13 @@ impl Recorder {
     /// Writes everything waiting on the streams.
     pub fn poll(&mut self) -> anyhow::Result<()> {
         while let Some(sample) = self.frames.next()? {
-            if let Ok(view) = sample.view() {
+            if let (true, Ok(view)) = (self.images, sample.view()) {
                 self.out.write_frame(&view, view.header.capture_time_ns)?;
             }
         }
         for (sub, topic) in &self.robot_views {
             while let Some(sample) = sub.next()? {
-                if let Ok(view) = sample.view() {
+                if let (true, Ok(view)) = (self.images, sample.view()) {
                     self.out.write_color(topic, &view, view.header.capture_time_ns)?;
                 }
             }

@@ -717,10 +717,10 @@ mod tests {
         }
     }
 
-    fn run(
-        scaling: Scaling,
-        seconds: f64,
-    ) -> (ClosedLoop, IdealPipeline, Vec<(Pose, Phase, f64, Vector3<f64>)>) {
+    /// One frame: the hands, the phase, the alpha in force and where the arm is.
+    type Logged = (Pose, Phase, f64, Vector3<f64>);
+
+    fn run(scaling: Scaling, seconds: f64) -> (ClosedLoop, IdealPipeline, Vec<Logged>) {
         let script = Script::new();
         let axes = Matrix3::from_columns(&script.strokes.map(|s| (v(s.to) - v(s.from)).normalize()));
         let task = Task::PickAndPlace;
@@ -776,7 +776,11 @@ mod tests {
             (ee - grasp).norm() < 0.006,
             "grasped at {ee}, the cube's grasp point is {grasp}"
         );
-        assert!(pipe.ee.z > grasp.z + 0.05, "and lifted afterwards: {}", pipe.ee);
+        let top = log[at_grasp..].iter().map(|l| l.3.z).fold(f64::MIN, f64::max);
+        assert!(top > grasp.z + 0.05, "it lifted afterwards: up to z = {top}");
+        // This cube has no physics: it stayed on the table, and the operator went back for it.
+        assert!(op.retries >= 1, "no retry after a grasp that lifted nothing");
+        let _ = pipe;
     }
 
     #[test]

@@ -1,0 +1,90 @@
+//! The paper's tasks in simulation, through the whole pipeline (camera-node -> pose-node ->
+//! correspondence-node -> arm-bridge), performed by the closed-loop scripted operator. Success
+//! is what the supervisor reads from the simulation's object poses in the arm state, never
+//! what the operator believes.
+
+use shared_types::task::{Task, ZONE_HALF_M};
+use std::process::Command;
+
+fn demo(task: &str, domain: &str) -> serde_json::Value {
+    let dir = std::env::temp_dir();
+    let config = dir.join(format!("teleop_task_{domain}.toml"));
+    let json = dir.join(format!("teleop_task_{domain}.json"));
+    let record = dir.join(format!("teleop_task_{domain}.mcap"));
+    let _ = std::fs::remove_file(&json);
+    std::fs::write(&config, format!("[supervisor]\ndomain = \"{domain}\"\n")).unwrap();
+    let out = Command::new(system_tests::binary("teleop"))
+        .args(["demo", "--task", task, "--console", "off", "--no-images"])
+        .arg("--config")
+        .arg(&config)
+        .arg("--json")
+        .arg(&json)
+        .arg("--record")
+        .arg(&record)
+        .env("RUST_LOG", "warn")
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let printed: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(summary, printed, "--json writes what is printed");
+    assert!(record.exists(), "the recording {}", record.display());
+    summary
+}
+
+fn alphas(summary: &serde_json::Value) -> Vec<f64> {
+    summary["alpha_over_time"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p[1].as_f64().unwrap())
+        .collect()
+}
+
+#[test]
+fn the_operator_carries_three_objects_into_their_zones_and_the_clutch_is_read() {
+    let _one = system_tests::one_pipeline_at_a_time();
+    let s = demo("pick-and-place", "test_task_pick");
+    let task = &s["task"];
+    assert_eq!(task["success"], true, "{s:#}");
+    let p = &task["progress"];
+    assert_eq!(p["objects_done"], 3, "{p}");
+    for d in p["distance_m"].as_array().unwrap() {
+        assert!(d.as_f64().unwrap() <= ZONE_HALF_M, "{p}");
+    }
+    assert!(task["time_s"].as_f64().unwrap() > 10.0, "{task}");
+    // Every carry is longer than one reach of the hand: the clutch re-centred it, and the pose
+    // node read the clutch on at least 90% of the frames where the operator held it.
+    let clutch = s["clutch_engaged_fraction"].as_f64().unwrap();
+    assert!(clutch >= 0.9, "clutch read on {clutch:.2} of its frames");
+    assert!(
+        s["clutch_use"]["engagements"].as_u64().unwrap() >= 6,
+        "{}",
+        s["clutch_use"]
+    );
+    let a = alphas(&s);
+    for want in [0.6, 0.02, 0.0] {
+        assert!(
+            a.iter().any(|v| (v - want).abs() < 1e-6),
+            "alpha {want} never used: {a:?}"
+        );
+    }
+}
+
+#[test]
+fn the_operator_inserts_the_peg_two_centimetres_with_fine_alpha() {
+    let _one = system_tests::one_pipeline_at_a_time();
+    let s = demo("peg-in-hole", "test_task_peg");
+    let task = &s["task"];
+    assert_eq!(task["success"], true, "{s:#}");
+    let depth = task["progress"]["insertion_m"].as_f64().unwrap();
+    assert!(depth >= 0.02, "the peg is {depth:.4} m deep");
+    let d = task["progress"]["distance_m"][0].as_f64().unwrap();
+    assert!(d <= shared_types::task::HOLE.inner_half_m, "{d}");
+    let a = alphas(&s);
+    assert!(
+        a.iter().any(|v| (v - 0.02).abs() < 1e-6) && a.iter().any(|v| (v - 0.3).abs() < 1e-6),
+        "{a:?}"
+    );
+    assert_eq!(Task::PegInHole.objects().len(), 1);
+}
