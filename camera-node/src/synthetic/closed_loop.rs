@@ -179,6 +179,9 @@ pub struct ClosedLoop {
     step: usize,
     step_since: f64,
     settled_since: Option<f64>,
+    /// The smallest error of this move so far and when it was reached (patience counts from
+    /// the last progress, not from the start: a fine-alpha descent is slow but steady).
+    best: (f64, f64),
     /// Goals fixed when their step starts (where to grasp an object is decided once).
     fixed_aim: Option<Aim>,
     mode: Mode,
@@ -222,6 +225,7 @@ impl ClosedLoop {
             step: 0,
             step_since: 0.0,
             settled_since: None,
+            best: (f64::INFINITY, 0.0),
             fixed_aim: None,
             mode: Mode::Coarse,
             mode_since: f64::NEG_INFINITY,
@@ -356,7 +360,7 @@ impl ClosedLoop {
                 patience,
             } => {
                 if let Some((secs, what)) = patience {
-                    if t - self.step_since > secs && self.clutch.is_none() {
+                    if t - self.best.1.max(self.step_since) > secs && self.clutch.is_none() {
                         match what {
                             Impatience::Proceed => self.next(t),
                             Impatience::Back(n) => {
@@ -393,6 +397,9 @@ impl ClosedLoop {
                     Aim::AtObject(..) | Aim::EeToZ(_) => Vector3::zeros(), // resolved above
                     Aim::Object(i, p, _) => view.objects.get(i).map_or(Vector3::zeros(), |o| p - o),
                 };
+                if error.norm() < self.best.0 - 0.001 || self.best.1 < self.step_since {
+                    self.best = (error.norm(), t);
+                }
                 if error.norm() < tol_m {
                     let since = *self.settled_since.get_or_insert(t);
                     if t - since >= self.params.settle_s {
