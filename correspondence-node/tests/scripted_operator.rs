@@ -38,6 +38,19 @@ fn poses(right: Option<HandPose>, left: Option<HandPose>) -> HandPoses {
     }
 }
 
+/// A calibration from 30 cm strokes at 0.7 m along camera x, -y and -z (robot x, y, z), with
+/// `noise_m` of jitter.
+fn axis_calibration(seed: u64, noise_m: f64) -> correspondence_node::calibration::Calibration {
+    let mut rng = Rng::new(seed);
+    let p = Vector3::new(0.0, 0.0, 0.7);
+    let dirs = [Vector3::x(), -Vector3::y(), -Vector3::z()];
+    let s: Vec<Vec<[f64; 3]>> = dirs
+        .iter()
+        .map(|d| stroke(p, *d, 0.3, 40, noise_m, 0.0, &mut rng))
+        .collect();
+    calibrate([&s[0], &s[1], &s[2]], &StrokeLimits::default()).unwrap()
+}
+
 fn pos(c: &ArmCommand) -> Vector3<f64> {
     Vector3::from(c.target_pos_m)
 }
@@ -278,14 +291,7 @@ fn a_hold_while_calibrating_still_says_whether_the_hand_is_seen() {
 
 #[test]
 fn in_dual_arm_mode_each_hand_drives_its_own_arm_at_a_fixed_alpha() {
-    let mut rng = Rng::new(7);
-    let p = Vector3::new(0.0, 0.0, 0.7);
-    let dirs = [Vector3::x(), -Vector3::y(), -Vector3::z()];
-    let s: Vec<Vec<[f64; 3]>> = dirs
-        .iter()
-        .map(|d| stroke(p, *d, 0.3, 40, 0.001, 0.0, &mut rng))
-        .collect();
-    let cal = calibrate([&s[0], &s[1], &s[2]], &StrokeLimits::default()).unwrap();
+    let cal = axis_calibration(7, 0.001);
     let mut config = Config::default();
     config.dual_arm.enabled = true;
     config.position_filter.enabled = false;
@@ -317,14 +323,7 @@ fn in_dual_arm_mode_each_hand_drives_its_own_arm_at_a_fixed_alpha() {
 
 #[test]
 fn a_constant_alpha_ignores_the_left_hand_no_fine_mode_no_clutch() {
-    let mut rng = Rng::new(11);
-    let p = Vector3::new(0.0, 0.0, 0.7);
-    let dirs = [Vector3::x(), -Vector3::y(), -Vector3::z()];
-    let s: Vec<Vec<[f64; 3]>> = dirs
-        .iter()
-        .map(|d| stroke(p, *d, 0.3, 40, 0.001, 0.0, &mut rng))
-        .collect();
-    let cal = calibrate([&s[0], &s[1], &s[2]], &StrokeLimits::default()).unwrap();
+    let cal = axis_calibration(11, 0.001);
     let mut config = Config::default();
     config.scaling.constant_alpha = Some(0.5);
     config.position_filter.enabled = false;
@@ -354,15 +353,8 @@ fn a_constant_alpha_ignores_the_left_hand_no_fine_mode_no_clutch() {
 #[test]
 fn a_wrist_rotation_turns_the_end_effector_about_the_matching_robot_axis() {
     use nalgebra::{Rotation3, UnitQuaternion};
-    let mut rng = Rng::new(3);
-    let p = Vector3::new(0.0, 0.0, 0.7);
     // camera x -> robot x, camera -y (up) -> robot y, camera -z (towards the camera) -> robot z
-    let dirs = [Vector3::x(), -Vector3::y(), -Vector3::z()];
-    let s: Vec<Vec<[f64; 3]>> = dirs
-        .iter()
-        .map(|d| stroke(p, *d, 0.3, 40, 0.0005, 0.0, &mut rng))
-        .collect();
-    let cal = calibrate([&s[0], &s[1], &s[2]], &StrokeLimits::default()).unwrap();
+    let cal = axis_calibration(3, 0.0005);
     for lock in [false, true] {
         let mut config = Config::default();
         config.rotation_filter.enabled = false;

@@ -242,11 +242,6 @@ impl ClosedLoop {
         }
     }
 
-    /// The task.
-    pub fn task(&self) -> Task {
-        self.task
-    }
-
     /// Uses the calibrated operator frame: `axes`' columns are the fitted camera-frame
     /// directions of the robot's x, y and z.
     pub fn set_axes(&mut self, axes: Matrix3<f64>) {
@@ -344,11 +339,7 @@ impl ClosedLoop {
                     self.next(t);
                 } else {
                     // It slipped or was never held: open, and start that object again.
-                    self.retries += 1;
-                    self.step = retry;
-                    self.step_since = t;
-                    self.fixed_aim = None;
-                    self.pose.right_pinch = 0.0;
+                    self.retry(retry, t, true);
                 }
                 Phase::Grasp
             }
@@ -363,13 +354,7 @@ impl ClosedLoop {
                     if t - self.best.1.max(self.step_since) > secs && self.clutch.is_none() {
                         match what {
                             Impatience::Proceed => self.next(t),
-                            Impatience::Back(n) => {
-                                self.retries += 1;
-                                self.step = self.step.saturating_sub(n);
-                                self.step_since = t;
-                                self.settled_since = None;
-                                self.fixed_aim = None;
-                            }
+                            Impatience::Back(n) => self.retry(self.step.saturating_sub(n), t, false),
                         }
                         return phase;
                     }
@@ -383,12 +368,7 @@ impl ClosedLoop {
                         .is_some_and(|o| (o + Vector3::new(0.0, 0.0, offset) - view.ee).norm() < 0.04);
                     if !held && self.clutch.is_none() {
                         // Dropped: open the hand, and go and get it again.
-                        self.retries += 1;
-                        self.step = retry;
-                        self.step_since = t;
-                        self.settled_since = None;
-                        self.fixed_aim = None;
-                        self.pose.right_pinch = 0.0;
+                        self.retry(retry, t, true);
                         return phase;
                     }
                 }
@@ -433,10 +413,24 @@ impl ClosedLoop {
     }
 
     fn next(&mut self, t: f64) {
-        self.step += 1;
+        self.go_to(self.step + 1, t);
+    }
+
+    /// Starts step `step` at `t`.
+    fn go_to(&mut self, step: usize, t: f64) {
+        self.step = step;
         self.step_since = t;
         self.settled_since = None;
         self.fixed_aim = None;
+    }
+
+    /// Goes back to step `step` (a retry), opening the right hand first if `open_hand`.
+    fn retry(&mut self, step: usize, t: f64, open_hand: bool) {
+        self.retries += 1;
+        self.go_to(step, t);
+        if open_hand {
+            self.pose.right_pinch = 0.0;
+        }
     }
 
     /// Lowers or raises the left hand (right hand still) until the mode is `want`; returns the
@@ -729,7 +723,7 @@ mod tests {
 
     fn run(scaling: Scaling, seconds: f64) -> (ClosedLoop, IdealPipeline, Vec<Logged>) {
         let script = Script::new();
-        let axes = Matrix3::from_columns(&script.strokes.map(|s| (v(s.to) - v(s.from)).normalize()));
+        let axes = script.stroke_axes();
         let task = Task::PickAndPlace;
         let mut pipe = IdealPipeline {
             axes_inv: axes.try_inverse().expect("strokes span 3D"),

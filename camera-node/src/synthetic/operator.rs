@@ -75,10 +75,7 @@ impl Operator {
     /// The operator performs `spec`'s task closed loop once calibrated (following the wizard);
     /// until it has seen the calibration, it inverts the strokes it performed itself.
     pub fn with_task(mut self, spec: TaskSpec) -> Self {
-        let axes = nalgebra::Matrix3::from_columns(&self.script.strokes.map(|s| {
-            let d = nalgebra::Vector3::from(s.to) - nalgebra::Vector3::from(s.from);
-            d.normalize()
-        }));
+        let axes = self.script.stroke_axes();
         self.closed = Some(ClosedLoop::new(
             spec.task,
             spec.scaling,

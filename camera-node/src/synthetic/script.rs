@@ -213,6 +213,16 @@ impl Script {
         }
     }
 
+    /// The strokes' directions as columns (robot x, y, z in the camera frame): the operator
+    /// frame the operator itself demonstrated.
+    pub fn stroke_axes(&self) -> nalgebra::Matrix3<f64> {
+        nalgebra::Matrix3::from_columns(
+            &self
+                .strokes
+                .map(|s| (nalgebra::Vector3::from(s.to) - nalgebra::Vector3::from(s.from)).normalize()),
+        )
+    }
+
     /// The right hand at `right`, the rest otherwise at rest.
     pub fn rest_with_right(&self, right: [f64; 3]) -> Pose {
         Pose { right, ..self.rest }
