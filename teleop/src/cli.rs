@@ -51,6 +51,9 @@ pub enum Command {
         /// Also record every stream into this MCAP file.
         #[arg(long)]
         record: Option<PathBuf>,
+        /// Record every stream but the camera images (uncompressed they are ~46 MB/s).
+        #[arg(long, requires = "record")]
+        no_images: bool,
         /// Serve the console here (`off`: none). Loopback by default; give 0.0.0.0:7070 to
         /// reach it from another machine (anyone who can reach it can drive the arm).
         #[arg(long, default_value = "127.0.0.1:7070", value_parser = parse_console)]
@@ -290,6 +293,7 @@ pub fn run(cli: Cli) -> Result<()> {
             seconds,
             status_jsonl,
             record,
+            no_images,
             console,
             role,
             peer,
@@ -318,6 +322,7 @@ pub fn run(cli: Cli) -> Result<()> {
                 &RunOptions {
                     seconds,
                     record,
+                    no_images,
                     status_jsonl,
                     console: console.0,
                 },
@@ -349,6 +354,7 @@ pub fn run(cli: Cli) -> Result<()> {
                 &RunOptions {
                     seconds,
                     record: Some(out),
+                    no_images: false,
                     status_jsonl: None,
                     console: None,
                 },

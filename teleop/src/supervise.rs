@@ -31,6 +31,8 @@ pub struct RunOptions {
     pub seconds: Option<f64>,
     /// Record every stream into this MCAP file.
     pub record: Option<PathBuf>,
+    /// Leave the camera images out of the recording.
+    pub no_images: bool,
     /// Write one JSON status object per status period here.
     pub status_jsonl: Option<PathBuf>,
 }
@@ -278,7 +280,7 @@ pub fn run(config: &TeleopConfig, opts: &RunOptions) -> anyhow::Result<()> {
     let mut recorder = opts
         .record
         .as_deref()
-        .map(|p| Recorder::new(&sup.node, p))
+        .map(|p| Recorder::with_images(&sup.node, p, !opts.no_images))
         .transpose()?;
     let mut jsonl = opts
         .status_jsonl

@@ -143,6 +143,7 @@ fn every_stage_restarts_without_a_jump_and_nothing_survives_the_supervisor() {
         status.to_str().unwrap(),
         "--record",
         rec.to_str().unwrap(),
+        "--no-images",
         "--seconds",
         "120",
     ]);
@@ -198,11 +199,37 @@ fn every_stage_restarts_without_a_jump_and_nothing_survives_the_supervisor() {
         assert_eq!(last["stages"][stage.name()]["restarts"], 1, "{stage}: {last}");
         assert_eq!(last["stages"][stage.name()]["alive"], true, "{stage}: {last}");
     }
+    // Rates over the last 3 s of periods, weighted by their lengths: one 0.5 s period holds
+    // a dozen frames, so a single one reads a scheduling hiccup of a loaded machine as a
+    // slow stage.
+    let recent: Vec<&serde_json::Value> = lines
+        .iter()
+        .rev()
+        .scan(0.0, |span, l| {
+            (*span < 3.0).then(|| {
+                *span += l["period_s"].as_f64().unwrap_or(0.0);
+                l
+            })
+        })
+        .collect();
+    let mean_rate = |rate: &dyn Fn(&serde_json::Value) -> f64| {
+        let span: f64 = recent.iter().map(|l| l["period_s"].as_f64().unwrap()).sum();
+        recent
+            .iter()
+            .map(|l| rate(l) * l["period_s"].as_f64().unwrap())
+            .sum::<f64>()
+            / span
+    };
+    let camera_hz = mean_rate(&|l| l["stages"]["camera"]["rate_hz"].as_f64().unwrap());
+    let applied_hz = mean_rate(&|l| l["arm_applied_hz"].as_f64().unwrap());
     assert!(
-        last["stages"]["camera"]["rate_hz"].as_f64().unwrap() > 20.0,
-        "{last}"
+        camera_hz > 20.0,
+        "camera at {camera_hz:.1} Hz over the last 3 s: {last}"
     );
-    assert!(last["arm_applied_hz"].as_f64().unwrap() > 20.0, "{last}");
+    assert!(
+        applied_hz > 20.0,
+        "arm applied {applied_hz:.1} Hz over the last 3 s: {last}"
+    );
     assert!(
         last["end_to_end_ms"]["p50"].as_f64().is_some(),
         "latency is measured after a camera restart: {last}"
