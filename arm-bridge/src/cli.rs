@@ -77,7 +77,8 @@ pub enum Command {
         /// xArm: added to the vendor's ports (502, 30001-30003); 0 for a real arm.
         #[arg(long, default_value_t = 0)]
         port_offset: u16,
-        /// Two arms and a large container (the paper's two-arm task; simulation only).
+        /// Two arms and a large container (the paper's two-arm task; simulation only): the
+        /// scene of `--task dual-arm`.
         #[arg(long, conflicts_with = "task")]
         dual: bool,
         /// The scene of a task: its objects, target zones and fixtures (simulation only; the
@@ -93,7 +94,8 @@ pub enum Command {
         #[arg(long)]
         restore: Option<PathBuf>,
         /// Start with arm 0's end effector at x,y,z (base frame, metres; gripper down) instead
-        /// of the ready pose: where the task begins.
+        /// of the ready pose: where the task begins. With two arms, arm 1 starts at its mirror
+        /// image across the line midway between them (x, -y, z in its own base frame).
         #[arg(long, allow_hyphen_values = true, value_parser = parse_point, conflicts_with = "restore")]
         start_ee: Option<Vector3<f64>>,
         /// Render the wrist and tripod cameras and publish them
@@ -355,12 +357,19 @@ pub fn run(cli: Cli) -> Result<()> {
                 tracing::warn!(path = %path.display(), "continuing from the last published state");
             }
             if let Some(p) = start_ee {
-                let miss = bridge.backend.start_at(0, p);
-                anyhow::ensure!(
-                    miss < 0.01,
-                    "--start-ee {p:?} is {:.0} mm beyond the arm's reach",
-                    miss * 1e3
-                );
+                for arm in 0..kind.arm_count() {
+                    let p = if arm == 0 {
+                        p
+                    } else {
+                        Vector3::from(shared_types::task::mirror_for_arm1(p.into()))
+                    };
+                    let miss = bridge.backend.start_at(arm, p);
+                    anyhow::ensure!(
+                        miss < 0.01,
+                        "--start-ee puts arm {arm} at {p:?}, {:.0} mm beyond its reach",
+                        miss * 1e3
+                    );
+                }
             }
             if render {
                 let config = RenderConfig {

@@ -11,7 +11,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 use serde::Serialize;
 use shared_types::arm::ArmStatus;
 use shared_types::command::{ArmCommand, CommandMode};
-use shared_types::task::{Progress, Task, INSERTION_DEPTH_M, TABLE_TOP_Z_M};
+use shared_types::task::{Progress, Task, ARM1_BASE_M, CARRY, INSERTION_DEPTH_M, TABLE_TOP_Z_M};
 
 /// The gripper pointing down (the default orientation of targets).
 pub fn down() -> UnitQuaternion<f64> {
@@ -161,11 +161,20 @@ pub struct TaskDemoResult {
     pub progress: Progress,
     /// Simulated seconds the moves took.
     pub time_s: f64,
+    /// Dual arm: the highest the container rose above where it started, metres.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lifted_m: Option<f64>,
+    /// Dual arm: its largest tilt on the way, degrees.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub peak_tilt_deg: Option<f64>,
 }
 
 /// Solves `task` with scripted moves: for each object, above it, down, close, up, over its
 /// target, down, open, up. Only contact physics carries the objects.
 pub fn task_demo(task: Task, config: ControllerConfig) -> Result<TaskDemoResult, SimError> {
+    if task == Task::DualArm {
+        return dual_arm_demo(config);
+    }
     let mut arm = sim_bridge(SceneKind::for_task(task), config, GateConfig::default())?;
     let r = down();
     let hold = |arm: &mut Bridge<SimArm>, p: Vector3<f64>, g: f64, s: f64| {
@@ -222,5 +231,92 @@ pub fn task_demo(task: Task, config: ControllerConfig) -> Result<TaskDemoResult,
         task,
         progress,
         time_s: arm.backend.time() - start,
+        lifted_m: None,
+        peak_tilt_deg: None,
+    })
+}
+
+/// The container's highest rise and largest tilt so far.
+#[derive(Default)]
+struct Watch {
+    start_z: Option<f64>,
+    lifted_m: f64,
+    tilt_deg: f64,
+}
+
+impl Watch {
+    fn see(&mut self, arm: &Bridge<SimArm>) {
+        let objects = arm.backend.sim.objects();
+        let Some(c) = objects.first() else { return };
+        let z0 = *self.start_z.get_or_insert(c.pos_m[2]);
+        self.lifted_m = self.lifted_m.max(c.pos_m[2] - z0);
+        let p = Task::DualArm.progress(&objects);
+        self.tilt_deg = self.tilt_deg.max(p.tilt_deg.unwrap_or(0.0));
+    }
+}
+
+/// Both arms along straight lines from where they are to `to` (each in its own base frame),
+/// together, at most `speed` m/s, then held there for `settle_s`; gripper `g`.
+fn move_both(
+    arm: &mut Bridge<SimArm>,
+    watch: &mut Watch,
+    to: [Vector3<f64>; 2],
+    g: f64,
+    speed: f64,
+    settle_s: f64,
+) {
+    let r = down();
+    let from = [arm.ee(0).position, arm.ee(1).position];
+    let longest = (0..2).map(|i| (to[i] - from[i]).norm()).fold(0.0, f64::max);
+    let duration = longest / speed;
+    let t0 = arm.backend.time();
+    loop {
+        let s = ((arm.backend.time() - t0) / duration.max(1e-9)).min(1.0);
+        for i in 0..2 {
+            let _ = arm.command(i, &track(from[i] + (to[i] - from[i]) * s, r, g), 1);
+        }
+        let _ = arm.step();
+        watch.see(arm);
+        if arm.backend.time() - t0 >= duration + settle_s {
+            break;
+        }
+    }
+}
+
+/// The dual-arm task with scripted moves: each arm over its handle, down, both close, lift,
+/// carry across the gap together, set down on the second table, open, up.
+fn dual_arm_demo(config: ControllerConfig) -> Result<TaskDemoResult, SimError> {
+    let mut arm = sim_bridge(SceneKind::Dual, config, GateConfig::default())?;
+    let here = [arm.ee(0).position, arm.ee(1).position];
+    let mut w = Watch::default();
+    move_both(&mut arm, &mut Watch::default(), here, 0.0, 1.0, 0.3); // the container settles
+    let start = arm.backend.time();
+    let container = Vector3::from(arm.backend.sim.objects()[0].pos_m);
+    // Arm i's handle in its own base frame, and where its end effector grasps it.
+    let grasp: [Vector3<f64>; 2] = std::array::from_fn(|i| {
+        let base = if i == 0 { Vector3::zeros() } else { Vector3::from(ARM1_BASE_M) };
+        container + Vector3::from(CARRY.handle_offset_m(i)) - base + Vector3::new(0.0, 0.0, 0.005)
+    });
+    let up = |p: [Vector3<f64>; 2], dz: f64| p.map(|v| v + Vector3::new(0.0, 0.0, dz));
+    move_both(&mut arm, &mut w, up(grasp, 0.08), 0.0, 0.3, 0.3);
+    move_both(&mut arm, &mut w, grasp, 0.0, 0.1, 0.3);
+    move_both(&mut arm, &mut w, grasp, 1.0, 1.0, 0.8);
+    let lift = 0.03 + CARRY.table_b_rise_m + 0.02;
+    move_both(&mut arm, &mut w, up(grasp, lift), 1.0, 0.05, 0.3);
+    let o = Task::DualArm.objects()[0];
+    let dx = Vector3::new(o.target_m()[0] - o.start_m()[0], 0.0, 0.0);
+    let over = up(grasp, lift).map(|v| v + dx);
+    move_both(&mut arm, &mut w, over, 1.0, 0.08, 0.3);
+    let set = up(over, CARRY.table_b_rise_m - lift + 0.003);
+    move_both(&mut arm, &mut w, set, 1.0, 0.03, 0.3);
+    move_both(&mut arm, &mut w, set, 0.0, 1.0, 0.8);
+    move_both(&mut arm, &mut w, up(set, 0.08), 0.0, 0.2, 0.5);
+    let progress = Task::DualArm.progress(&arm.backend.sim.objects());
+    Ok(TaskDemoResult {
+        task: Task::DualArm,
+        progress,
+        time_s: arm.backend.time() - start,
+        lifted_m: Some(w.lifted_m),
+        peak_tilt_deg: Some(w.tilt_deg),
     })
 }

@@ -23,6 +23,9 @@ pub enum Task {
     PickAndPlace,
     /// A peg grasped and inserted 2 cm deep into a hole with 2 mm clearance.
     PegInHole,
+    /// Two arms, one per hand, carry a large container by its two handles from one table to
+    /// a higher one beyond a gap (the paper's dual-arm task).
+    DualArm,
 }
 
 /// A graspable object's shape.
@@ -67,6 +70,9 @@ pub struct TaskObject {
     pub start_xy_m: [f64; 2],
     /// Where it must end (pick-and-place: the centre of its target zone), x, y.
     pub target_xy_m: [f64; 2],
+    /// The top of the surface it must end on, base frame z (the table, or the dual-arm
+    /// task's second table).
+    pub target_surface_z_m: f64,
 }
 
 impl TaskObject {
@@ -79,12 +85,12 @@ impl TaskObject {
         ]
     }
 
-    /// Its centre resting on the table at its target.
+    /// Its centre resting on its target surface at its target.
     pub fn target_m(&self) -> [f64; 3] {
         [
             self.target_xy_m[0],
             self.target_xy_m[1],
-            TABLE_TOP_Z_M + self.shape.half_height_m(),
+            self.target_surface_z_m + self.shape.half_height_m(),
         ]
     }
 
@@ -168,6 +174,7 @@ const PICK_AND_PLACE: [TaskObject; 3] = [
         rgba: [0.85, 0.25, 0.2, 1.0],
         start_xy_m: [0.30, -0.31],
         target_xy_m: [0.30, 0.31],
+        target_surface_z_m: TABLE_TOP_Z_M,
     },
     TaskObject {
         name: "cylinder",
@@ -179,6 +186,7 @@ const PICK_AND_PLACE: [TaskObject; 3] = [
         rgba: [0.2, 0.55, 0.85, 1.0],
         start_xy_m: [0.40, -0.31],
         target_xy_m: [0.40, 0.31],
+        target_surface_z_m: TABLE_TOP_Z_M,
     },
     TaskObject {
         name: "bar",
@@ -189,6 +197,7 @@ const PICK_AND_PLACE: [TaskObject; 3] = [
         rgba: [0.3, 0.75, 0.3, 1.0],
         start_xy_m: [0.48, -0.30],
         target_xy_m: [0.48, 0.30],
+        target_surface_z_m: TABLE_TOP_Z_M,
     },
 ];
 
@@ -202,6 +211,73 @@ const PEG: [TaskObject; 1] = [TaskObject {
     rgba: [0.9, 0.7, 0.2, 1.0],
     start_xy_m: [0.32, -0.14],
     target_xy_m: HOLE.center_xy_m,
+    target_surface_z_m: TABLE_TOP_Z_M,
+}];
+
+/// Where arm 1 of the dual-arm task stands, in arm 0's base frame: beside arm 0 on its left,
+/// facing the same way, metres.
+pub const ARM1_BASE_M: [f64; 3] = [0.0, 0.76, 0.0];
+
+/// The dual-arm task: a container with a handle on each end, lifted off one table and set
+/// down on a second, higher one across a gap. Base-frame x is the carry's direction.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Carry {
+    /// The first table (where the container starts): near and far edge, x.
+    pub table_a_x_m: [f64; 2],
+    /// The second table (where it must end): near and far edge, x.
+    pub table_b_x_m: [f64; 2],
+    /// How much higher the second table's top is than the first's, metres.
+    pub table_b_rise_m: f64,
+    /// The container's half sizes (x, y, z) without its handles, metres.
+    pub container_half_m: [f64; 3],
+    /// Each handle: an upright bar of this radius standing on an end wall, metres.
+    pub handle_radius_m: f64,
+    /// Half the handle's height.
+    pub handle_half_height_m: f64,
+    /// The container counts as set down when its centre is within this of the target in x
+    /// and y (then it stands wholly on the second table), metres.
+    pub tolerance_m: f64,
+    /// ... and tilted at most this much, degrees.
+    pub max_tilt_deg: f64,
+}
+
+impl Carry {
+    /// The second table's top, base frame z.
+    pub fn table_b_top_z_m(&self) -> f64 {
+        TABLE_TOP_Z_M + self.table_b_rise_m
+    }
+
+    /// Handle `arm`'s centre relative to the container's centre (arm 0 takes the handle on
+    /// its side, -y; arm 1 the one on the +y end).
+    pub fn handle_offset_m(&self, arm: usize) -> [f64; 3] {
+        let [_, hy, hz] = self.container_half_m;
+        let side = if arm == 0 { -1.0 } else { 1.0 };
+        [0.0, side * hy, hz + self.handle_half_height_m]
+    }
+}
+
+/// The dual-arm task's tables and container.
+pub const CARRY: Carry = Carry {
+    table_a_x_m: [0.08, 0.33],
+    table_b_x_m: [0.38, 0.64],
+    table_b_rise_m: 0.03,
+    container_half_m: [0.06, 0.20, 0.045],
+    handle_radius_m: 0.011,
+    handle_half_height_m: 0.04,
+    tolerance_m: 0.02,
+    max_tilt_deg: 10.0,
+};
+
+const CONTAINER: [TaskObject; 1] = [TaskObject {
+    name: "container",
+    shape: Shape::Box {
+        half_m: CARRY.container_half_m,
+    },
+    mass_kg: 0.6,
+    rgba: [0.35, 0.5, 0.65, 1.0],
+    start_xy_m: [0.24, ARM1_BASE_M[1] / 2.0],
+    target_xy_m: [0.46, ARM1_BASE_M[1] / 2.0],
+    target_surface_z_m: TABLE_TOP_Z_M + CARRY.table_b_rise_m,
 }];
 
 /// How far along a task is, from the simulation's object poses.
@@ -217,6 +293,8 @@ pub struct Progress {
     pub distance_m: Vec<f64>,
     /// Peg in hole: how deep the peg's bottom is below the block's top, metres.
     pub insertion_m: Option<f64>,
+    /// Dual arm: how far the container is tilted from upright, degrees.
+    pub tilt_deg: Option<f64>,
 }
 
 impl Task {
@@ -226,6 +304,7 @@ impl Task {
             Task::Lift => "lift",
             Task::PickAndPlace => "pick-and-place",
             Task::PegInHole => "peg-in-hole",
+            Task::DualArm => "dual-arm",
         }
     }
 
@@ -235,6 +314,7 @@ impl Task {
             Task::Lift => &[],
             Task::PickAndPlace => &PICK_AND_PLACE,
             Task::PegInHole => &PEG,
+            Task::DualArm => &CONTAINER,
         }
     }
 
@@ -243,12 +323,30 @@ impl Task {
         (self == Task::PegInHole).then_some(HOLE)
     }
 
-    /// Where the end effector starts (base frame, gripper down): above the middle of the work.
+    /// How many arms it needs.
+    pub fn arms(self) -> usize {
+        if self == Task::DualArm {
+            2
+        } else {
+            1
+        }
+    }
+
+    /// Where arm 0's end effector starts (base frame, gripper down): above the middle of the
+    /// work. In the dual-arm task arm 1 starts at its mirror image across the line midway
+    /// between the arms ([`mirror_for_arm1`]): above its handle.
     pub fn start_ee_m(self) -> Option<[f64; 3]> {
         match self {
             Task::Lift => None,
             Task::PickAndPlace => Some([0.36, -0.10, 0.02]),
             Task::PegInHole => Some([0.34, -0.02, 0.02]),
+            // a little beyond the handle and above it: reaching back for it leaves the
+            // operator's hands room for the carry towards the camera
+            Task::DualArm => {
+                let c = CONTAINER[0].start_m();
+                let h = CARRY.handle_offset_m(0);
+                Some([c[0] + 0.05, c[1] + h[1], c[2] + h[2] + 0.08])
+            }
         }
     }
 
@@ -258,6 +356,7 @@ impl Task {
         let mut distance = Vec::with_capacity(specs.len());
         let mut done = 0;
         let mut insertion = None;
+        let mut tilt_deg = None;
         for (spec, pose) in specs.iter().zip(objects) {
             let p = pose.pos_m;
             let [tx, ty] = spec.target_xy_m;
@@ -269,6 +368,17 @@ impl Task {
                     dx.abs() <= ZONE_HALF_M
                         && dy.abs() <= ZONE_HALF_M
                         && p[2] <= spec.target_m()[2] + RESTING_TOLERANCE_M
+                }
+                Task::DualArm => {
+                    let [_, x, y, _] = pose.quat_wxyz;
+                    // the angle between the container's z axis and the world's
+                    let up_z = 1.0 - 2.0 * (x * x + y * y);
+                    let tilt = up_z.clamp(-1.0, 1.0).acos().to_degrees();
+                    tilt_deg = Some(tilt);
+                    dx.abs() <= CARRY.tolerance_m
+                        && dy.abs() <= CARRY.tolerance_m
+                        && p[2] <= spec.target_m()[2] + RESTING_TOLERANCE_M
+                        && tilt <= CARRY.max_tilt_deg
                 }
                 Task::PegInHole => {
                     let bottom = p[2] - spec.shape.half_height_m();
@@ -288,8 +398,16 @@ impl Task {
             objects: specs.len(),
             distance_m: distance,
             insertion_m: insertion,
+            tilt_deg,
         }
     }
+}
+
+/// Arm 0's point `p` (its base frame) mirrored across the line midway between the dual-arm
+/// task's arms, in arm 1's base frame (the arms stand side by side, facing the same way: the
+/// mirror of `y` about `ARM1_BASE_M[1] / 2`, less arm 1's offset, is `-y`). Its own inverse.
+pub fn mirror_for_arm1(p: [f64; 3]) -> [f64; 3] {
+    [p[0], -p[1], p[2]]
 }
 
 impl std::fmt::Display for Task {
@@ -351,5 +469,37 @@ mod tests {
         let shallow = HOLE.top_z_m() - 0.01 + half;
         assert!(!Task::PegInHole.progress(&[at([x, y, shallow])]).done);
         assert!(!Task::PegInHole.progress(&[]).done, "no state: not done");
+    }
+
+    #[test]
+    fn the_container_counts_only_set_down_upright_and_wholly_on_the_second_table() {
+        let c = Task::DualArm.objects()[0];
+        assert!(!Task::DualArm.progress(&[at(c.start_m())]).done);
+        // the start stands wholly on the first table, the target wholly on the second
+        let half_x = CARRY.container_half_m[0];
+        assert!(c.start_m()[0] - half_x >= CARRY.table_a_x_m[0] && c.start_m()[0] + half_x <= CARRY.table_a_x_m[1]);
+        for dx in [-CARRY.tolerance_m, CARRY.tolerance_m] {
+            let x = c.target_m()[0] + dx;
+            assert!(x - half_x >= CARRY.table_b_x_m[0] && x + half_x <= CARRY.table_b_x_m[1]);
+        }
+        let mut down = at(c.target_m());
+        assert!(Task::DualArm.progress(&[down]).done);
+        // still held above it
+        let mut held = down;
+        held.pos_m[2] += 0.03;
+        assert!(!Task::DualArm.progress(&[held]).done);
+        // set down tilted by 20 degrees (on the table's edge)
+        let half = 10f64.to_radians();
+        down.quat_wxyz = [half.cos(), half.sin(), 0.0, 0.0];
+        let p = Task::DualArm.progress(&[down]);
+        assert!(!p.done && (p.tilt_deg.unwrap() - 20.0).abs() < 1e-6, "{p:?}");
+        // the mirror image of arm 0's handle is arm 1's handle, in arm 1's frame
+        let h0 = CARRY.handle_offset_m(0);
+        let h1 = CARRY.handle_offset_m(1);
+        let s = c.start_m();
+        let p0 = [s[0] + h0[0], s[1] + h0[1], s[2] + h0[2]];
+        let p1 = [s[0] + h1[0], s[1] + h1[1] - ARM1_BASE_M[1], s[2] + h1[2]];
+        let m = mirror_for_arm1(p0);
+        assert!((0..3).all(|i| (m[i] - p1[i]).abs() < 1e-12), "{m:?} vs {p1:?}");
     }
 }

@@ -4,7 +4,7 @@
 //! container between them. Contact physics alone decides whether an object is held.
 
 use super::decimate;
-use shared_types::task::{Shape, Task, TABLE_TOP_Z_M, ZONE_HALF_M};
+use shared_types::task::{Shape, Task, ARM1_BASE_M, CARRY, TABLE_TOP_Z_M, ZONE_HALF_M};
 use std::path::{Path, PathBuf};
 
 /// Where an arm stands, and its name prefix in the model.
@@ -23,7 +23,8 @@ pub struct ArmPlacement {
 pub enum SceneKind {
     /// One arm, a table and a cube (the paper's pick-and-place).
     Single,
-    /// Two arms facing a large container (the paper's two-arm task).
+    /// Two arms side by side, a large container between them on one table and a second,
+    /// higher table beyond it (the paper's two-arm task, [`Task::DualArm`]).
     Dual,
     /// One arm and the objects and fixtures of a task ([`Task`]).
     Task(Task),
@@ -34,6 +35,7 @@ impl SceneKind {
     pub fn for_task(task: Task) -> Self {
         match task {
             Task::Lift => SceneKind::Single,
+            Task::DualArm => SceneKind::Dual,
             t => SceneKind::Task(t),
         }
     }
@@ -69,7 +71,7 @@ pub enum SceneError {
 pub fn object_joints(kind: SceneKind) -> Vec<String> {
     match kind {
         SceneKind::Single => vec!["cube_joint".to_owned()],
-        SceneKind::Dual => Vec::new(),
+        SceneKind::Dual => object_joints(SceneKind::Task(Task::DualArm)),
         SceneKind::Task(t) => t.objects().iter().map(|o| format!("{}_joint", o.name)).collect(),
     }
 }
@@ -77,11 +79,78 @@ pub fn object_joints(kind: SceneKind) -> Vec<String> {
 /// Where arm 0's base stands in the world (gym-xarm's placement), metres.
 pub const BASE_M: [f64; 3] = [1.09, 0.28, 0.655];
 
+/// Where arm 0 of the dual-arm scene stands: gym-xarm's placement moved right so that the two
+/// arms ([`ARM1_BASE_M`] apart) straddle the table's middle.
+pub const DUAL_BASE_M: [f64; 3] = [1.09, 0.28 - ARM1_BASE_M[1] / 2.0, 0.655];
+
+fn fmt3(v: [f64; 3]) -> String {
+    format!("{:.4} {:.4} {:.4}", v[0], v[1], v[2])
+}
+
+/// A table: a box from `x` (base frame, near and far edge) whose top is at `top_z` (base
+/// frame), `half_y` wide either side of `y`, on the floor.
+fn table(name: &str, base: [f64; 3], x: [f64; 2], y: f64, half_y: f64, top_z: f64) -> String {
+    let top = base[2] + top_z;
+    format!(
+        r#"
+    <body name="{name}" pos="{pos}">
+      <geom name="{name}_geom" size="{size}" type="box" material="view_table_mat" friction="1 1 1"/>
+    </body>"#,
+        pos = fmt3([base[0] + (x[0] + x[1]) / 2.0, base[1] + y, top / 2.0]),
+        size = fmt3([(x[1] - x[0]) / 2.0, half_y, top / 2.0]),
+    )
+}
+
+/// The dual-arm task's container: a tub (a floor and four walls) with an upright handle on
+/// each end wall, free, resting on the first table.
+fn container(base: [f64; 3]) -> String {
+    let o = Task::DualArm.objects()[0];
+    let [hx, hy, hz] = CARRY.container_half_m;
+    let s = o.start_m();
+    let t = 0.004; // wall half thickness
+    let geom = |name: &str, kind: &str, pos: [f64; 3], size: String, mass: f64| {
+        format!(
+            "\n      <geom name=\"container_{name}\" type=\"{kind}\" pos=\"{}\" size=\"{size}\" mass=\"{mass}\" rgba=\"0.35 0.5 0.65 1\" condim=\"4\" friction=\"1.5 0.05 0.001\"/>",
+            fmt3(pos)
+        )
+    };
+    let mut out = format!(
+        "\n    <body name=\"container\" pos=\"{}\">\n      <freejoint name=\"container_joint\"/>",
+        fmt3([base[0] + s[0], base[1] + s[1], base[2] + s[2] + 0.001])
+    );
+    out.push_str(&geom("floor", "box", [0.0, 0.0, -hz + t], fmt3([hx, hy, t]), 0.3));
+    for (name, x) in [("wall_px", hx), ("wall_nx", -hx)] {
+        out.push_str(&geom(name, "box", [x, 0.0, 0.0], fmt3([t, hy, hz]), 0.05));
+    }
+    for (name, y) in [("wall_py", hy), ("wall_ny", -hy)] {
+        out.push_str(&geom(name, "box", [0.0, y, 0.0], fmt3([hx, t, hz]), 0.05));
+    }
+    for (arm, name) in [(0, "handle_0"), (1, "handle_1")] {
+        let h = CARRY.handle_offset_m(arm);
+        let size = format!("{:.4} {:.4}", CARRY.handle_radius_m, CARRY.handle_half_height_m);
+        out.push_str(&geom(name, "cylinder", h, size, 0.05));
+    }
+    out.push_str("\n    </body>");
+    out
+}
+
+/// The MJCF of the dual-arm task: the two tables and the container.
+fn dual_arm_objects(base: [f64; 3]) -> String {
+    let mid = ARM1_BASE_M[1] / 2.0;
+    let mut out = table("table_a", base, CARRY.table_a_x_m, mid, 0.6, TABLE_TOP_Z_M);
+    out.push_str(&table("table_b", base, CARRY.table_b_x_m, mid, 0.6, CARRY.table_b_top_z_m()));
+    out.push_str(&container(base));
+    out
+}
+
 /// The MJCF of a task's objects, target zones and fixtures (base-frame positions moved to the
 /// world), on gym-xarm's table.
 fn task_objects(task: Task) -> String {
+    if task == Task::DualArm {
+        return dual_arm_objects(DUAL_BASE_M);
+    }
     let w = |p: [f64; 3]| [p[0] + BASE_M[0], p[1] + BASE_M[1], p[2] + BASE_M[2]];
-    let f = |v: [f64; 3]| format!("{:.4} {:.4} {:.4}", v[0], v[1], v[2]);
+    let f = fmt3;
     let rgba = |c: [f32; 4]| format!("{} {} {} {}", c[0], c[1], c[2], c[3]);
     let mut out = String::from(
         r#"
@@ -320,12 +389,12 @@ pub fn build_with(kind: SceneKind, detail: MeshDetail) -> Result<(String, Vec<Ar
         SceneKind::Dual => vec![
             ArmPlacement {
                 prefix: "a0_".into(),
-                base: [1.09, -0.10, 0.655],
+                base: DUAL_BASE_M,
                 yaw_deg: 0.0,
             },
             ArmPlacement {
                 prefix: "a1_".into(),
-                base: [1.09, 0.66, 0.655],
+                base: std::array::from_fn(|i| DUAL_BASE_M[i] + ARM1_BASE_M[i]),
                 yaw_deg: 0.0,
             },
         ],
@@ -375,18 +444,7 @@ pub fn build_with(kind: SceneKind, detail: MeshDetail) -> Result<(String, Vec<Ar
       <geom name="cube" size="0.025 0.025 0.025" type="box" material="block_mat" mass="0.05" condim="4" friction="1.5 0.05 0.001"/>
     </body>"#
             .to_owned(),
-        SceneKind::Dual => r#"
-    <body pos="1.5 0.28 0.3425" name="table0">
-      <geom name="tablegeom0" size="0.35 0.9 0.2" type="box" material="view_table_mat" friction="1 1 1"/>
-    </body>
-    <body name="container" pos="1.45 0.28 0.5425">
-      <geom name="container_bottom" type="box" size="0.25 0.25 0.005" pos="0 0 0.005" material="pedestal_mat"/>
-      <geom name="container_wall_px" type="box" size="0.005 0.25 0.06" pos="0.25 0 0.06" material="pedestal_mat"/>
-      <geom name="container_wall_nx" type="box" size="0.005 0.25 0.06" pos="-0.25 0 0.06" material="pedestal_mat"/>
-      <geom name="container_wall_py" type="box" size="0.25 0.005 0.06" pos="0 0.25 0.06" material="pedestal_mat"/>
-      <geom name="container_wall_ny" type="box" size="0.25 0.005 0.06" pos="0 -0.25 0.06" material="pedestal_mat"/>
-    </body>"#
-            .to_owned(),
+        SceneKind::Dual => task_objects(Task::DualArm),
         SceneKind::Task(task) => task_objects(task),
     };
     let xml = format!(
