@@ -294,7 +294,11 @@ fn dual_arm_demo(config: ControllerConfig) -> Result<TaskDemoResult, SimError> {
     let container = Vector3::from(arm.backend.sim.objects()[0].pos_m);
     // Arm i's handle in its own base frame, and where its end effector grasps it.
     let grasp: [Vector3<f64>; 2] = std::array::from_fn(|i| {
-        let base = if i == 0 { Vector3::zeros() } else { Vector3::from(ARM1_BASE_M) };
+        let base = if i == 0 {
+            Vector3::zeros()
+        } else {
+            Vector3::from(ARM1_BASE_M)
+        };
         container + Vector3::from(CARRY.handle_offset_m(i)) - base + Vector3::new(0.0, 0.0, 0.005)
     });
     let up = |p: [Vector3<f64>; 2], dz: f64| p.map(|v| v + Vector3::new(0.0, 0.0, dz));

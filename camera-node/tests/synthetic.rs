@@ -148,12 +148,12 @@ fn dumps_are_reproducible_and_complete() {
 fn the_cached_sprites_are_the_sprites_the_photos_give() {
     use camera_node::synthetic::{build_sprites, cache, reference};
     let (_, reference) = reference().unwrap();
-    let (right, left) = build_sprites(&reference).unwrap();
+    let s = build_sprites(&reference).unwrap();
     let path = std::env::temp_dir().join(format!("sprite_cache_test_{}.bin", std::process::id()));
-    cache::store(&path, &[&right, &left]).unwrap();
+    cache::store(&path, &[&s.right, &s.left, &s.left_grip]).unwrap();
     let sets = cache::load(&path).unwrap();
     assert!(
-        sets.len() == 2 && sets[0] == right && sets[1] == left,
+        sets.len() == 3 && sets[0] == s.right && sets[1] == s.left && sets[2] == s.left_grip,
         "the cache round-trips exactly"
     );
     // a damaged cache is refused, never half-read

@@ -477,7 +477,10 @@ mod tests {
         assert!(!Task::DualArm.progress(&[at(c.start_m())]).done);
         // the start stands wholly on the first table, the target wholly on the second
         let half_x = CARRY.container_half_m[0];
-        assert!(c.start_m()[0] - half_x >= CARRY.table_a_x_m[0] && c.start_m()[0] + half_x <= CARRY.table_a_x_m[1]);
+        assert!(
+            c.start_m()[0] - half_x >= CARRY.table_a_x_m[0]
+                && c.start_m()[0] + half_x <= CARRY.table_a_x_m[1]
+        );
         for dx in [-CARRY.tolerance_m, CARRY.tolerance_m] {
             let x = c.target_m()[0] + dx;
             assert!(x - half_x >= CARRY.table_b_x_m[0] && x + half_x <= CARRY.table_b_x_m[1]);

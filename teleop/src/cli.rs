@@ -375,6 +375,11 @@ pub fn run(cli: Cli) -> Result<()> {
             let mut config = TeleopConfig::load(config.as_deref())?;
             if let Some(task) = task {
                 check_task_numbers(constant_alpha, time_limit)?;
+                anyhow::ensure!(
+                    task != Task::DualArm || constant_alpha.is_none(),
+                    "--constant-alpha: the dual-arm task runs in dual-arm mode, whose one alpha ({}) is fixed",
+                    TaskRun::DUAL_ARM_ALPHA
+                );
                 config.task = Some(TaskRun {
                     task,
                     constant_alpha,
@@ -419,8 +424,8 @@ pub fn run(cli: Cli) -> Result<()> {
                 check_task_numbers(Some(*a), time_limit)?;
             }
             anyhow::ensure!(
-                task != Task::Lift,
-                "the lift is an open-loop script: give --task pick-and-place or peg-in-hole"
+                task != Task::Lift && task != Task::DualArm,
+                "the ablation compares dynamic scaling with constant alphas; the lift is an open-loop script and dual-arm mode has one fixed alpha: give --task pick-and-place or peg-in-hole"
             );
             let plot = plot.unwrap_or_else(|| json.with_extension("svg"));
             let result = crate::ablation::run(task, trials, &alphas, time_limit)?;

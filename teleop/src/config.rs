@@ -253,6 +253,19 @@ impl TaskRun {
         }
     }
 
+    /// The one alpha of both arms in the dual-arm task: dual-arm mode has no clutch and no
+    /// fine mode, so each hand must cover its arm's whole path (over the handle, down, up,
+    /// 0.22 m of carry) within its reach; at 1.5 it does, with room for its errors.
+    pub const DUAL_ARM_ALPHA: f64 = 1.5;
+
+    /// The constant alpha the operator is told of: the ablation's, or dual-arm mode's.
+    pub fn constant_alpha(&self) -> Option<f64> {
+        if self.task == shared_types::task::Task::DualArm {
+            return Some(Self::DUAL_ARM_ALPHA);
+        }
+        self.constant_alpha
+    }
+
     /// The correspondence settings of this run (TOML).
     pub fn correspondence_toml(&self) -> String {
         let (coarse, fine) = self.alphas();
@@ -263,6 +276,12 @@ impl TaskRun {
             format!("lock_orientation = true\n[scaling]\nalpha_coarse = {coarse}\nalpha_fine = {fine}\n");
         if let Some(a) = self.constant_alpha {
             s.push_str(&format!("constant_alpha = {a}\n"));
+        }
+        if self.task == shared_types::task::Task::DualArm {
+            s.push_str(&format!(
+                "[dual_arm]\nenabled = true\nalpha = {}\n",
+                Self::DUAL_ARM_ALPHA
+            ));
         }
         s
     }

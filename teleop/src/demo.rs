@@ -92,6 +92,12 @@ pub struct TaskOutcome {
     pub time_s: Option<f64>,
     /// The progress at the end.
     pub progress: Progress,
+    /// The highest the first object rose above where it rested at the start, metres.
+    pub lifted_m: Option<f64>,
+    /// Dual arm: the container's largest tilt from upright at any time, degrees (a dropped
+    /// or tipped container shows here even if it ended where it should).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub peak_tilt_deg: Option<f64>,
 }
 
 /// How the clutch was used.
@@ -123,6 +129,8 @@ pub fn run(
     let timeout = match &task {
         Some(t) => {
             config.arm.start_ee_m = t.task.start_ee_m();
+            // each hand drives one arm
+            config.correspondence.dual_arm = t.task == Task::DualArm;
             Duration::from_secs_f64(t.time_limit_s + 90.0)
         }
         None => {
@@ -269,6 +277,8 @@ pub fn run(
                 success: progress.done,
                 time_s: run.done_after,
                 progress,
+                lifted_m: run.cube_start.map(|_| run.lifted),
+                peak_tilt_deg: run.peak_tilt_deg,
             }
         }),
         phases: run.phases,
@@ -298,6 +308,8 @@ struct DemoRun {
     last_command: Option<(u64, bool)>,
     cube_start: Option<[f64; 3]>,
     cube_moved: f64,
+    lifted: f64,
+    peak_tilt_deg: Option<f64>,
     task: Option<Task>,
     progress: Option<Progress>,
     /// When the first driving command was seen.
@@ -379,9 +391,13 @@ impl DemoRun {
         if let (Some(cube), true) = (s.objects().first(), s.controller_time_ns > 1_000_000_000) {
             let s0 = *self.cube_start.get_or_insert(cube.pos_m);
             self.cube_moved = self.cube_moved.max(dist(cube.pos_m, s0));
+            self.lifted = self.lifted.max(cube.pos_m[2] - s0[2]);
         }
         if let Some(task) = self.task {
             let p = task.progress(s.objects());
+            if let Some(tilt) = p.tilt_deg {
+                self.peak_tilt_deg = Some(self.peak_tilt_deg.unwrap_or(0.0).max(tilt));
+            }
             if let (true, None, Some(since)) = (p.done, self.done_after, self.driving_started) {
                 self.done_after = Some(since.elapsed().as_secs_f64());
             }

@@ -99,7 +99,7 @@ pub fn stage_args(stage: Stage, c: &TeleopConfig, state: &RunState) -> Vec<Strin
                 opt(&mut a, "task", &t.task);
                 opt(&mut a, "alpha-coarse", &coarse);
                 opt(&mut a, "alpha-fine", &fine);
-                if let Some(k) = t.constant_alpha {
+                if let Some(k) = t.constant_alpha() {
                     opt(&mut a, "constant-alpha", &k);
                 }
                 opt(&mut a, "operator-seed", &t.seed);

@@ -3,7 +3,7 @@
 //! is what the supervisor reads from the simulation's object poses in the arm state, never
 //! what the operator believes.
 
-use shared_types::task::{Task, ZONE_HALF_M};
+use shared_types::task::{Task, CARRY, ZONE_HALF_M};
 use std::process::Command;
 
 fn demo(task: &str, domain: &str) -> serde_json::Value {
@@ -87,4 +87,22 @@ fn the_operator_inserts_the_peg_two_centimetres_with_fine_alpha() {
         "{a:?}"
     );
     assert_eq!(Task::PegInHole.objects().len(), 1);
+}
+
+#[test]
+fn two_hands_carry_the_container_onto_the_higher_table_without_dropping_it() {
+    let _one = system_tests::one_pipeline_at_a_time();
+    let s = demo("dual-arm", "test_task_dual");
+    let task = &s["task"];
+    assert_eq!(task["success"], true, "{s:#}");
+    let p = &task["progress"];
+    assert!(p["distance_m"][0].as_f64().unwrap() <= CARRY.tolerance_m, "{p}");
+    // Carried, not pushed: lifted clear of the higher table's edge, level all the way.
+    let lifted = task["lifted_m"].as_f64().unwrap();
+    assert!(lifted > CARRY.table_b_rise_m + 0.015, "lifted {lifted:.3} m");
+    let tilt = task["peak_tilt_deg"].as_f64().unwrap();
+    assert!(tilt < 15.0, "tilted {tilt:.1} deg on the way");
+    // Dual-arm mode: one alpha, no clutch.
+    assert_eq!(alphas(&s), vec![1.5], "{}", s["alpha_over_time"]);
+    assert_eq!(s["clutch_use"]["engagements"], 0);
 }

@@ -138,7 +138,14 @@ fn container(base: [f64; 3]) -> String {
 fn dual_arm_objects(base: [f64; 3]) -> String {
     let mid = ARM1_BASE_M[1] / 2.0;
     let mut out = table("table_a", base, CARRY.table_a_x_m, mid, 0.6, TABLE_TOP_Z_M);
-    out.push_str(&table("table_b", base, CARRY.table_b_x_m, mid, 0.6, CARRY.table_b_top_z_m()));
+    out.push_str(&table(
+        "table_b",
+        base,
+        CARRY.table_b_x_m,
+        mid,
+        0.6,
+        CARRY.table_b_top_z_m(),
+    ));
     out.push_str(&container(base));
     out
 }

@@ -12,6 +12,13 @@
 //! the pose-node's output: what the pipeline makes of its hands shows only in where the arm
 //! goes. Pure: no I/O; the camera-node feeds it time and arm states, seeds are fixed.
 //!
+//! In the dual-arm task ([`Task::DualArm`]) each hand drives one arm at one constant alpha (the
+//! paper's dual-arm mapping: no fine mode, no clutch): the right hand arm 0, the left arm 1,
+//! each pinching thumb and index to close its arm's gripper. Both hands bring their arm onto
+//! its handle of the container, both close, and then they move alike, carrying the container
+//! to where it must go. The left hand's reach is the right's mirrored across the camera's
+//! middle.
+//!
 //! Every parameter is in [`Params`]; its `Default` is what the demos and the ablation use.
 
 use super::script::{Pose, LEFT_HIGH, LEFT_LOW};
@@ -20,7 +27,7 @@ use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use shared_types::arm::ArmStates;
 use shared_types::operator::Phase;
-use shared_types::task::{Task, INSERTION_DEPTH_M, TABLE_TOP_Z_M};
+use shared_types::task::{Task, ARM1_BASE_M, CARRY, INSERTION_DEPTH_M, TABLE_TOP_Z_M};
 use std::collections::VecDeque;
 
 /// How the correspondence scales motion, as the operator knows it (it chose the settings).
@@ -45,6 +52,9 @@ pub struct Params {
     pub reaction_delay_s: f64,
     /// Fastest the right wrist moves while working, m/s.
     pub hand_speed_m_s: f64,
+    /// Fastest the end effectors move while both hands carry the container (dual arm), m/s:
+    /// people carry a large thing together slowly, and stop without overshooting.
+    pub carry_speed_m_s: f64,
     /// Fraction of the remaining end-effector error the operator asks for per second (1/s).
     pub gain_per_s: f64,
     /// Tremor amplitude per axis, metres (physiological tremor: a fraction of a mm to 1 mm).
@@ -81,6 +91,7 @@ impl Default for Params {
         Self {
             reaction_delay_s: 0.25,
             hand_speed_m_s: 0.30,
+            carry_speed_m_s: 0.12,
             gain_per_s: 2.0,
             tremor_m: 0.0005,
             tremor_hz: [8.0, 12.0],
@@ -138,6 +149,23 @@ enum Step {
     Gripper { close: bool, phase: Phase },
     /// Check that object `i` came up with the gripper; if not, retry from step `retry`.
     CheckLifted { object: usize, retry: usize },
+    /// Dual arm: each end effector to its handle of the container (as seen when the step
+    /// starts), `dz` above the grasp point.
+    Handles { dz: f64, tol_m: f64, phase: Phase },
+    /// Dual arm: the container's centre to a point, both hands moving alike; if a handle
+    /// leaves its gripper, both open and start again.
+    Carry {
+        to: Vector3<f64>,
+        tol_m: f64,
+        phase: Phase,
+    },
+}
+
+/// Which hand.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Hand {
+    Right,
+    Left,
 }
 
 /// The operator's view of the arm: end effector, gripper, objects (base frame).
@@ -145,8 +173,27 @@ enum Step {
 struct View {
     ee: Vector3<f64>,
     gripper: f64,
+    /// Arm 1 (dual arm): end effector in its own base frame, gripper.
+    arm1: Option<(Vector3<f64>, f64)>,
     objects: Vec<Vector3<f64>>,
 }
+
+impl View {
+    /// Where arm `arm` grasps its handle of the container, in its own base frame.
+    fn handle(&self, arm: usize) -> Option<Vector3<f64>> {
+        let c = self.objects.first()?;
+        let base = if arm == 0 {
+            Vector3::zeros()
+        } else {
+            v(ARM1_BASE_M)
+        };
+        Some(c + v(CARRY.handle_offset_m(arm)) - base + Vector3::new(0.0, 0.0, HANDLE_GRASP_ABOVE_M))
+    }
+}
+
+/// The end effector grasps a handle this far above its centre, metres (as it grasps the
+/// peg, a bar of the same height).
+const HANDLE_GRASP_ABOVE_M: f64 = 0.005;
 
 /// What the left hand is doing about alpha.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -173,7 +220,8 @@ pub struct ClosedLoop {
     axes: Matrix3<f64>,
     rng: StdRng,
     tremor: [(f64, f64); 3],
-    wander: Vector3<f64>,
+    /// Each hand's wandering motion error (right, left).
+    wander: [Vector3<f64>; 2],
     seen: VecDeque<(f64, View)>,
     plan: Vec<Step>,
     step: usize,
@@ -184,6 +232,8 @@ pub struct ClosedLoop {
     best: (f64, f64),
     /// Goals fixed when their step starts (where to grasp an object is decided once).
     fixed_aim: Option<Aim>,
+    /// Dual arm: the handles' grasp points, fixed when a step starts.
+    fixed_handles: Option<[Vector3<f64>; 2]>,
     mode: Mode,
     mode_since: f64,
     clutch: Option<Clutch>,
@@ -219,7 +269,7 @@ impl ClosedLoop {
             axes,
             rng,
             tremor,
-            wander: Vector3::zeros(),
+            wander: [Vector3::zeros(); 2],
             seen: VecDeque::new(),
             plan: plan(task),
             step: 0,
@@ -227,13 +277,15 @@ impl ClosedLoop {
             settled_since: None,
             best: (f64::INFINITY, 0.0),
             fixed_aim: None,
+            fixed_handles: None,
             mode: Mode::Coarse,
             mode_since: f64::NEG_INFINITY,
             clutch: None,
             pose: Pose {
-                left: LEFT_HIGH,
+                left: if task.arms() == 2 { pose.left } else { LEFT_HIGH },
                 left_pinch: 0.0,
                 right_pinch: 0.0,
+                left_grip: 0.0,
                 ..pose
             },
             start: None,
@@ -255,6 +307,7 @@ impl ClosedLoop {
             right: pose.right,
             right_pinch: 0.0,
             left_pinch: 0.0,
+            left_grip: 0.0,
         };
         self.step = 0;
         self.start = None;
@@ -270,6 +323,10 @@ impl ClosedLoop {
         let view = View {
             ee: v(a.ee_pos_m),
             gripper: f64::from(a.gripper),
+            arm1: state
+                .active()
+                .get(1)
+                .map(|b| (v(b.ee_pos_m), f64::from(b.gripper))),
             objects: state.objects().iter().map(|o| v(o.pos_m)).collect(),
         };
         self.seen.push_back((t, view));
@@ -317,12 +374,14 @@ impl ClosedLoop {
         match self.plan[self.step] {
             Step::Gripper { close, phase } => {
                 let target = if close { 1.0 } else { 0.0 };
-                self.pose.right_pinch = approach(self.pose.right_pinch, target, dt / self.params.pinch_s);
-                let follows = if close {
-                    view.gripper > 0.8
-                } else {
-                    view.gripper < 0.2
-                };
+                let rate = dt / self.params.pinch_s;
+                self.pose.right_pinch = approach(self.pose.right_pinch, target, rate);
+                let mut grippers = vec![view.gripper];
+                if self.task.arms() == 2 {
+                    self.pose.left_grip = approach(self.pose.left_grip, target, rate);
+                    grippers.push(view.arm1.map_or(1.0 - target, |a| a.1));
+                }
+                let follows = grippers.iter().all(|&g| if close { g > 0.8 } else { g < 0.2 });
                 let waited = t - self.step_since;
                 if self.pose.right_pinch == target
                     && (follows || waited > 2.0)
@@ -342,6 +401,49 @@ impl ClosedLoop {
                     self.retry(retry, t, true);
                 }
                 Phase::Grasp
+            }
+            Step::Handles { dz, tol_m, phase } => {
+                let Some(arm1) = view.arm1 else { return phase };
+                let Some(handles) = self
+                    .fixed_handles
+                    .or_else(|| Some([view.handle(0)?, view.handle(1)?]))
+                else {
+                    return phase;
+                };
+                self.fixed_handles = Some(handles);
+                let up = Vector3::new(0.0, 0.0, dz);
+                let errors = [handles[0] + up - view.ee, handles[1] + up - arm1.0];
+                if self.reached(errors[0].norm().max(errors[1].norm()), tol_m, t) {
+                    self.next(t);
+                    return phase;
+                }
+                self.servo(Hand::Right, errors[0], t, dt);
+                self.servo(Hand::Left, errors[1], t, dt);
+                phase
+            }
+            Step::Carry { to, tol_m, phase } => {
+                let (Some(arm1), Some(c)) = (view.arm1, view.objects.first()) else {
+                    return phase;
+                };
+                let held = [view.handle(0), view.handle(1)]
+                    .into_iter()
+                    .zip([view.ee, arm1.0])
+                    .all(|(h, ee)| h.is_some_and(|h| (h - ee).norm() < 0.04));
+                if !held {
+                    // It slipped out of a hand: both open, and start again.
+                    self.retry(0, t, true);
+                    return phase;
+                }
+                let error = to - c;
+                if self.reached(error.norm(), tol_m, t) {
+                    self.next(t);
+                    return phase;
+                }
+                let error =
+                    error * (self.params.carry_speed_m_s / (self.params.gain_per_s * error.norm())).min(1.0);
+                self.servo(Hand::Right, error, t, dt);
+                self.servo(Hand::Left, error, t, dt);
+                phase
             }
             Step::Move {
                 aim,
@@ -380,14 +482,9 @@ impl ClosedLoop {
                 if error.norm() < self.best.0 - 0.001 || self.best.1 < self.step_since {
                     self.best = (error.norm(), t);
                 }
-                if error.norm() < tol_m {
-                    let since = *self.settled_since.get_or_insert(t);
-                    if t - since >= self.params.settle_s {
-                        self.next(t);
-                        return phase;
-                    }
-                } else {
-                    self.settled_since = None;
+                if self.reached(error.norm(), tol_m, t) {
+                    self.next(t);
+                    return phase;
                 }
                 let want = match self.scaling {
                     Scaling::Constant(_) => Mode::Coarse,
@@ -406,9 +503,20 @@ impl ClosedLoop {
                 if let Some(p) = self.switch_mode(want, t, dt) {
                     return p;
                 }
-                self.servo(error, t, dt);
+                self.servo(Hand::Right, error, t, dt);
                 phase
             }
+        }
+    }
+
+    /// Whether an error has stayed below `tol_m` for the settling time.
+    fn reached(&mut self, error_m: f64, tol_m: f64, t: f64) -> bool {
+        if error_m < tol_m {
+            let since = *self.settled_since.get_or_insert(t);
+            t - since >= self.params.settle_s
+        } else {
+            self.settled_since = None;
+            false
         }
     }
 
@@ -422,6 +530,7 @@ impl ClosedLoop {
         self.step_since = t;
         self.settled_since = None;
         self.fixed_aim = None;
+        self.fixed_handles = None;
     }
 
     /// Goes back to step `step` (a retry), opening the right hand first if `open_hand`.
@@ -430,6 +539,7 @@ impl ClosedLoop {
         self.go_to(step, t);
         if open_hand {
             self.pose.right_pinch = 0.0;
+            self.pose.left_grip = 0.0;
         }
     }
 
@@ -452,12 +562,16 @@ impl ClosedLoop {
         Some(phase)
     }
 
-    /// Moves the right wrist to reduce an end-effector `error` (base frame) at the alpha in
-    /// force; at the edge of its reach, starts a clutch (dynamic scaling) or stays there.
-    fn servo(&mut self, error: Vector3<f64>, t: f64, dt: f64) {
+    /// Moves a wrist to reduce its arm's end-effector `error` (base frame) at the alpha in
+    /// force; at the edge of its reach, the right hand starts a clutch (dynamic scaling),
+    /// otherwise the hand stays there.
+    fn servo(&mut self, hand: Hand, error: Vector3<f64>, t: f64, dt: f64) {
         let p = self.params;
         let alpha = self.alpha();
-        let wrist = v(self.pose.right);
+        let wrist = v(match hand {
+            Hand::Right => self.pose.right,
+            Hand::Left => self.pose.left,
+        });
         // The wanted end-effector velocity, then the wrist velocity that makes it.
         let mut ee_vel = error * p.gain_per_s;
         let max_ee = p.hand_speed_m_s * alpha;
@@ -471,17 +585,25 @@ impl ClosedLoop {
         // Motion error that grows with speed: a wandering relative error.
         let k = dt / p.speed_error_tau_s;
         let noise = Vector3::from_fn(|_, _| gaussian(&mut self.rng));
-        self.wander = self.wander * (1.0 - k) + noise * (p.speed_error * (2.0 * k).sqrt());
-        let executed = u + self.wander * u.norm();
+        let wander = &mut self.wander[hand as usize];
+        *wander = *wander * (1.0 - k) + noise * (p.speed_error * (2.0 * k).sqrt());
+        let executed = u + *wander * u.norm();
         let next = wrist + executed * dt;
-        let (lo, hi) = (v(p.reach_min_m), v(p.reach_max_m));
+        let (mut lo, mut hi) = (v(p.reach_min_m), v(p.reach_max_m));
+        if hand == Hand::Left {
+            (lo.x, hi.x) = (-hi.x, -lo.x);
+        }
         let inside = (0..3).all(|i| next[i] >= lo[i] && next[i] <= hi[i]);
+        let wrist_to = |s: &mut Self, w: Vector3<f64>| match hand {
+            Hand::Right => s.pose.right = w.into(),
+            Hand::Left => s.pose.left = w.into(),
+        };
         if inside {
-            self.pose.right = next.into();
+            wrist_to(self, next);
             return;
         }
         match self.scaling {
-            Scaling::Dynamic { .. } if error.norm() > 0.002 => {
+            Scaling::Dynamic { .. } if hand == Hand::Right && error.norm() > 0.002 => {
                 // Re-centre on the far side of the middle, so the next stroke has room.
                 let centre = (lo + hi) / 2.0;
                 let half = (hi - lo) / 2.0;
@@ -496,7 +618,7 @@ impl ClosedLoop {
             }
             _ => {
                 // As far as the arm reaches and the camera sees: no further.
-                self.pose.right = next.zip_zip_map(&lo, &hi, |x, l, h| x.clamp(l, h)).into();
+                wrist_to(self, next.zip_zip_map(&lo, &hi, |x, l, h| x.clamp(l, h)));
             }
         }
     }
@@ -595,6 +717,9 @@ fn gaussian(rng: &mut StdRng) -> f64 {
 /// The steps of a task: for each object, over it, down to it (fine), grasp, up, check it came
 /// along, over its target, down (fine: the peg lined up over the hole, then in), release, up.
 fn plan(task: Task) -> Vec<Step> {
+    if task == Task::DualArm {
+        return dual_arm_plan();
+    }
     let mut steps = Vec::new();
     let mv = |aim, tol_m, precise, phase| Step::Move {
         aim,
@@ -663,6 +788,58 @@ fn plan(task: Task) -> Vec<Step> {
         steps.push(mv(Aim::EeToZ(up + 0.03), 0.03, false, Phase::Retreat));
     }
     steps
+}
+
+/// The dual-arm carry: both arms over their handles, down, grasp, lift clear of the higher
+/// table, carry across the gap, set down, release, up. A container that did not come up, or
+/// slipped out of a hand, is started again from the first step.
+fn dual_arm_plan() -> Vec<Step> {
+    let o = Task::DualArm.objects()[0];
+    let lift = CARRY.table_b_rise_m + 0.04;
+    let start = v(o.start_m());
+    let target = v(o.target_m());
+    let high = |p: Vector3<f64>| p + Vector3::new(0.0, 0.0, lift);
+    vec![
+        Step::Handles {
+            dz: 0.07,
+            tol_m: 0.012,
+            phase: Phase::Reach,
+        },
+        Step::Handles {
+            dz: 0.0,
+            tol_m: 0.005,
+            phase: Phase::FineApproach,
+        },
+        Step::Gripper {
+            close: true,
+            phase: Phase::Grasp,
+        },
+        Step::Carry {
+            to: high(Vector3::new(start.x, start.y, start.z)),
+            tol_m: 0.015,
+            phase: Phase::Lift,
+        },
+        Step::CheckLifted { object: 0, retry: 0 },
+        Step::Carry {
+            to: high(target),
+            tol_m: 0.012,
+            phase: Phase::Move,
+        },
+        Step::Carry {
+            to: target + Vector3::new(0.0, 0.0, 0.004),
+            tol_m: 0.008,
+            phase: Phase::Place,
+        },
+        Step::Gripper {
+            close: false,
+            phase: Phase::Release,
+        },
+        Step::Handles {
+            dz: 0.07,
+            tol_m: 0.02,
+            phase: Phase::Retreat,
+        },
+    ]
 }
 
 #[cfg(test)]
@@ -799,5 +976,89 @@ mod tests {
             "the arm is still far: {}",
             pipe.ee
         );
+    }
+
+    /// Two ideal arms at one constant alpha, each following its own hand from where it was
+    /// when that hand was first seen; the container moves with the arms while both grippers
+    /// are closed on their handles.
+    #[test]
+    fn with_two_hands_it_carries_the_container_onto_the_second_table() {
+        let script = Script::new();
+        let axes = script.stroke_axes();
+        let inv = axes.try_inverse().expect("strokes span 3D");
+        let task = Task::DualArm;
+        let alpha = 1.5;
+        let s0 = v(task.start_ee_m().expect("a start"));
+        let mut ee = [s0, v(shared_types::task::mirror_for_arm1(s0.into()))];
+        let mut container = v(task.objects()[0].start_m());
+        let mut op = ClosedLoop::new(
+            task,
+            Scaling::Constant(alpha),
+            axes,
+            Params::default(),
+            script.rest,
+        );
+        let mut origin: Option<[(Vector3<f64>, Vector3<f64>); 2]> = None;
+        let dt = 1.0 / 30.0;
+        let mut lifted = 0.0f64;
+        let mut finished = false;
+        for k in 0..(120.0 / dt) as usize {
+            let t = k as f64 * dt;
+            let mut s = ArmStates {
+                arm_count: 2,
+                object_count: 1,
+                ..Default::default()
+            };
+            for (i, e) in ee.iter().enumerate() {
+                s.arms[i] = ArmState {
+                    ee_pos_m: (*e).into(),
+                    gripper: if i == 0 {
+                        op.pose.right_pinch
+                    } else {
+                        op.pose.left_grip
+                    } as f32,
+                    ..Default::default()
+                };
+            }
+            s.objects[0] = ObjectPose {
+                pos_m: container.into(),
+                quat_wxyz: [1.0, 0.0, 0.0, 0.0],
+            };
+            op.observe(&s, t);
+            let Some((pose, _)) = op.at(t, dt) else {
+                finished = op.step >= op.plan.len();
+                break;
+            };
+            let wrists = [v(pose.right), v(pose.left)];
+            let o = *origin.get_or_insert([(wrists[0], ee[0]), (wrists[1], ee[1])]);
+            let before = ee;
+            for i in 0..2 {
+                ee[i] = o[i].1 + alpha * inv * (wrists[i] - o[i].0);
+            }
+            let view = View {
+                ee: before[0],
+                gripper: 0.0,
+                arm1: Some((before[1], 0.0)),
+                objects: vec![container],
+            };
+            let on_handles = (0..2).all(|i| (view.handle(i).unwrap() - before[i]).norm() < 0.01);
+            if pose.right_pinch > 0.9 && pose.left_grip > 0.9 && on_handles {
+                container += (ee[0] - before[0] + ee[1] - before[1]) / 2.0;
+            }
+            lifted = lifted.max(container.z - task.objects()[0].start_m()[2]);
+        }
+        assert!(
+            finished,
+            "the plan ran to its end within the time limit (step {})",
+            op.step
+        );
+        assert!(lifted > CARRY.table_b_rise_m + 0.02, "lifted clear: {lifted}");
+        let target = v(task.objects()[0].target_m());
+        assert!(
+            (container - target).xy().norm() < CARRY.tolerance_m,
+            "{container} vs {target}"
+        );
+        // each hand stayed within its own reach, the left's mirrored
+        assert_eq!(op.clutches, 0, "no clutch in dual-arm mode");
     }
 }

@@ -125,9 +125,8 @@ pub fn reference() -> Result<(std::path::PathBuf, serde_json::Value), SourceErro
 /// 0.65: 100% but 0.39 apart, above the 0.35 threshold in the sprite itself).
 pub const CLUTCH_CURL: f64 = 0.8;
 
-/// The hands at pinch levels 0, 1/4, .. 1: the right hand (thumb-index, the gripper) from the
-/// mirrored handDst.jpg, the left (thumb-pinky, the clutch) from handSrc.jpg.
-pub fn build_sprites(reference: &serde_json::Value) -> Result<(Vec<Sprite>, Vec<Sprite>), SourceError> {
+/// The hands at pinch levels 0, 1/4, .. 1, as [`Sprites`].
+pub fn build_sprites(reference: &serde_json::Value) -> Result<Sprites, SourceError> {
     // Both photos show the hand horizontally, wrist at the left edge: the unmirrored one
     // turns counter-clockwise to point up, the mirrored one clockwise.
     let right = load_hand("handDst.jpg", true, Turn::Clockwise, reference)?;
@@ -140,6 +139,16 @@ pub fn build_sprites(reference: &serde_json::Value) -> Result<(Vec<Sprite>, Vec<
                 right.clone()
             } else {
                 gesture::pinch(&right, &gesture::INDEX, 4, a)
+            }
+        })
+        .collect();
+    let left_grip = levels
+        .iter()
+        .map(|&a| {
+            if a == 0.0 {
+                left.clone()
+            } else {
+                gesture::pinch(&left, &gesture::INDEX, 4, a)
             }
         })
         .collect();
@@ -158,16 +167,27 @@ pub fn build_sprites(reference: &serde_json::Value) -> Result<(Vec<Sprite>, Vec<
             }
         })
         .collect();
-    Ok((right, left))
+    Ok(Sprites {
+        right,
+        left,
+        left_grip,
+    })
+}
+
+/// The hands at pinch levels 0, 1/4, .. 1.
+pub struct Sprites {
+    /// The right hand, thumb-index (the gripper), from the mirrored handDst.jpg.
+    pub right: Vec<Sprite>,
+    /// The left hand, thumb-pinky (the clutch), from handSrc.jpg.
+    pub left: Vec<Sprite>,
+    /// The left hand, thumb-index (arm 1's gripper in dual-arm mode).
+    pub left_grip: Vec<Sprite>,
 }
 
 /// The scripted operator as a frame source.
 pub struct SyntheticSource {
     operator: Operator,
-    /// The right hand at pinch levels 0, 1/4, .. 1 (thumb-index: the gripper).
-    right: Vec<Sprite>,
-    /// The left hand at pinch levels 0 .. 1 (thumb-pinky: the clutch).
-    left: Vec<Sprite>,
+    sprites: Sprites,
     background: Vec<u8>,
     k: Intrinsics,
     frame: u64,
@@ -190,17 +210,22 @@ impl SyntheticSource {
             &ref_path,
         ]);
         let cached = cache::path(key);
-        let (right, left) = match cache::load(&cached) {
-            Ok(mut sets) if sets.len() == 2 && sets.iter().all(|s| s.len() == 5) => {
-                let left = sets.pop().expect("two sets");
-                (sets.pop().expect("two sets"), left)
+        let sprites = match cache::load(&cached) {
+            Ok(mut sets) if sets.len() == 3 && sets.iter().all(|s| s.len() == 5) => {
+                let left_grip = sets.pop().expect("three sets");
+                let left = sets.pop().expect("three sets");
+                Sprites {
+                    right: sets.pop().expect("three sets"),
+                    left,
+                    left_grip,
+                }
             }
             _ => {
-                let (right, left) = build_sprites(&reference)?;
-                if let Err(e) = cache::store(&cached, &[&right, &left]) {
+                let s = build_sprites(&reference)?;
+                if let Err(e) = cache::store(&cached, &[&s.right, &s.left, &s.left_grip]) {
                     tracing::warn!(path = %cached.display(), error = %e, "could not cache the hand sprites");
                 }
-                (right, left)
+                s
             }
         };
         let bg_path = shared_types::paths::require(
@@ -228,8 +253,7 @@ impl SyntheticSource {
                 Some(spec) => Operator::new(script, performance).with_task(spec),
                 None => Operator::new(script, performance),
             },
-            right,
-            left,
+            sprites,
             background: rgb.data_bytes()?.to_vec(),
             k: Intrinsics::d435_like(WIDTH as u32, HEIGHT as u32),
             frame: 0,
@@ -275,9 +299,14 @@ impl FrameSource for SyntheticSource {
             *d = (WALL_M + 0.1 * (i % WIDTH) as f64 / WIDTH as f64) as f32;
         }
         let level = |p: f64| ((p.clamp(0.0, 1.0) * 4.0).round() as usize).min(4);
+        let left = if pose.left_grip > 0.0 {
+            &self.sprites.left_grip[level(pose.left_grip)]
+        } else {
+            &self.sprites.left[level(pose.left_pinch)]
+        };
         let mut hands = [
-            (&self.left[level(pose.left_pinch)], pose.left, false),
-            (&self.right[level(pose.right_pinch)], pose.right, true),
+            (left, pose.left, false),
+            (&self.sprites.right[level(pose.right_pinch)], pose.right, true),
         ];
         hands.sort_by(|a, b| b.1[2].total_cmp(&a.1[2])); // far hand first
         let mut truth = OperatorTruth {

@@ -20,6 +20,9 @@ pub struct Pose {
     pub right_pinch: f64,
     /// Left thumb-pinky pinch, 0 open .. 1 closed (the clutch gesture).
     pub left_pinch: f64,
+    /// Left thumb-index pinch, 0 open .. 1 closed (arm 1's gripper in dual-arm mode; drawn
+    /// instead of the thumb-pinky pinch while above 0).
+    pub left_grip: f64,
 }
 
 impl Pose {
@@ -32,6 +35,7 @@ impl Pose {
             left: l3(self.left, to.left),
             right_pinch: l(self.right_pinch, to.right_pinch),
             left_pinch: l(self.left_pinch, to.left_pinch),
+            left_grip: l(self.left_grip, to.left_grip),
         }
     }
 }
@@ -165,6 +169,7 @@ impl Script {
             left,
             right_pinch: rp,
             left_pinch: lp,
+            left_grip: 0.0,
         };
         let k = |dt: f64, phase: Phase, pose: Pose| Key { dt, phase, pose };
         let strokes = [
