@@ -1043,14 +1043,24 @@ mod tests {
             };
             let on_handles = (0..2).all(|i| (view.handle(i).unwrap() - before[i]).norm() < 0.01);
             if pose.right_pinch > 0.9 && pose.left_grip > 0.9 && on_handles {
+                // held rigidly: it moves with the two arms' mean, and holds each arm on its
+                // handle (the arms squeeze it rather than drift apart)
                 container += (ee[0] - before[0] + ee[1] - before[1]) / 2.0;
+                for (i, e) in ee.iter_mut().enumerate() {
+                    let after = View {
+                        objects: vec![container],
+                        ..view.clone()
+                    };
+                    *e = after.handle(i).unwrap();
+                }
             }
             lifted = lifted.max(container.z - task.objects()[0].start_m()[2]);
         }
         assert!(
             finished,
-            "the plan ran to its end within the time limit (step {})",
-            op.step
+            "the plan ran to its end within the time limit (step {}; arms at {ee:?}, container at {container:?}, hands {:?})",
+            op.step,
+            op.pose
         );
         assert!(lifted > CARRY.table_b_rise_m + 0.02, "lifted clear: {lifted}");
         let target = v(task.objects()[0].target_m());
