@@ -366,7 +366,10 @@ pub fn run(cli: Cli) -> Result<()> {
                     let miss = bridge.backend.start_at(arm, p);
                     anyhow::ensure!(
                         miss < 0.01,
-                        "--start-ee puts arm {arm} at {p:?}, {:.0} mm beyond its reach",
+                        "--start-ee: {:.3},{:.3},{:.3} (arm {arm}) is {:.0} mm beyond the arm's reach",
+                        p.x,
+                        p.y,
+                        p.z,
                         miss * 1e3
                     );
                 }

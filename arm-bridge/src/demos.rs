@@ -11,7 +11,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 use serde::Serialize;
 use shared_types::arm::ArmStatus;
 use shared_types::command::{ArmCommand, CommandMode};
-use shared_types::task::{Progress, Task, ARM1_BASE_M, CARRY, INSERTION_DEPTH_M, TABLE_TOP_Z_M};
+use shared_types::task::{Progress, Task, ARM1_BASE_M, CARRY, DRAWER, INSERTION_DEPTH_M, TABLE_TOP_Z_M};
 
 /// The gripper pointing down (the default orientation of targets).
 pub fn down() -> UnitQuaternion<f64> {
@@ -172,8 +172,10 @@ pub struct TaskDemoResult {
 /// Solves `task` with scripted moves: for each object, above it, down, close, up, over its
 /// target, down, open, up. Only contact physics carries the objects.
 pub fn task_demo(task: Task, config: ControllerConfig) -> Result<TaskDemoResult, SimError> {
-    if task == Task::DualArm {
-        return dual_arm_demo(config);
+    match task {
+        Task::DualArm => return dual_arm_demo(config),
+        Task::Drawer => return drawer_demo(config),
+        _ => {}
     }
     let mut arm = sim_bridge(SceneKind::for_task(task), config, GateConfig::default())?;
     let r = down();
@@ -322,5 +324,74 @@ fn dual_arm_demo(config: ControllerConfig) -> Result<TaskDemoResult, SimError> {
         time_s: arm.backend.time() - start,
         lifted_m: Some(w.lifted_m),
         peak_tilt_deg: Some(w.tilt_deg),
+    })
+}
+
+/// The drawer task with scripted moves: grasp the handle, pull the drawer open, let go; the
+/// cube into the tray; the handle again, push the drawer shut.
+fn drawer_demo(config: ControllerConfig) -> Result<TaskDemoResult, SimError> {
+    let mut arm = sim_bridge(SceneKind::Task(Task::Drawer), config, GateConfig::default())?;
+    let r = down();
+    let hold = |arm: &mut Bridge<SimArm>, p: Vector3<f64>, g: f64, s: f64| {
+        let t = arm.backend.time();
+        while arm.backend.time() - t < s {
+            let _ = arm.command(0, &track(p, r, g), 1);
+            let _ = arm.step();
+        }
+    };
+    let here = arm.ee(0).position;
+    hold(&mut arm, here, 0.0, 0.3);
+    let start = arm.backend.time();
+    let object = |arm: &Bridge<SimArm>, i: usize| Vector3::from(arm.backend.sim.objects()[i].pos_m);
+    let up = Vector3::new(0.0, 0.0, 0.08);
+    let handle_grasp = Vector3::new(0.0, 0.0, Task::Drawer.objects()[1].grasp_offset_m());
+    // Pull it open (a little past open: the slide's friction and damping hold it there).
+    let h = object(&arm, 1) + handle_grasp;
+    goto(&mut arm, h + up, r, 0.0, 4.0);
+    goto(&mut arm, h, r, 0.0, 3.0);
+    hold(&mut arm, h, 1.0, 0.8);
+    goto(
+        &mut arm,
+        h - Vector3::new(DRAWER.open_m + 0.015, 0.0, 0.0),
+        r,
+        1.0,
+        4.0,
+    );
+    let pulled = arm.ee(0).position;
+    hold(&mut arm, pulled, 0.0, 0.8);
+    goto(&mut arm, pulled + up, r, 0.0, 3.0);
+    // The cube into the tray.
+    let cube = Task::Drawer.objects()[0];
+    let c = object(&arm, 0) + Vector3::new(0.0, 0.0, cube.grasp_offset_m());
+    let carry_z = TABLE_TOP_Z_M + 0.17;
+    goto(&mut arm, Vector3::new(c.x, c.y, carry_z), r, 0.0, 4.0);
+    goto(&mut arm, c, r, 0.0, 3.0);
+    hold(&mut arm, c, 1.0, 0.8);
+    goto(&mut arm, Vector3::new(c.x, c.y, carry_z), r, 1.0, 3.0);
+    let offset = arm.ee(0).position - object(&arm, 0);
+    let out = DRAWER.out_m(object(&arm, 1).into());
+    let target = Vector3::from(DRAWER.cube_target_m(out, cube.shape.half_height_m())) + offset;
+    goto(&mut arm, Vector3::new(target.x, target.y, carry_z), r, 1.0, 4.0);
+    goto(&mut arm, target + Vector3::new(0.0, 0.0, 0.004), r, 1.0, 3.0);
+    let placed = arm.ee(0).position;
+    hold(&mut arm, placed, 0.0, 0.8);
+    goto(&mut arm, Vector3::new(placed.x, placed.y, carry_z), r, 0.0, 3.0);
+    // Push it shut.
+    let h = object(&arm, 1) + handle_grasp;
+    goto(&mut arm, h + up, r, 0.0, 4.0);
+    goto(&mut arm, h, r, 0.0, 3.0);
+    hold(&mut arm, h, 1.0, 0.8);
+    let shut = Vector3::from(DRAWER.handle_shut_m()) + handle_grasp + Vector3::new(0.005, 0.0, 0.0);
+    goto(&mut arm, shut, r, 1.0, 4.0);
+    let pushed = arm.ee(0).position;
+    hold(&mut arm, pushed, 0.0, 0.8);
+    goto(&mut arm, pushed + up, r, 0.0, 3.0);
+    let progress = Task::Drawer.progress(&arm.backend.sim.objects());
+    Ok(TaskDemoResult {
+        task: Task::Drawer,
+        progress,
+        time_s: arm.backend.time() - start,
+        lifted_m: None,
+        peak_tilt_deg: None,
     })
 }

@@ -203,13 +203,13 @@ fn a_5_cm_step_overshoots_by_at_most_2_mm_and_a_hand_path_is_followed_within_100
 }
 
 /// Each task's scene can be done: scripted end-effector moves (no operator, no noise) carry
-/// the three objects into their zones, push the peg 2 cm into its hole and, with two arms,
-/// carry the container by its handles onto the second table, as the simulation itself judges
-/// from the objects' poses.
+/// the three objects into their zones, push the peg 2 cm into its hole, with two arms carry
+/// the container by its handles onto the second table, and pull the drawer open, put the cube
+/// in and push it shut, as the simulation itself judges from the objects' poses.
 #[test]
 fn scripted_moves_complete_each_task_scene() {
     use shared_types::task::Task;
-    for task in [Task::PickAndPlace, Task::PegInHole, Task::DualArm] {
+    for task in [Task::PickAndPlace, Task::PegInHole, Task::DualArm, Task::Drawer] {
         let r = arm_bridge::demos::task_demo(task, ControllerConfig::default()).unwrap();
         assert!(r.progress.done, "{task}: {:?}", r.progress);
         if task == Task::PegInHole {

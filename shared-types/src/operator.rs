@@ -54,6 +54,10 @@ pub enum Phase {
     Insert,
     /// Moving the gripper up and away after letting go.
     Retreat,
+    /// Pulling a drawer open by its handle.
+    OpenDrawer,
+    /// Pushing a drawer shut by its handle.
+    CloseDrawer,
 }
 
 impl Phase {
@@ -81,6 +85,8 @@ impl Phase {
             Phase::Align => (18, 0),
             Phase::Insert => (19, 0),
             Phase::Retreat => (20, 0),
+            Phase::OpenDrawer => (21, 0),
+            Phase::CloseDrawer => (22, 0),
         }
     }
 
@@ -108,6 +114,8 @@ impl Phase {
             18 => Phase::Align,
             19 => Phase::Insert,
             20 => Phase::Retreat,
+            21 => Phase::OpenDrawer,
+            22 => Phase::CloseDrawer,
             _ => {
                 return Err(MessageError::InvalidField {
                     field: "phase",
@@ -200,6 +208,8 @@ mod tests {
             Phase::Align,
             Phase::Insert,
             Phase::Retreat,
+            Phase::OpenDrawer,
+            Phase::CloseDrawer,
         ];
         for p in phases {
             let (tag, axis) = p.encode();

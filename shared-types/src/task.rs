@@ -26,6 +26,9 @@ pub enum Task {
     /// Two arms, one per hand, carry a large container by its two handles from one table to
     /// a higher one beyond a gap (the paper's dual-arm task).
     DualArm,
+    /// A drawer pulled open by its handle, a cube put in it, the drawer pushed shut (the
+    /// paper's object storage in a drawer).
+    Drawer,
 }
 
 /// A graspable object's shape.
@@ -214,6 +217,138 @@ const PEG: [TaskObject; 1] = [TaskObject {
     target_surface_z_m: TABLE_TOP_Z_M,
 }];
 
+/// The drawer task's cabinet and drawer: a box on the table open towards the arm, a tray in
+/// it on a slide (a prismatic joint with damping and dry friction), an upright handle on a
+/// bracket in front of the tray. Base frame: the drawer opens towards the arm (-x).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Drawer {
+    /// The cabinet's open front, x.
+    pub front_x_m: f64,
+    /// The cabinet's depth (x), metres.
+    pub depth_m: f64,
+    /// The cabinet's and the drawer's middle, y.
+    pub center_y_m: f64,
+    /// Half the tray's inside width (y), metres.
+    pub inner_half_width_m: f64,
+    /// The tray's inside length (x), metres.
+    pub inner_length_m: f64,
+    /// The tray's walls above its floor's top, metres.
+    pub wall_height_m: f64,
+    /// The tray's floor top above the table, metres.
+    pub floor_m: f64,
+    /// The underside of the cabinet's top panel above the table, metres.
+    pub panel_m: f64,
+    /// How far the slide lets it out, metres.
+    pub travel_m: f64,
+    /// Its slide's damping (N s/m) and dry friction (N).
+    pub damping: f64,
+    /// Dry friction of the slide, N.
+    pub friction_n: f64,
+    /// The handle's centre in front of the tray's front wall (x), metres.
+    pub handle_ahead_m: f64,
+    /// The handle's radius, metres.
+    pub handle_radius_m: f64,
+    /// Half its height; it stands on the front wall's top.
+    pub handle_half_height_m: f64,
+    /// Open: pulled out at least this far (the cube fits through), metres.
+    pub open_m: f64,
+    /// Shut: out at most this far, metres.
+    pub shut_within_m: f64,
+}
+
+impl Drawer {
+    /// The handle's centre with the drawer shut, base frame.
+    pub fn handle_shut_m(&self) -> [f64; 3] {
+        [
+            self.front_x_m - self.handle_ahead_m,
+            self.center_y_m,
+            TABLE_TOP_Z_M + self.floor_m + self.wall_height_m + self.handle_half_height_m,
+        ]
+    }
+
+    /// How far the drawer is out, from its handle's position (base frame), metres.
+    pub fn out_m(&self, handle: [f64; 3]) -> f64 {
+        self.handle_shut_m()[0] - handle[0]
+    }
+
+    /// Where the cube goes when the drawer is out by `out_m`: the middle of the tray's part
+    /// outside the cabinet, resting on its floor.
+    pub fn cube_target_m(&self, out_m: f64, cube_half_m: f64) -> [f64; 3] {
+        let inner_front = self.front_x_m - out_m;
+        [
+            (inner_front + self.front_x_m) / 2.0,
+            self.center_y_m,
+            TABLE_TOP_Z_M + self.floor_m + cube_half_m,
+        ]
+    }
+
+    /// Whether a point (base frame) is inside the tray of a drawer out by `out_m`, below its
+    /// walls' top.
+    pub fn in_tray(&self, p: [f64; 3], out_m: f64) -> bool {
+        let x0 = self.front_x_m - out_m;
+        let floor = TABLE_TOP_Z_M + self.floor_m;
+        p[0] > x0
+            && p[0] < x0 + self.inner_length_m
+            && (p[1] - self.center_y_m).abs() < self.inner_half_width_m
+            && p[2] > floor
+            && p[2] < floor + self.wall_height_m
+    }
+}
+
+// The drawer's geometry holds together: the tray (with its walls) fits the cabinet, it opens
+// within its travel, its walls and the cube pass under the cabinet's top panel.
+const _: () = assert!(DRAWER.inner_length_m + 0.016 < DRAWER.depth_m);
+const _: () = assert!(DRAWER.open_m < DRAWER.travel_m);
+const _: () = assert!(DRAWER.floor_m + DRAWER.wall_height_m < DRAWER.panel_m);
+const _: () = assert!(DRAWER.floor_m + 2.0 * 0.02 < DRAWER.panel_m);
+
+/// The drawer task's cabinet and drawer.
+pub const DRAWER: Drawer = Drawer {
+    front_x_m: 0.44,
+    depth_m: 0.20,
+    center_y_m: 0.14,
+    inner_half_width_m: 0.075,
+    inner_length_m: 0.16,
+    wall_height_m: 0.06,
+    floor_m: 0.008,
+    panel_m: 0.075,
+    travel_m: 0.15,
+    damping: 4.0,
+    friction_n: 1.5,
+    handle_ahead_m: 0.045,
+    handle_radius_m: 0.011,
+    handle_half_height_m: 0.04,
+    open_m: 0.11,
+    shut_within_m: 0.01,
+};
+
+const DRAWER_OBJECTS: [TaskObject; 2] = [
+    TaskObject {
+        name: "cube",
+        shape: Shape::Box {
+            half_m: [0.02, 0.02, 0.02],
+        },
+        mass_kg: 0.05,
+        rgba: [0.85, 0.25, 0.2, 1.0],
+        start_xy_m: [0.30, -0.16],
+        target_xy_m: [0.0, 0.0], // in the drawer: wherever it is, see Drawer::in_tray
+        target_surface_z_m: TABLE_TOP_Z_M + DRAWER.floor_m,
+    },
+    // The drawer itself (its handle), on its slide: it must end shut.
+    TaskObject {
+        name: "drawer",
+        shape: Shape::Cylinder {
+            radius_m: DRAWER.handle_radius_m,
+            half_height_m: DRAWER.handle_half_height_m,
+        },
+        mass_kg: 0.4,
+        rgba: [0.55, 0.4, 0.3, 1.0],
+        start_xy_m: [DRAWER.front_x_m - DRAWER.handle_ahead_m, DRAWER.center_y_m],
+        target_xy_m: [DRAWER.front_x_m - DRAWER.handle_ahead_m, DRAWER.center_y_m],
+        target_surface_z_m: TABLE_TOP_Z_M,
+    },
+];
+
 /// Where arm 1 of the dual-arm task stands, in arm 0's base frame: beside arm 0 on its left,
 /// facing the same way, metres.
 pub const ARM1_BASE_M: [f64; 3] = [0.0, 0.76, 0.0];
@@ -295,6 +430,8 @@ pub struct Progress {
     pub insertion_m: Option<f64>,
     /// Dual arm: how far the container is tilted from upright, degrees.
     pub tilt_deg: Option<f64>,
+    /// Drawer: how far the drawer is out, metres.
+    pub drawer_out_m: Option<f64>,
 }
 
 impl Task {
@@ -305,6 +442,7 @@ impl Task {
             Task::PickAndPlace => "pick-and-place",
             Task::PegInHole => "peg-in-hole",
             Task::DualArm => "dual-arm",
+            Task::Drawer => "drawer",
         }
     }
 
@@ -315,6 +453,7 @@ impl Task {
             Task::PickAndPlace => &PICK_AND_PLACE,
             Task::PegInHole => &PEG,
             Task::DualArm => &CONTAINER,
+            Task::Drawer => &DRAWER_OBJECTS,
         }
     }
 
@@ -342,6 +481,7 @@ impl Task {
             Task::PegInHole => Some([0.34, -0.02, 0.02]),
             // a little beyond the handle and above it: reaching back for it leaves the
             // operator's hands room for the carry towards the camera
+            Task::Drawer => Some([0.34, 0.0, 0.06]),
             Task::DualArm => {
                 let c = CONTAINER[0].start_m();
                 let h = CARRY.handle_offset_m(0);
@@ -352,6 +492,9 @@ impl Task {
 
     /// How far along the task is, given the simulation's object poses (arm 0's base frame).
     pub fn progress(self, objects: &[ObjectPose]) -> Progress {
+        if self == Task::Drawer {
+            return drawer_progress(objects);
+        }
         let specs = self.objects();
         let mut distance = Vec::with_capacity(specs.len());
         let mut done = 0;
@@ -363,7 +506,7 @@ impl Task {
             let (dx, dy) = (p[0] - tx, p[1] - ty);
             distance.push((dx * dx + dy * dy).sqrt());
             let ok = match self {
-                Task::Lift => false,
+                Task::Lift | Task::Drawer => false, // the drawer: see drawer_progress
                 Task::PickAndPlace => {
                     dx.abs() <= ZONE_HALF_M
                         && dy.abs() <= ZONE_HALF_M
@@ -399,7 +542,38 @@ impl Task {
             distance_m: distance,
             insertion_m: insertion,
             tilt_deg,
+            drawer_out_m: None,
         }
+    }
+}
+
+/// The drawer task: done when the drawer is shut with the cube in its tray.
+fn drawer_progress(objects: &[ObjectPose]) -> Progress {
+    let out = objects.get(1).map(|h| DRAWER.out_m(h.pos_m));
+    let cube_in = match (objects.first(), out) {
+        (Some(c), Some(out)) => DRAWER.in_tray(c.pos_m, out),
+        _ => false,
+    };
+    let shut = out.is_some_and(|o| o <= DRAWER.shut_within_m);
+    // distances: the cube from the tray's middle, the drawer from shut
+    let distance = match (objects.first(), out) {
+        (Some(c), Some(out)) => {
+            let mid_x = DRAWER.front_x_m - out + DRAWER.inner_length_m / 2.0;
+            vec![
+                ((c.pos_m[0] - mid_x).powi(2) + (c.pos_m[1] - DRAWER.center_y_m).powi(2)).sqrt(),
+                out.max(0.0),
+            ]
+        }
+        _ => Vec::new(),
+    };
+    Progress {
+        done: cube_in && shut,
+        objects_done: usize::from(cube_in) + usize::from(shut),
+        objects: 2,
+        distance_m: distance,
+        insertion_m: None,
+        tilt_deg: None,
+        drawer_out_m: out,
     }
 }
 
@@ -469,6 +643,34 @@ mod tests {
         let shallow = HOLE.top_z_m() - 0.01 + half;
         assert!(!Task::PegInHole.progress(&[at([x, y, shallow])]).done);
         assert!(!Task::PegInHole.progress(&[]).done, "no state: not done");
+    }
+
+    #[test]
+    fn the_drawer_counts_only_shut_with_the_cube_inside() {
+        let handle = DRAWER.handle_shut_m();
+        let cube = Task::Drawer.objects()[0];
+        let shut_with = |c: [f64; 3], out: f64| {
+            let h = [handle[0] - out, handle[1], handle[2]];
+            Task::Drawer.progress(&[at(c), at(h)])
+        };
+        assert!(!shut_with(cube.start_m(), 0.0).done, "the cube on the table");
+        // in the tray of the open drawer, then shut with it
+        let open = DRAWER.open_m + 0.01;
+        let inside_open = DRAWER.cube_target_m(open, 0.02);
+        assert!(DRAWER.in_tray(inside_open, open));
+        assert!(
+            inside_open[0] < DRAWER.front_x_m,
+            "put in where the cabinet does not cover it"
+        );
+        let p = shut_with(inside_open, open);
+        assert!(!p.done && p.objects_done == 1, "open: {p:?}");
+        let inside_shut = [inside_open[0] + open, inside_open[1], inside_open[2]];
+        let p = shut_with(inside_shut, 0.0);
+        assert!(p.done, "{p:?}");
+        assert!(p.drawer_out_m.unwrap().abs() < 1e-9);
+        // shut, the cube left on top of the cabinet or beside it
+        assert!(!shut_with([inside_shut[0], inside_shut[1], inside_shut[2] + 0.09], 0.0).done);
+        assert!(!shut_with([inside_shut[0], inside_shut[1] + 0.1, inside_shut[2]], 0.0).done);
     }
 
     #[test]

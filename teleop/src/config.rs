@@ -248,7 +248,7 @@ impl TaskRun {
     /// works at a high constant alpha).
     pub fn alphas(&self) -> (f64, f64) {
         match self.task {
-            shared_types::task::Task::PickAndPlace => (0.6, 0.02),
+            shared_types::task::Task::PickAndPlace | shared_types::task::Task::Drawer => (0.6, 0.02),
             _ => (0.3, 0.02),
         }
     }

@@ -3,7 +3,7 @@
 //! is what the supervisor reads from the simulation's object poses in the arm state, never
 //! what the operator believes.
 
-use shared_types::task::{Task, CARRY, ZONE_HALF_M};
+use shared_types::task::{Task, CARRY, DRAWER, ZONE_HALF_M};
 use std::process::Command;
 
 fn demo(task: &str, domain: &str) -> serde_json::Value {
@@ -106,4 +106,22 @@ fn two_hands_carry_the_container_onto_the_higher_table_without_dropping_it() {
     // Dual-arm mode: one alpha, no clutch.
     assert_eq!(alphas(&s), vec![1.5], "{}", s["alpha_over_time"]);
     assert_eq!(s["clutch_use"]["engagements"], 0);
+}
+
+#[test]
+fn the_operator_opens_the_drawer_puts_the_cube_in_and_shuts_it() {
+    let _one = system_tests::one_pipeline_at_a_time();
+    let s = demo("drawer", "test_task_drawer");
+    let task = &s["task"];
+    assert_eq!(task["success"], true, "{s:#}");
+    // Shut with the cube in its tray: the cabinet's top covers a shut tray, so the cube got
+    // in only while the drawer was open.
+    let p = &task["progress"];
+    let out = p["drawer_out_m"].as_f64().unwrap();
+    assert!(out <= DRAWER.shut_within_m, "the drawer is {out:.3} m out");
+    assert_eq!(p["objects_done"], 2, "{p}");
+    assert!(
+        task["lifted_m"].as_f64().unwrap() > 0.05,
+        "the cube was carried: {task}"
+    );
 }

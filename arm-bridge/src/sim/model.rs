@@ -64,10 +64,31 @@ pub struct Sim {
     pub scratch: MjData<Box<MjModel>>,
     /// The arms.
     pub arms: Vec<ArmIndex>,
-    /// qpos addresses of the task's free objects (the cube first), in the scene's order.
-    pub object_qpos: Vec<usize>,
+    /// The task's objects (the cube first), in the scene's order.
+    pub objects: Vec<ObjectJoint>,
     /// The scene (a renderer loads its own, coarser copy of it).
     pub kind: SceneKind,
+}
+
+/// How a task's object moves.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ObjectJoint {
+    /// Freely (a free joint): its qpos address.
+    Free {
+        /// Address of its 7 qpos values.
+        qpos: usize,
+    },
+    /// Along a slide (a drawer on a prismatic joint, its body not rotated).
+    Slide {
+        /// Address of its qpos value.
+        qpos: usize,
+        /// Its body.
+        body: usize,
+        /// The body's world position at the joint's zero.
+        origin: Vector3<f64>,
+        /// The slide's direction, world frame.
+        axis: Vector3<f64>,
+    },
 }
 
 fn id(model: &MjModel, kind: MjtObjBase, kind_name: &'static str, name: &str) -> Result<usize, SimError> {
@@ -144,10 +165,9 @@ impl Sim {
                 site,
             });
         }
-        let object_qpos: Vec<usize> = scene::object_joints(kind)
+        let joints: Vec<usize> = scene::object_joints(kind)
             .iter()
             .filter_map(|name| model.name_to_id(MjtObjBase::mjOBJ_JOINT, name))
-            .map(|j| model.jnt_qposadr()[j] as usize)
             .collect();
         let mut data = MjData::new(model);
         let scratch = MjData::new(load()?);
@@ -157,11 +177,29 @@ impl Sim {
             }
         }
         data.forward();
+        let model = data.model();
+        let objects = joints
+            .iter()
+            .map(|&j| {
+                let qpos = model.jnt_qposadr()[j] as usize;
+                if model.jnt_type()[j] == MjtJoint::mjJNT_SLIDE {
+                    let body = model.jnt_bodyid()[j] as usize;
+                    ObjectJoint::Slide {
+                        qpos,
+                        body,
+                        origin: Vector3::from(data.xpos()[body]),
+                        axis: Vector3::from(model.jnt_axis()[j]),
+                    }
+                } else {
+                    ObjectJoint::Free { qpos }
+                }
+            })
+            .collect();
         Ok(Self {
             data,
             scratch,
             arms,
-            object_qpos,
+            objects,
             kind,
         })
     }
@@ -230,19 +268,25 @@ impl Sim {
 
     /// Object `i`'s pose in the world.
     pub fn object_world(&self, i: usize) -> Option<(Vector3<f64>, [f64; 4])> {
-        let a = *self.object_qpos.get(i)?;
-        let q = self.data.qpos();
-        Some((
-            Vector3::new(q[a], q[a + 1], q[a + 2]),
-            [q[a + 3], q[a + 4], q[a + 5], q[a + 6]],
-        ))
+        match *self.objects.get(i)? {
+            ObjectJoint::Free { qpos: a } => {
+                let q = self.data.qpos();
+                Some((
+                    Vector3::new(q[a], q[a + 1], q[a + 2]),
+                    [q[a + 3], q[a + 4], q[a + 5], q[a + 6]],
+                ))
+            }
+            ObjectJoint::Slide {
+                qpos, origin, axis, ..
+            } => Some((origin + axis * self.data.qpos()[qpos], [1.0, 0.0, 0.0, 0.0])),
+        }
     }
 
     /// The objects in arm 0's base frame.
     pub fn objects(&self) -> Vec<ObjectPose> {
         let base = Vector3::from(self.arms[0].placement.base);
         let yaw = base_rotation(&self.arms[0]).inverse();
-        (0..self.object_qpos.len())
+        (0..self.objects.len())
             .filter_map(|i| self.object_world(i))
             .map(|(p, [w, x, y, z])| {
                 let q = yaw * UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z));
@@ -267,13 +311,22 @@ impl Sim {
         }
         let base = Vector3::from(self.arms[0].placement.base);
         let yaw = base_rotation(&self.arms[0]);
-        for (&a, o) in self.object_qpos.iter().zip(objects) {
+        for (joint, o) in self.objects.iter().zip(objects) {
             let p = yaw * Vector3::from(o.pos_m) + base;
-            let [w, x, y, z] = o.quat_wxyz;
-            let q = yaw * UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z));
-            let qpos = self.data.qpos_mut();
-            qpos[a..a + 3].copy_from_slice(p.as_slice());
-            qpos[a + 3..a + 7].copy_from_slice(&[q.w, q.i, q.j, q.k]);
+            match *joint {
+                ObjectJoint::Free { qpos: a } => {
+                    let [w, x, y, z] = o.quat_wxyz;
+                    let q = yaw * UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z));
+                    let qpos = self.data.qpos_mut();
+                    qpos[a..a + 3].copy_from_slice(p.as_slice());
+                    qpos[a + 3..a + 7].copy_from_slice(&[q.w, q.i, q.j, q.k]);
+                }
+                ObjectJoint::Slide {
+                    qpos, origin, axis, ..
+                } => {
+                    self.data.qpos_mut()[qpos] = (p - origin).dot(&axis);
+                }
+            }
         }
         self.data.qvel_mut().iter_mut().for_each(|v| *v = 0.0);
         self.data.forward();

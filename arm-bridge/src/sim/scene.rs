@@ -4,7 +4,7 @@
 //! container between them. Contact physics alone decides whether an object is held.
 
 use super::decimate;
-use shared_types::task::{Shape, Task, ARM1_BASE_M, CARRY, TABLE_TOP_Z_M, ZONE_HALF_M};
+use shared_types::task::{Shape, Task, ARM1_BASE_M, CARRY, DRAWER, TABLE_TOP_Z_M, ZONE_HALF_M};
 use std::path::{Path, PathBuf};
 
 /// Where an arm stands, and its name prefix in the model.
@@ -150,6 +150,107 @@ fn dual_arm_objects(base: [f64; 3]) -> String {
     out
 }
 
+/// A box geom spanning `x`, `y`, `z` (each [from, to], in the frame it is placed in).
+fn span_box(name: &str, x: [f64; 2], y: [f64; 2], z: [f64; 2], extra: &str) -> String {
+    format!(
+        "\n      <geom name=\"{name}\" type=\"box\" pos=\"{}\" size=\"{}\" {extra}/>",
+        fmt3([(x[0] + x[1]) / 2.0, (y[0] + y[1]) / 2.0, (z[0] + z[1]) / 2.0]),
+        fmt3([(x[1] - x[0]) / 2.0, (y[1] - y[0]) / 2.0, (z[1] - z[0]) / 2.0]),
+    )
+}
+
+/// The drawer task's cabinet (fixed: a top panel, two sides and a back, open towards the arm)
+/// and its drawer: a tray on a slide with a handle on a bracket in front, the drawer body's
+/// origin at the handle's centre (so its position is the handle's).
+fn drawer_fixture() -> String {
+    let d = DRAWER;
+    let w = |p: [f64; 3]| std::array::from_fn::<f64, 3, _>(|i| p[i] + BASE_M[i]);
+    let t = 0.008; // wall thickness
+    let table = BASE_M[2] + TABLE_TOP_Z_M;
+    let (x0, x1) = (d.front_x_m, d.front_x_m + d.depth_m);
+    let cy = d.center_y_m + BASE_M[1];
+    let inner = d.inner_half_width_m + t + 0.006; // the cabinet's inside half width
+    let wood = r#"rgba="0.62 0.5 0.38 1" friction="0.6 0.005 0.0001""#;
+    let (wx0, wx1) = (x0 + BASE_M[0], x1 + BASE_M[0]);
+    let mut out = String::from("\n    <body name=\"cabinet\">");
+    out.push_str(&span_box(
+        "cabinet_top",
+        [wx0, wx1],
+        [cy - inner - t, cy + inner + t],
+        [table + d.panel_m, table + d.panel_m + 0.01],
+        wood,
+    ));
+    for (name, y) in [("cabinet_left", cy + inner), ("cabinet_right", cy - inner - t)] {
+        out.push_str(&span_box(
+            name,
+            [wx0, wx1],
+            [y, y + t],
+            [table, table + d.panel_m],
+            wood,
+        ));
+    }
+    out.push_str(&span_box(
+        "cabinet_back",
+        [wx1 - t, wx1],
+        [cy - inner, cy + inner],
+        [table, table + d.panel_m],
+        wood,
+    ));
+    out.push_str("\n    </body>");
+    // The drawer, in its body's frame (origin at the handle, shut).
+    let h = w(d.handle_shut_m());
+    let rel = |x: f64| x + BASE_M[0] - h[0];
+    let relz = |z: f64| table + z - h[2];
+    let (f, b) = (rel(d.front_x_m), rel(d.front_x_m + d.inner_length_m));
+    let half = d.inner_half_width_m;
+    let (floor, top) = (relz(d.floor_m), relz(d.floor_m + d.wall_height_m));
+    let y = [-half - t, half + t];
+    let tray = r#"rgba="0.72 0.6 0.46 1" mass="0.06" friction="0.6 0.005 0.0001""#;
+    out.push_str(&format!(
+        "\n    <body name=\"drawer\" pos=\"{}\">\n      <joint name=\"drawer_joint\" type=\"slide\" axis=\"1 0 0\" limited=\"true\" range=\"{} 0\" damping=\"{}\" frictionloss=\"{}\"/>",
+        fmt3(h),
+        -d.travel_m,
+        d.damping,
+        d.friction_n
+    ));
+    out.push_str(&span_box(
+        "drawer_floor",
+        [f - t, b + t],
+        y,
+        [relz(0.002), floor],
+        tray,
+    ));
+    out.push_str(&span_box("drawer_front", [f - t, f], y, [relz(0.002), top], tray));
+    out.push_str(&span_box("drawer_back", [b, b + t], y, [floor, top], tray));
+    out.push_str(&span_box(
+        "drawer_left",
+        [f, b],
+        [half, half + t],
+        [floor, top],
+        tray,
+    ));
+    out.push_str(&span_box(
+        "drawer_right",
+        [f, b],
+        [-half - t, -half],
+        [floor, top],
+        tray,
+    ));
+    out.push_str(&span_box(
+        "drawer_bracket",
+        [f - t - 0.06, f - t],
+        [-0.015, 0.015],
+        [top - 0.01, top],
+        tray,
+    ));
+    out.push_str(&format!(
+        "\n      <geom name=\"drawer_handle\" type=\"cylinder\" size=\"{:.4} {:.4}\" rgba=\"0.3 0.3 0.32 1\" mass=\"0.03\" condim=\"4\" friction=\"1.5 0.05 0.001\"/>",
+        d.handle_radius_m, d.handle_half_height_m
+    ));
+    out.push_str("\n    </body>");
+    out
+}
+
 /// The MJCF of a task's objects, target zones and fixtures (base-frame positions moved to the
 /// world), on gym-xarm's table.
 fn task_objects(task: Task) -> String {
@@ -165,7 +266,8 @@ fn task_objects(task: Task) -> String {
       <geom name="tablegeom0" size="0.3 0.6 0.2" type="box" material="view_table_mat" friction="1 1 1"/>
     </body>"#,
     );
-    for o in task.objects() {
+    // The drawer is not free: it is built with its cabinet below.
+    for o in task.objects().iter().filter(|o| o.name != "drawer") {
         let (kind, size) = match o.shape {
             Shape::Box { half_m } => ("box", f(half_m)),
             Shape::Cylinder {
@@ -200,6 +302,9 @@ fn task_objects(task: Task) -> String {
                 h = ZONE_HALF_M,
             ));
         }
+    }
+    if task == Task::Drawer {
+        out.push_str(&drawer_fixture());
     }
     if let Some(hole) = task.hole() {
         // A block with a square socket: a floor and four walls, fixed to the table.

@@ -27,7 +27,7 @@ use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use shared_types::arm::ArmStates;
 use shared_types::operator::Phase;
-use shared_types::task::{Task, ARM1_BASE_M, CARRY, INSERTION_DEPTH_M, TABLE_TOP_Z_M};
+use shared_types::task::{Task, TaskObject, ARM1_BASE_M, CARRY, DRAWER, INSERTION_DEPTH_M, TABLE_TOP_Z_M};
 use std::collections::VecDeque;
 
 /// How the correspondence scales motion, as the operator knows it (it chose the settings).
@@ -714,37 +714,71 @@ fn gaussian(rng: &mut StdRng) -> f64 {
     (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
 }
 
-/// The steps of a task: for each object, over it, down to it (fine), grasp, up, check it came
-/// along, over its target, down (fine: the peg lined up over the hole, then in), release, up.
-fn plan(task: Task) -> Vec<Step> {
-    if task == Task::DualArm {
-        return dual_arm_plan();
-    }
-    let mut steps = Vec::new();
-    let mv = |aim, tol_m, precise, phase| Step::Move {
+/// A move without patience.
+fn mv(aim: Aim, tol_m: f64, precise: bool, phase: Phase) -> Step {
+    Step::Move {
         aim,
         tol_m,
         precise,
         phase,
         patience: None,
-    };
+    }
+}
+
+/// Object `i` picked up: over it, down to it (fine), grasp, up, check it came along. Returns
+/// the step a failed grasp or a drop starts again from.
+fn pick(steps: &mut Vec<Step>, i: usize, o: &TaskObject) -> usize {
+    let offset = Vector3::new(0.0, 0.0, o.grasp_offset_m());
+    let up = o.carry_z_m() + o.grasp_offset_m();
+    let retry = steps.len();
+    steps.push(mv(Aim::AtObject(i, offset, Some(up)), 0.015, false, Phase::Reach));
+    steps.push(mv(
+        Aim::AtObject(i, offset, None),
+        0.004,
+        true,
+        Phase::FineApproach,
+    ));
+    steps.push(Step::Gripper {
+        close: true,
+        phase: Phase::Grasp,
+    });
+    steps.push(mv(Aim::EeToZ(up), 0.02, false, Phase::Lift));
+    steps.push(Step::CheckLifted { object: i, retry });
+    retry
+}
+
+/// Object `i`, held, set down with its centre at `target`: over it, down (fine).
+fn set_down(steps: &mut Vec<Step>, i: usize, o: &TaskObject, target: Vector3<f64>, retry: usize) {
+    let high = Vector3::new(target.x, target.y, o.carry_z_m());
+    steps.push(mv(Aim::Object(i, high, retry), 0.02, false, Phase::Move));
+    steps.push(mv(
+        Aim::Object(i, target + Vector3::new(0.0, 0.0, 0.004), retry),
+        0.008,
+        true,
+        Phase::Place,
+    ));
+}
+
+/// Open the hand, and up and away to `z`.
+fn let_go(steps: &mut Vec<Step>, z: f64) {
+    steps.push(Step::Gripper {
+        close: false,
+        phase: Phase::Release,
+    });
+    steps.push(mv(Aim::EeToZ(z), 0.03, false, Phase::Retreat));
+}
+
+/// The steps of a task: for each object, [`pick`], over its target, down (fine: the peg lined
+/// up over the hole, then in), [`let_go`].
+fn plan(task: Task) -> Vec<Step> {
+    match task {
+        Task::DualArm => return dual_arm_plan(),
+        Task::Drawer => return drawer_plan(),
+        _ => {}
+    }
+    let mut steps = Vec::new();
     for (i, o) in task.objects().iter().enumerate() {
-        let offset = Vector3::new(0.0, 0.0, o.grasp_offset_m());
-        let up = o.carry_z_m() + o.grasp_offset_m();
-        let retry = steps.len();
-        steps.push(mv(Aim::AtObject(i, offset, Some(up)), 0.015, false, Phase::Reach));
-        steps.push(mv(
-            Aim::AtObject(i, offset, None),
-            0.004,
-            true,
-            Phase::FineApproach,
-        ));
-        steps.push(Step::Gripper {
-            close: true,
-            phase: Phase::Grasp,
-        });
-        steps.push(mv(Aim::EeToZ(up), 0.02, false, Phase::Lift));
-        steps.push(Step::CheckLifted { object: i, retry });
+        let retry = pick(&mut steps, i, o);
         let half = o.shape.half_height_m();
         match task.hole() {
             Some(h) => {
@@ -769,24 +803,59 @@ fn plan(task: Task) -> Vec<Step> {
                     patience: Some((20.0, Impatience::Back(1))),
                 });
             }
-            None => {
-                let target = Vector3::from(o.target_m());
-                let high = Vector3::new(target.x, target.y, o.carry_z_m());
-                steps.push(mv(Aim::Object(i, high, retry), 0.02, false, Phase::Move));
-                steps.push(mv(
-                    Aim::Object(i, target + Vector3::new(0.0, 0.0, 0.004), retry),
-                    0.008,
-                    true,
-                    Phase::Place,
-                ));
-            }
+            None => set_down(&mut steps, i, o, Vector3::from(o.target_m()), retry),
         }
-        steps.push(Step::Gripper {
-            close: false,
-            phase: Phase::Release,
-        });
-        steps.push(mv(Aim::EeToZ(up + 0.03), 0.03, false, Phase::Retreat));
+        let_go(&mut steps, o.carry_z_m() + o.grasp_offset_m() + 0.03);
     }
+    steps
+}
+
+/// The drawer: the handle grasped and the drawer pulled open, let go; the cube picked up and
+/// set down in the tray's open part; the handle again, the drawer pushed shut, let go. A
+/// handle that slips out of the gripper is grasped again.
+fn drawer_plan() -> Vec<Step> {
+    let [cube, handle] = Task::Drawer.objects() else {
+        unreachable!("the drawer task has a cube and a drawer")
+    };
+    let offset = Vector3::new(0.0, 0.0, handle.grasp_offset_m());
+    let shut = v(DRAWER.handle_shut_m());
+    let above = shut.z + offset.z + 0.06;
+    let grab_handle = |steps: &mut Vec<Step>| {
+        let retry = steps.len();
+        steps.push(mv(
+            Aim::AtObject(1, offset, Some(above)),
+            0.015,
+            false,
+            Phase::Reach,
+        ));
+        steps.push(mv(
+            Aim::AtObject(1, offset, None),
+            0.004,
+            true,
+            Phase::FineApproach,
+        ));
+        steps.push(Step::Gripper {
+            close: true,
+            phase: Phase::Grasp,
+        });
+        retry
+    };
+    let mut steps = Vec::new();
+    // a little past open: the slide's friction holds it where it is let go
+    let out = DRAWER.open_m + 0.015;
+    let retry = grab_handle(&mut steps);
+    let open = shut - Vector3::new(out, 0.0, 0.0);
+    steps.push(mv(Aim::Object(1, open, retry), 0.01, false, Phase::OpenDrawer));
+    let_go(&mut steps, above);
+    let retry = pick(&mut steps, 0, cube);
+    let target = Vector3::from(DRAWER.cube_target_m(out, cube.shape.half_height_m()));
+    set_down(&mut steps, 0, cube, target, retry);
+    let_go(&mut steps, cube.carry_z_m() + cube.grasp_offset_m());
+    let retry = grab_handle(&mut steps);
+    // pushed against its stop: it cannot go past shut
+    let push = shut + Vector3::new(0.004, 0.0, 0.0);
+    steps.push(mv(Aim::Object(1, push, retry), 0.006, false, Phase::CloseDrawer));
+    let_go(&mut steps, above);
     steps
 }
 
