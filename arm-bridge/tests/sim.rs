@@ -189,6 +189,27 @@ fn a_restored_simulation_continues_from_the_published_state() {
     assert!(moved < 0.01, "the cube is where it was: {moved}");
 }
 
+/// A drawer left open is restored open: the slide's position goes out in the state (as its
+/// handle's position) and comes back from it, and the slide's friction holds it there.
+#[test]
+fn a_restored_drawer_is_as_far_open_as_it_was_published() {
+    use shared_types::task::{Task, DRAWER};
+    let kind = SceneKind::Task(Task::Drawer);
+    let mut a = sim_bridge(kind, ControllerConfig::default(), GateConfig::default()).unwrap();
+    let shut = a.backend.objects()[1].pos_m;
+    assert!(DRAWER.out_m(shut).abs() < 1e-6, "it starts shut: {shut:?}");
+    let mut published = a.states_message(shared_types::MessageHeader::unframed(), 0);
+    published.objects[1].pos_m[0] -= 0.09; // as if pulled 9 cm out
+    let mut b = sim_bridge(kind, ControllerConfig::default(), GateConfig::default()).unwrap();
+    b.backend.restore(&published);
+    for _ in 0..100 {
+        b.step().unwrap();
+    }
+    let out = DRAWER.out_m(b.backend.objects()[1].pos_m);
+    assert!((out - 0.09).abs() < 0.002, "restored {out:.4} m out");
+    assert!(!Task::Drawer.progress(&b.backend.objects()).done);
+}
+
 #[test]
 fn a_5_cm_step_overshoots_by_at_most_2_mm_and_a_hand_path_is_followed_within_100_ms() {
     // Simulated time, so this is the controller's behaviour, not the machine's speed.
