@@ -66,7 +66,7 @@ pub struct Cli {
     #[arg(long, default_value_t = 0.02, allow_negative_numbers = true)]
     alpha_fine: f64,
     /// The correspondence uses this one alpha (no fine mode, no clutch), as in the paper's
-    /// ablation; the operator knows it (--task).
+    /// ablation or in dual-arm mode (--task dual-arm needs it); the operator knows it (--task).
     #[arg(long, allow_negative_numbers = true)]
     constant_alpha: Option<f64>,
     /// Seed of the operator's tremor and motion errors (--task).
@@ -141,6 +141,9 @@ pub fn run(cli: Cli) -> Result<()> {
                     "--time-limit must be a positive number of seconds, got {}",
                     cli.time_limit
                 );
+            }
+            if task == Task::DualArm && cli.constant_alpha.is_none() {
+                bail!("--task dual-arm: give --constant-alpha, the correspondence's dual_arm.alpha (dual-arm mode has one alpha for both arms)");
             }
             let scaling = match cli.constant_alpha {
                 Some(a) => Scaling::Constant(a),

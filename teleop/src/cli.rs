@@ -137,9 +137,9 @@ pub enum Command {
         /// 10 frames a second) or a contact sheet (.png, a pair every 3 s).
         #[arg(long)]
         video: Option<PathBuf>,
-        /// A simulated task the scripted operator performs closed loop, watching the arm:
-        /// pick-and-place (three objects, each carried 0.6 m to its zone) or peg-in-hole (2 mm
-        /// clearance, 2 cm deep). Success is judged from the simulation. Without it: the
+        /// A simulated task the scripted operator performs closed loop, watching the arm (the
+        /// values below; dual-arm runs the correspondence's dual-arm mode, one hand per arm).
+        /// Success is judged from the simulation. Without it: the
         /// original open-loop script lifting one cube. `--task` alone: pick-and-place.
         #[arg(long, value_enum, num_args = 0..=1, default_missing_value = "pick-and-place")]
         task: Option<Task>,

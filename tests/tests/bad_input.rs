@@ -153,6 +153,35 @@ fn the_stages_refuse_bad_flags_and_files_with_what_is_wrong() {
     );
     refused("camera-node", &["--source", "realsense-bag"], &[], "needs --file");
     refused(
+        "camera-node",
+        &[
+            "--performance",
+            "follow-wizard",
+            "--task",
+            "dual-arm",
+            "--frames",
+            "1",
+            "--dump",
+            "/tmp/x",
+        ],
+        &[],
+        "give --constant-alpha",
+    );
+    refused(
+        "teleop",
+        &[
+            "demo",
+            "--task",
+            "dual-arm",
+            "--constant-alpha",
+            "0.3",
+            "--console",
+            "off",
+        ],
+        &[],
+        "dual-arm mode, whose one alpha",
+    );
+    refused(
         "arm-bridge",
         &["run", "--latency", "-1", "--seconds", "1"],
         &[],
