@@ -195,7 +195,7 @@ fn a_restored_simulation_continues_from_the_published_state() {
 fn a_restored_drawer_is_as_far_open_as_it_was_published() {
     use shared_types::task::{Task, DRAWER};
     let kind = SceneKind::Task(Task::Drawer);
-    let mut a = sim_bridge(kind, ControllerConfig::default(), GateConfig::default()).unwrap();
+    let a = sim_bridge(kind, ControllerConfig::default(), GateConfig::default()).unwrap();
     let shut = a.backend.objects()[1].pos_m;
     assert!(DRAWER.out_m(shut).abs() < 1e-6, "it starts shut: {shut:?}");
     let mut published = a.states_message(shared_types::MessageHeader::unframed(), 0);
