@@ -94,10 +94,14 @@ pub struct TaskOutcome {
     pub progress: Progress,
     /// The highest the first object rose above where it rested at the start, metres.
     pub lifted_m: Option<f64>,
-    /// Dual arm: the container's largest tilt from upright at any time, degrees (a dropped
-    /// or tipped container shows here even if it ended where it should).
+    /// Dual arm: the container's largest tilt from upright while the operator lifted,
+    /// carried and set it down, degrees (one that slipped or tipped in the hands shows here
+    /// even if it ended where it should).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub peak_tilt_deg: Option<f64>,
+    /// Dual arm: its largest tilt while the operator let go and moved away, degrees.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub release_tilt_deg: Option<f64>,
 }
 
 /// How the clutch was used.
@@ -279,6 +283,7 @@ pub fn run(
                 progress,
                 lifted_m: run.cube_start.map(|_| run.lifted),
                 peak_tilt_deg: run.peak_tilt_deg,
+                release_tilt_deg: run.release_tilt_deg,
             }
         }),
         phases: run.phases,
@@ -310,6 +315,7 @@ struct DemoRun {
     cube_moved: f64,
     lifted: f64,
     peak_tilt_deg: Option<f64>,
+    release_tilt_deg: Option<f64>,
     task: Option<Task>,
     progress: Option<Progress>,
     /// When the first driving command was seen.
@@ -396,7 +402,16 @@ impl DemoRun {
         if let Some(task) = self.task {
             let p = task.progress(s.objects());
             if let Some(tilt) = p.tilt_deg {
-                self.peak_tilt_deg = Some(self.peak_tilt_deg.unwrap_or(0.0).max(tilt));
+                let peak = match self.last_phase {
+                    Some(Phase::Lift | Phase::Grasp | Phase::Move | Phase::Place) => {
+                        Some(&mut self.peak_tilt_deg)
+                    }
+                    Some(Phase::Release | Phase::Retreat) => Some(&mut self.release_tilt_deg),
+                    _ => None,
+                };
+                if let Some(peak) = peak {
+                    *peak = Some(peak.unwrap_or(0.0).max(tilt));
+                }
             }
             if let (true, None, Some(since)) = (p.done, self.done_after, self.driving_started) {
                 self.done_after = Some(since.elapsed().as_secs_f64());
