@@ -152,6 +152,16 @@ pub fn pick_demo(config: ControllerConfig) -> Result<PickResult, SimError> {
     })
 }
 
+/// Holds arm 0 at `p` (gripper down), gripper `g`, for `secs` simulated seconds.
+fn hold(arm: &mut Bridge<SimArm>, p: Vector3<f64>, g: f64, secs: f64) {
+    let t = arm.backend.time();
+    let cmd = track(p, down(), g);
+    while arm.backend.time() - t < secs {
+        let _ = arm.command(0, &cmd, 1);
+        let _ = arm.step();
+    }
+}
+
 /// What `task-demo` reports.
 #[derive(Debug, Clone, Serialize)]
 pub struct TaskDemoResult {
@@ -179,13 +189,6 @@ pub fn task_demo(task: Task, config: ControllerConfig) -> Result<TaskDemoResult,
     }
     let mut arm = sim_bridge(SceneKind::for_task(task), config, GateConfig::default())?;
     let r = down();
-    let hold = |arm: &mut Bridge<SimArm>, p: Vector3<f64>, g: f64, s: f64| {
-        let t = arm.backend.time();
-        while arm.backend.time() - t < s {
-            let _ = arm.command(0, &track(p, r, g), 1);
-            let _ = arm.step();
-        }
-    };
     let here = arm.ee(0).position;
     hold(&mut arm, here, 0.0, 0.3); // the objects settle
     let start = arm.backend.time();
@@ -332,13 +335,6 @@ fn dual_arm_demo(config: ControllerConfig) -> Result<TaskDemoResult, SimError> {
 fn drawer_demo(config: ControllerConfig) -> Result<TaskDemoResult, SimError> {
     let mut arm = sim_bridge(SceneKind::Task(Task::Drawer), config, GateConfig::default())?;
     let r = down();
-    let hold = |arm: &mut Bridge<SimArm>, p: Vector3<f64>, g: f64, s: f64| {
-        let t = arm.backend.time();
-        while arm.backend.time() - t < s {
-            let _ = arm.command(0, &track(p, r, g), 1);
-            let _ = arm.step();
-        }
-    };
     let here = arm.ee(0).position;
     hold(&mut arm, here, 0.0, 0.3);
     let start = arm.backend.time();

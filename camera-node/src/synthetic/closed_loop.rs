@@ -725,13 +725,17 @@ fn mv(aim: Aim, tol_m: f64, precise: bool, phase: Phase) -> Step {
     }
 }
 
-/// Object `i` picked up: over it, down to it (fine), grasp, up, check it came along. Returns
-/// the step a failed grasp or a drop starts again from.
-fn pick(steps: &mut Vec<Step>, i: usize, o: &TaskObject) -> usize {
+/// Object `i` grasped: over it at height `above`, down to it (fine), close. Returns the
+/// first of these steps.
+fn grasp(steps: &mut Vec<Step>, i: usize, o: &TaskObject, above: f64) -> usize {
     let offset = Vector3::new(0.0, 0.0, o.grasp_offset_m());
-    let up = o.carry_z_m() + o.grasp_offset_m();
-    let retry = steps.len();
-    steps.push(mv(Aim::AtObject(i, offset, Some(up)), 0.015, false, Phase::Reach));
+    let first = steps.len();
+    steps.push(mv(
+        Aim::AtObject(i, offset, Some(above)),
+        0.015,
+        false,
+        Phase::Reach,
+    ));
     steps.push(mv(
         Aim::AtObject(i, offset, None),
         0.004,
@@ -742,6 +746,14 @@ fn pick(steps: &mut Vec<Step>, i: usize, o: &TaskObject) -> usize {
         close: true,
         phase: Phase::Grasp,
     });
+    first
+}
+
+/// Object `i` picked up: over it, down to it (fine), grasp, up, check it came along. Returns
+/// the step a failed grasp or a drop starts again from.
+fn pick(steps: &mut Vec<Step>, i: usize, o: &TaskObject) -> usize {
+    let up = o.carry_z_m() + o.grasp_offset_m();
+    let retry = grasp(steps, i, o, up);
     steps.push(mv(Aim::EeToZ(up), 0.02, false, Phase::Lift));
     steps.push(Step::CheckLifted { object: i, retry });
     retry
@@ -820,30 +832,10 @@ fn drawer_plan() -> Vec<Step> {
     let offset = Vector3::new(0.0, 0.0, handle.grasp_offset_m());
     let shut = v(DRAWER.handle_shut_m());
     let above = shut.z + offset.z + 0.06;
-    let grab_handle = |steps: &mut Vec<Step>| {
-        let retry = steps.len();
-        steps.push(mv(
-            Aim::AtObject(1, offset, Some(above)),
-            0.015,
-            false,
-            Phase::Reach,
-        ));
-        steps.push(mv(
-            Aim::AtObject(1, offset, None),
-            0.004,
-            true,
-            Phase::FineApproach,
-        ));
-        steps.push(Step::Gripper {
-            close: true,
-            phase: Phase::Grasp,
-        });
-        retry
-    };
     let mut steps = Vec::new();
     // a little past open: the slide's friction holds it where it is let go
     let out = DRAWER.open_m + 0.015;
-    let retry = grab_handle(&mut steps);
+    let retry = grasp(&mut steps, 1, handle, above);
     let open = shut - Vector3::new(out, 0.0, 0.0);
     steps.push(mv(Aim::Object(1, open, retry), 0.01, false, Phase::OpenDrawer));
     let_go(&mut steps, above);
@@ -851,7 +843,7 @@ fn drawer_plan() -> Vec<Step> {
     let target = Vector3::from(DRAWER.cube_target_m(out, cube.shape.half_height_m()));
     set_down(&mut steps, 0, cube, target, retry);
     let_go(&mut steps, cube.carry_z_m() + cube.grasp_offset_m());
-    let retry = grab_handle(&mut steps);
+    let retry = grasp(&mut steps, 1, handle, above);
     // pushed against its stop: it cannot go past shut
     let push = shut + Vector3::new(0.004, 0.0, 0.0);
     steps.push(mv(Aim::Object(1, push, retry), 0.006, false, Phase::CloseDrawer));

@@ -131,42 +131,24 @@ pub fn build_sprites(reference: &serde_json::Value) -> Result<Sprites, SourceErr
     // turns counter-clockwise to point up, the mirrored one clockwise.
     let right = load_hand("handDst.jpg", true, Turn::Clockwise, reference)?;
     let left = load_hand("handSrc.jpg", false, Turn::Counterclockwise, reference)?;
-    let levels = [0.0, 0.25, 0.5, 0.75, 1.0];
-    let right = levels
-        .iter()
-        .map(|&a| {
-            if a == 0.0 {
-                right.clone()
-            } else {
-                gesture::pinch(&right, &gesture::INDEX, 4, a)
-            }
-        })
-        .collect();
-    let left_grip = levels
-        .iter()
-        .map(|&a| {
-            if a == 0.0 {
-                left.clone()
-            } else {
-                gesture::pinch(&left, &gesture::INDEX, 4, a)
-            }
-        })
-        .collect();
-    let left = levels
-        .iter()
-        .map(|&a| {
-            if a == 0.0 {
-                left.clone()
-            } else {
-                gesture::pinch(
-                    &gesture::pinch(&left, &gesture::THUMB, 18, a * CLUTCH_CURL),
-                    &gesture::PINKY,
-                    4,
-                    a * CLUTCH_CURL,
-                )
-            }
-        })
-        .collect();
+    // The open hand itself at level 0, the gesture `at` each level above it.
+    let levels = |open: &Sprite, at: &dyn Fn(f64) -> Sprite| -> Vec<Sprite> {
+        [0.0, 0.25, 0.5, 0.75, 1.0]
+            .iter()
+            .map(|&a| if a == 0.0 { open.clone() } else { at(a) })
+            .collect()
+    };
+    let thumb_index = |hand: &Sprite, a: f64| gesture::pinch(hand, &gesture::INDEX, 4, a);
+    let right = levels(&right, &|a| thumb_index(&right, a));
+    let left_grip = levels(&left, &|a| thumb_index(&left, a));
+    let left = levels(&left, &|a| {
+        gesture::pinch(
+            &gesture::pinch(&left, &gesture::THUMB, 18, a * CLUTCH_CURL),
+            &gesture::PINKY,
+            4,
+            a * CLUTCH_CURL,
+        )
+    });
     Ok(Sprites {
         right,
         left,
