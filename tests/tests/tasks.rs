@@ -89,11 +89,7 @@ fn the_operator_inserts_the_peg_two_centimetres_with_fine_alpha() {
     assert_eq!(Task::PegInHole.objects().len(), 1);
 }
 
-/// Ignored in CI until the dual-arm grasp is reliable: across machines the same seed has
-/// succeeded, succeeded with a 39 deg jolt as the grippers let go, and (seed 8) failed to
-/// lift the container for 4 minutes. Run it with `cargo test -- --ignored`.
 #[test]
-#[ignore = "the dual-arm grasp is not yet reliable (issue 16): run with --ignored"]
 fn two_hands_carry_the_container_onto_the_higher_table_without_dropping_it() {
     let _one = system_tests::one_pipeline_at_a_time();
     let s = demo("dual-arm", "test_task_dual");
@@ -102,12 +98,13 @@ fn two_hands_carry_the_container_onto_the_higher_table_without_dropping_it() {
     let p = &task["progress"];
     assert!(p["distance_m"][0].as_f64().unwrap() <= CARRY.tolerance_m, "{p}");
     // Carried, not pushed: lifted clear of the higher table's edge, never tipped while held
-    // (seeds 7-10: 2-4 deg). Letting go can jolt it (up to 39 deg seen, see the README).
+    // nor jolted as the grippers let go (seeds 7-20: at most 6.1 and 1.4 deg).
     let lifted = task["lifted_m"].as_f64().unwrap();
     assert!(lifted > CARRY.table_b_rise_m + 0.015, "lifted {lifted:.3} m");
     let tilt = task["peak_tilt_deg"].as_f64().unwrap();
     assert!(tilt < 15.0, "tilted {tilt:.1} deg while carried");
-    assert!(task["release_tilt_deg"].as_f64().is_some(), "{task}");
+    let release = task["release_tilt_deg"].as_f64().unwrap();
+    assert!(release < 15.0, "tilted {release:.1} deg as the grippers let go");
     // Dual-arm mode: one alpha, no clutch.
     assert_eq!(alphas(&s), vec![1.5], "{}", s["alpha_over_time"]);
     assert_eq!(s["clutch_use"]["engagements"], 0);

@@ -234,6 +234,9 @@ pub struct ClosedLoop {
     fixed_aim: Option<Aim>,
     /// Dual arm: the handles' grasp points, fixed when a step starts.
     fixed_handles: Option<[Vector3<f64>; 2]>,
+    /// Dual arm: arm 1's end effector from arm 0's (world frame) when the carry began; the
+    /// carry keeps it, so the two grippers never pull the container apart or tip it.
+    carry_spread: Option<Vector3<f64>>,
     mode: Mode,
     mode_since: f64,
     clutch: Option<Clutch>,
@@ -278,6 +281,7 @@ impl ClosedLoop {
             best: (f64::INFINITY, 0.0),
             fixed_aim: None,
             fixed_handles: None,
+            carry_spread: None,
             mode: Mode::Coarse,
             mode_since: f64::NEG_INFINITY,
             clutch: None,
@@ -425,10 +429,14 @@ impl ClosedLoop {
                 let (Some(arm1), Some(c)) = (view.arm1, view.objects.first()) else {
                     return phase;
                 };
+                // Off the table a handle may shift in its gripper and still be held: letting
+                // go there would drop the container, so only a larger slip counts as lost.
+                let lifted = c.z > self.task.objects()[0].start_m()[2] + 0.015;
+                let slip_m = if lifted { 0.07 } else { 0.04 };
                 let held = [view.handle(0), view.handle(1)]
                     .into_iter()
                     .zip([view.ee, arm1.0])
-                    .all(|(h, ee)| h.is_some_and(|h| (h - ee).norm() < 0.04));
+                    .all(|(h, ee)| h.is_some_and(|h| (h - ee).norm() < slip_m));
                 if !held {
                     // It slipped out of a hand: both open, and start again.
                     self.retry(0, t, true);
@@ -441,8 +449,12 @@ impl ClosedLoop {
                 }
                 let error =
                     error * (self.params.carry_speed_m_s / (self.params.gain_per_s * error.norm())).min(1.0);
-                self.servo(Hand::Right, error, t, dt);
-                self.servo(Hand::Left, error, t, dt);
+                // Both hands move alike, and each corrects half of the drift between them (a
+                // person keeps a carried box level and its handles where they were gripped).
+                let spread = arm1.0 + v(ARM1_BASE_M) - view.ee;
+                let drift = spread - *self.carry_spread.get_or_insert(spread);
+                self.servo(Hand::Right, error + drift / 2.0, t, dt);
+                self.servo(Hand::Left, error - drift / 2.0, t, dt);
                 phase
             }
             Step::Move {
@@ -536,6 +548,7 @@ impl ClosedLoop {
     /// Goes back to step `step` (a retry), opening the right hand first if `open_hand`.
     fn retry(&mut self, step: usize, t: f64, open_hand: bool) {
         self.retries += 1;
+        self.carry_spread = None;
         self.go_to(step, t);
         if open_hand {
             self.pose.right_pinch = 0.0;
@@ -1039,11 +1052,21 @@ mod tests {
         );
     }
 
+    /// What became of a carry by two ideal arms.
+    struct Carried {
+        finished: bool,
+        step: usize,
+        lifted: f64,
+        container: Vector3<f64>,
+        /// The largest distance of an arm from its handle's grasp point while both held.
+        max_off_handle: f64,
+    }
+
     /// Two ideal arms at one constant alpha, each following its own hand from where it was
-    /// when that hand was first seen; the container moves with the arms while both grippers
-    /// are closed on their handles.
-    #[test]
-    fn with_two_hands_it_carries_the_container_onto_the_second_table() {
+    /// when that hand was first seen, the left arm's motion `left_gain` times what its hand
+    /// means (one hand's motion error); the container moves with the arms' mean while both
+    /// grippers are closed on their handles.
+    fn carry_with_two_ideal_arms(left_gain: f64) -> Carried {
         let script = Script::new();
         let axes = script.stroke_axes();
         let inv = axes.try_inverse().expect("strokes span 3D");
@@ -1063,6 +1086,7 @@ mod tests {
         let dt = 1.0 / 30.0;
         let mut lifted = 0.0f64;
         let mut finished = false;
+        let mut max_off_handle = 0.0f64;
         for k in 0..(120.0 / dt) as usize {
             let t = k as f64 * dt;
             let mut s = ArmStates {
@@ -1094,7 +1118,8 @@ mod tests {
             let o = *origin.get_or_insert([(wrists[0], ee[0]), (wrists[1], ee[1])]);
             let before = ee;
             for i in 0..2 {
-                ee[i] = o[i].1 + alpha * inv * (wrists[i] - o[i].0);
+                let gain = if i == 1 { left_gain } else { 1.0 };
+                ee[i] = o[i].1 + gain * alpha * inv * (wrists[i] - o[i].0);
             }
             let view = View {
                 ee: before[0],
@@ -1102,34 +1127,56 @@ mod tests {
                 arm1: Some((before[1], 0.0)),
                 objects: vec![container],
             };
-            let on_handles = (0..2).all(|i| (view.handle(i).unwrap() - before[i]).norm() < 0.01);
-            if pose.right_pinch > 0.9 && pose.left_grip > 0.9 && on_handles {
-                // held rigidly: it moves with the two arms' mean, and holds each arm on its
-                // handle (the arms squeeze it rather than drift apart)
+            let off_handle = (0..2)
+                .map(|i| (view.handle(i).unwrap() - before[i]).norm())
+                .fold(0.0, f64::max);
+            if pose.right_pinch > 0.9 && pose.left_grip > 0.9 && off_handle < 0.02 {
+                // held: it moves with the two arms' mean; how far the arms drift apart is
+                // what the operator must correct
                 container += (ee[0] - before[0] + ee[1] - before[1]) / 2.0;
-                for (i, e) in ee.iter_mut().enumerate() {
-                    let after = View {
-                        objects: vec![container],
-                        ..view.clone()
-                    };
-                    *e = after.handle(i).unwrap();
-                }
+                max_off_handle = max_off_handle.max(off_handle);
             }
             lifted = lifted.max(container.z - task.objects()[0].start_m()[2]);
         }
-        assert!(
-            finished,
-            "the plan ran to its end within the time limit (step {}; arms at {ee:?}, container at {container:?}, hands {:?})",
-            op.step,
-            op.pose
-        );
-        assert!(lifted > CARRY.table_b_rise_m + 0.02, "lifted clear: {lifted}");
-        let target = v(task.objects()[0].target_m());
-        assert!(
-            (container - target).xy().norm() < CARRY.tolerance_m,
-            "{container} vs {target}"
-        );
-        // each hand stayed within its own reach, the left's mirrored
         assert_eq!(op.clutches, 0, "no clutch in dual-arm mode");
+        Carried {
+            finished,
+            step: op.step,
+            lifted,
+            container,
+            max_off_handle,
+        }
+    }
+
+    #[test]
+    fn with_two_hands_it_carries_the_container_onto_the_second_table() {
+        let c = carry_with_two_ideal_arms(1.0);
+        assert!(c.finished, "the plan ran to its end in time (at step {})", c.step);
+        assert!(
+            c.lifted > CARRY.table_b_rise_m + 0.02,
+            "lifted clear: {}",
+            c.lifted
+        );
+        let target = v(Task::DualArm.objects()[0].target_m());
+        assert!(
+            (c.container - target).xy().norm() < CARRY.tolerance_m,
+            "{} vs {target}",
+            c.container
+        );
+    }
+
+    /// One arm moving 20% more than its hand means would, uncorrected, pull its gripper ~5 cm
+    /// off its handle over the lift and the carry: the operator keeps the two together.
+    #[test]
+    fn carrying_it_keeps_the_two_grippers_as_they_were_when_they_closed() {
+        let c = carry_with_two_ideal_arms(1.2);
+        assert!(c.finished, "the plan ran to its end in time (at step {})", c.step);
+        assert!(
+            c.max_off_handle < 0.012,
+            "an arm drifted {:.1} mm off its handle",
+            c.max_off_handle * 1e3
+        );
+        let target = v(Task::DualArm.objects()[0].target_m());
+        assert!((c.container - target).xy().norm() < CARRY.tolerance_m);
     }
 }
