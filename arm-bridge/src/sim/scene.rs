@@ -101,6 +101,11 @@ fn table(name: &str, base: [f64; 3], x: [f64; 2], y: f64, half_y: f64, top_z: f6
     )
 }
 
+/// A point given in the frame of the arm's base at `base` (a world position), in the world.
+fn in_world(base: [f64; 3], p: [f64; 3]) -> [f64; 3] {
+    std::array::from_fn(|i| p[i] + base[i])
+}
+
 /// The dual-arm task's container: a tub (a floor and four walls) with an upright handle on
 /// each end wall, free, resting on the first table.
 fn container(base: [f64; 3]) -> String {
@@ -116,7 +121,7 @@ fn container(base: [f64; 3]) -> String {
     };
     let mut out = format!(
         "\n    <body name=\"container\" pos=\"{}\">\n      <freejoint name=\"container_joint\"/>",
-        fmt3([base[0] + s[0], base[1] + s[1], base[2] + s[2] + 0.001])
+        fmt3(in_world(base, [s[0], s[1], s[2] + 0.001]))
     );
     out.push_str(&geom("floor", "box", [0.0, 0.0, -hz + t], fmt3([hx, hy, t]), 0.3));
     for (name, x) in [("wall_px", hx), ("wall_nx", -hx)] {
@@ -164,7 +169,7 @@ fn span_box(name: &str, x: [f64; 2], y: [f64; 2], z: [f64; 2], extra: &str) -> S
 /// origin at the handle's centre (so its position is the handle's).
 fn drawer_fixture() -> String {
     let d = DRAWER;
-    let w = |p: [f64; 3]| std::array::from_fn::<f64, 3, _>(|i| p[i] + BASE_M[i]);
+    let w = |p| in_world(BASE_M, p);
     let t = 0.008; // wall thickness
     let table = BASE_M[2] + TABLE_TOP_Z_M;
     let (x0, x1) = (d.front_x_m, d.front_x_m + d.depth_m);
@@ -257,7 +262,7 @@ fn task_objects(task: Task) -> String {
     if task == Task::DualArm {
         return dual_arm_objects(DUAL_BASE_M);
     }
-    let w = |p: [f64; 3]| [p[0] + BASE_M[0], p[1] + BASE_M[1], p[2] + BASE_M[2]];
+    let w = |p| in_world(BASE_M, p);
     let f = fmt3;
     let rgba = |c: [f32; 4]| format!("{} {} {} {}", c[0], c[1], c[2], c[3]);
     let mut out = String::from(
