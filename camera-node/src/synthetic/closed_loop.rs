@@ -66,7 +66,10 @@ pub struct Params {
     pub speed_error: f64,
     /// Time constant of that wandering error, seconds.
     pub speed_error_tau_s: f64,
-    /// The right wrist's reach and the camera's view, camera frame: lower corner, metres.
+    /// The right wrist's reach and the camera's view, camera frame: lower corner, metres (the
+    /// left hand's is mirrored in x). Known limit: in its bottom strip (y 0.19-0.22, over the
+    /// background photo's lower middle) the pose node can read the synthetic pinch open, and
+    /// a grip read open drops what the gripper holds; `tests/reach.rs` checks the rest.
     pub reach_min_m: [f64; 3],
     /// Upper corner.
     pub reach_max_m: [f64; 3],

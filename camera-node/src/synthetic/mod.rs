@@ -166,6 +166,28 @@ pub struct Sprites {
     pub left_grip: Vec<Sprite>,
 }
 
+/// The room behind the operator: the background photo at the frame's size, RGB8 rows.
+pub fn background() -> Result<Vec<u8>, SourceError> {
+    let path = shared_types::paths::require(
+        shared_types::paths::data_dir().join("photos/astra_color.jpg"),
+        "background photo",
+    )?;
+    let bg = opencv::imgcodecs::imread(path.to_str().unwrap_or_default(), opencv::imgcodecs::IMREAD_COLOR)?;
+    let mut resized = opencv::core::Mat::default();
+    opencv::imgproc::resize(
+        &bg,
+        &mut resized,
+        opencv::core::Size::new(WIDTH as i32, HEIGHT as i32),
+        0.0,
+        0.0,
+        opencv::imgproc::INTER_AREA,
+    )?;
+    let mut rgb = opencv::core::Mat::default();
+    opencv::imgproc::cvt_color(&resized, &mut rgb, opencv::imgproc::COLOR_BGR2RGB, 0)?;
+    use opencv::core::MatTraitConstManual;
+    Ok(rgb.data_bytes()?.to_vec())
+}
+
 /// The scripted operator as a frame source.
 pub struct SyntheticSource {
     operator: Operator,
@@ -210,33 +232,13 @@ impl SyntheticSource {
                 s
             }
         };
-        let bg_path = shared_types::paths::require(
-            shared_types::paths::data_dir().join("photos/astra_color.jpg"),
-            "background photo",
-        )?;
-        let bg = opencv::imgcodecs::imread(
-            bg_path.to_str().unwrap_or_default(),
-            opencv::imgcodecs::IMREAD_COLOR,
-        )?;
-        let mut resized = opencv::core::Mat::default();
-        opencv::imgproc::resize(
-            &bg,
-            &mut resized,
-            opencv::core::Size::new(WIDTH as i32, HEIGHT as i32),
-            0.0,
-            0.0,
-            opencv::imgproc::INTER_AREA,
-        )?;
-        let mut rgb = opencv::core::Mat::default();
-        opencv::imgproc::cvt_color(&resized, &mut rgb, opencv::imgproc::COLOR_BGR2RGB, 0)?;
-        use opencv::core::MatTraitConstManual;
         Ok(Self {
             operator: match task {
                 Some(spec) => Operator::new(script, performance).with_task(spec),
                 None => Operator::new(script, performance),
             },
             sprites,
-            background: rgb.data_bytes()?.to_vec(),
+            background: background()?,
             k: Intrinsics::d435_like(WIDTH as u32, HEIGHT as u32),
             frame: 0,
             depth_m: vec![0.0; WIDTH * HEIGHT],
