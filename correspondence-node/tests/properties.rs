@@ -74,11 +74,17 @@ proptest! {
         expected[axis] = amount;
         prop_assert!((oblique - expected).norm() < 1e-9, "oblique {oblique} vs {expected}");
         let cartesian = frame.map(&motion, FrameKind::Cartesian, 1.0);
-        // Off-axis part of the Cartesian mapping, versus how far from orthogonal the strokes are.
+        // The off-axis part of the Cartesian mapping is the sine of the angle between the
+        // stroke and the rotation's axis it stands for (the projection to SO(3) spreads the
+        // skew over the axes, so one of them can stay on its line)...
         let off = (cartesian - expected * (cartesian[axis] / amount)).norm() / amount;
+        let sin = |i: usize| cal.axes().column(i).cross(&frame.rotation.column(i)).norm();
+        prop_assert!((off - sin(axis)).abs() < 1e-9, "off axis {off} vs sin {}", sin(axis));
+        // ...and strokes far from orthogonal move some axis off its line.
         let skew = (cal.axes().transpose() * cal.axes() - Matrix3::identity()).norm();
         if skew > 0.2 {
-            prop_assert!(off > 0.01, "Cartesian mapping stayed on axis ({off}) despite skew {skew}");
+            let most = (0..3).map(sin).fold(0.0, f64::max);
+            prop_assert!(most > 0.01, "Cartesian mapping stayed on every axis ({most}) despite skew {skew}");
         }
     }
 }
