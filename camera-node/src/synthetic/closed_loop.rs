@@ -811,7 +811,11 @@ fn plan(task: Task) -> Vec<Step> {
         match task.hole() {
             Some(h) => {
                 let [x, y] = h.center_xy_m;
-                let over = Vector3::new(x, y, h.top_z_m() + half + 0.008);
+                // Lined up 2 cm above the block: a coarse-alpha descent from the carry height
+                // overshoots by up to ~1.5 cm (the delayed view), and from 8 mm a peg still
+                // 1 cm off the socket landed on the block's top and slid up out of the grip
+                // (twice in CI).
+                let over = Vector3::new(x, y, h.top_z_m() + half + 0.02);
                 // Down to the socket's floor; within 8 mm of it the peg is more than 2 cm in.
                 let floor = Vector3::new(x, y, h.top_z_m() - h.depth_m + half);
                 let high = Vector3::new(x, y, o.carry_z_m());
