@@ -10,7 +10,9 @@ use camera_node::synthetic::sprite::Sprite;
 use camera_node::synthetic::{background, build_sprites, reference, HEIGHT, WIDTH};
 use pose_node::estimator::{Estimator, EstimatorConfig, Side};
 use pose_node::image::RgbImage;
+use pose_node::output::hand_pose;
 use shared_types::frame::Intrinsics;
+use shared_types::hands::kp;
 
 /// Below the correspondence's `open_above` (0.55) with a margin: a pinch read here never
 /// opens a closed gripper.
@@ -34,11 +36,9 @@ fn read(est: &mut Estimator, bg: &[u8], hands: [(&Sprite, [f64; 3]); 2]) -> [Opt
         data: &color,
     };
     let (found, _) = est.estimate(&image, None, &k).expect("inference runs");
-    [Side::Right, Side::Left].map(|side| {
-        let kp = found.iter().find(|h| h.side == side)?.hand.keypoints_px;
-        let d = |a: usize, b: usize| f64::from((kp[a][0] - kp[b][0]).hypot(kp[a][1] - kp[b][1]));
-        Some(d(4, 8) / d(0, 9))
-    })
+    // measured as the correspondence measures the gripper pinch, on the message it receives
+    [Side::Right, Side::Left]
+        .map(|side| hand_pose(found.iter().find(|h| h.side == side)?).pinch(kp::THUMB_TIP, kp::INDEX_TIP))
 }
 
 /// Whether a pinch ratio read is the opposite of what the sprite shows, or not clearly what
@@ -76,18 +76,11 @@ fn reach_grid() -> Vec<[f64; 3]> {
 }
 
 #[test]
-fn the_gripper_pinch_reads_as_it_is_everywhere_in_the_operators_reach() {
+fn the_gripper_pinch_reads_as_it_is_in_the_operators_reach_above_its_bottom_strip() {
     let (_, r) = reference().unwrap();
     let sprites = build_sprites(&r).unwrap();
     let bg = background().unwrap();
-    let mut est = Estimator::new(
-        EstimatorConfig {
-            track: false,
-            ..Default::default()
-        },
-        None,
-    )
-    .unwrap();
+    let mut est = Estimator::new(EstimatorConfig::still_images(), None).unwrap();
     let (mut wrong, mut lost) = (Vec::new(), Vec::new());
     let mut checked = 0;
     let mut check = |what: &str, wrist: [f64; 3], ratio: Option<f64>, pinched: bool| {

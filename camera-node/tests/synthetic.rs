@@ -53,14 +53,7 @@ fn the_pose_node_finds_the_right_wrist_within_2_cm_in_93_and_3_cm_in_all_of_100_
     assert!(total >= 800, "one pass of the script");
     // Every phase of the script, calibration strokes and task alike: 100 frames spread evenly.
     let picks: Vec<usize> = (0..100).map(|i| i * total / 100).collect();
-    let mut est = Estimator::new(
-        EstimatorConfig {
-            track: false,
-            ..Default::default()
-        },
-        None,
-    )
-    .unwrap();
+    let mut est = Estimator::new(EstimatorConfig::still_images(), None).unwrap();
     let (mut found, mut close) = (0, 0);
     let mut worst: Vec<(usize, f64)> = Vec::new();
     for &i in &picks {

@@ -59,6 +59,17 @@ impl Default for EstimatorConfig {
     }
 }
 
+impl EstimatorConfig {
+    /// The defaults for images that are not a video: each one detected on its own, no track
+    /// carried from the last.
+    pub fn still_images() -> Self {
+        Self {
+            track: false,
+            ..Self::default()
+        }
+    }
+}
+
 /// One estimated hand.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct HandEstimate {
