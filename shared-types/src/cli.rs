@@ -1,5 +1,6 @@
 //! The edge every binary shares: logs to stderr (filtered by RUST_LOG, else the binary's
-//! default), a stage started by the supervisor dies with it, and an error is printed with its
+//! default), a crash in native code is reported there with its backtrace ([`crate::crash`]),
+//! a stage started by the supervisor dies with it, and an error is printed with its
 //! causes as `name: what went wrong: why`, exit status 1.
 
 use std::fmt::Display;
@@ -27,6 +28,7 @@ pub fn run_main<E: Display>(name: &str, default_filter: &str, run: impl FnOnce()
         )
         .with_writer(std::io::stderr)
         .init();
+    crate::crash::install(name);
     if let Err(err) = crate::process::die_with_supervisor() {
         eprintln!("{name}: {err}");
         std::process::exit(1);

@@ -36,6 +36,7 @@ pub mod cli;
 pub mod command;
 pub mod config;
 pub mod control;
+pub mod crash;
 pub mod frame;
 pub mod hands;
 pub mod lag;

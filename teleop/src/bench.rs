@@ -202,17 +202,8 @@ fn run_one(
         let out = sup.step(Duration::from_millis(50))?;
         anyhow::ensure!(!out.stop, "interrupted");
         for ev in out.events {
-            if let StageEvent::Died {
-                stage,
-                status,
-                last_error,
-                ..
-            } = ev
-            {
-                anyhow::bail!(
-                    "{stage} died during the benchmark ({status}): {last_error}; see {}",
-                    dir.display()
-                );
+            if matches!(ev, StageEvent::Died { .. }) {
+                anyhow::bail!(crate::stages::died_during("the benchmark", &ev, &dir));
             }
         }
         let new = sup.monitor.trips_since(seen);

@@ -185,15 +185,9 @@ pub fn run(
                 StageEvent::Died {
                     stage: Stage::Camera, ..
                 } => camera_done = true,
-                StageEvent::Died {
-                    stage,
-                    status,
-                    last_error,
-                    ..
-                } => anyhow::bail!(
-                    "{stage} died during the demo ({status}): {last_error}; see {}",
-                    dir.display()
-                ),
+                died @ StageEvent::Died { .. } => {
+                    anyhow::bail!(crate::stages::died_during("the demo", died, &dir))
+                }
                 _ => {}
             }
         }

@@ -236,33 +236,82 @@ impl StageProcess {
     }
 }
 
-/// The last error line of a log: the last line naming the program and an error, else the last
-/// non-empty line.
-pub fn last_error_line(log: &Path) -> String {
+/// The last lines of a log (its last 64 KiB), empty ones left out.
+fn log_tail(log: &Path) -> Vec<String> {
     let Ok(mut f) = File::open(log) else {
-        return String::new();
+        return Vec::new();
     };
     let len = f.metadata().map(|m| m.len()).unwrap_or(0);
-    let _ = f.seek(SeekFrom::Start(len.saturating_sub(16 << 10)));
-    let lines: Vec<String> = BufReader::new(f)
+    let _ = f.seek(SeekFrom::Start(len.saturating_sub(64 << 10)));
+    BufReader::new(f)
         .lines()
         .map_while(Result::ok)
         .filter(|l| !l.trim().is_empty())
-        .collect();
-    lines
-        .iter()
-        .rev()
-        .find(|l| {
-            l.contains("ERROR")
-                || l.contains(": error")
-                || l.contains("error:")
-                || l.contains(": cannot")
-                || l.contains("is not")
-                || l.contains("invalid")
+        .collect()
+}
+
+/// The last error line of a log: a native crash's summary ([`shared_types::crash`]), else the
+/// last line naming the program and an error, else the last non-empty line.
+pub fn last_error_line(log: &Path) -> String {
+    let lines = log_tail(log);
+    crash_summary(&lines)
+        .map(|i| &lines[i])
+        .or_else(|| {
+            lines.iter().rev().find(|l| {
+                l.contains("ERROR")
+                    || l.contains(": error")
+                    || l.contains("error:")
+                    || l.contains(": cannot")
+                    || l.contains("is not")
+                    || l.contains("invalid")
+            })
         })
         .or(lines.last())
         .cloned()
         .unwrap_or_default()
+}
+
+/// Where a native crash's summary line is, if the log ends with one (a few lines may follow it:
+/// the Rust runtime's stack-overflow report, another thread's last words).
+fn crash_summary(lines: &[String]) -> Option<usize> {
+    let from = lines.len().saturating_sub(10);
+    lines[from..]
+        .iter()
+        .rposition(|l| l.contains(shared_types::crash::SUMMARY_MARK))
+        .map(|i| from + i)
+}
+
+/// The report a stage wrote when it crashed in native code ([`shared_types::crash`]), from its
+/// `fatal signal` line to the end, if the log ends with one.
+pub fn crash_report(log: &Path) -> Option<String> {
+    let lines = log_tail(log);
+    let end = crash_summary(&lines)?;
+    let start = lines[..end]
+        .iter()
+        .rposition(|l| l.contains(shared_types::crash::HEADER_MARK))?;
+    Some(lines[start..].join("\n"))
+}
+
+/// Why a run that needs every stage (a demo, a benchmark) stops when `died` (a
+/// [`StageEvent::Died`]) happened during `activity`: the stage, how it died, its last error,
+/// where its log is, and its crash report when it crashed in native code.
+pub fn died_during(activity: &str, died: &StageEvent, run_dir: &Path) -> String {
+    let StageEvent::Died {
+        stage,
+        program,
+        status,
+        last_error,
+    } = died
+    else {
+        return format!("{activity} stopped: {died:?}");
+    };
+    let report = crash_report(&run_dir.join(format!("{program}.log")))
+        .map(|r| format!("\n{r}"))
+        .unwrap_or_default();
+    format!(
+        "{stage} died during {activity} ({status}): {last_error}; see {}{report}",
+        run_dir.display()
+    )
 }
 
 /// What happened to a stage.
@@ -673,5 +722,36 @@ mod tests {
         );
         let arm = stage_args(Stage::Arm, &c, &state);
         assert!(arm.contains(&"--latency=0.5".to_owned()), "{arm:?}");
+    }
+
+    #[test]
+    fn a_crash_report_at_the_end_of_a_log_is_its_last_error_and_an_old_one_is_not() {
+        let dir = std::env::temp_dir().join(format!("teleop-crash-log-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let log = dir.join("arm-bridge.log");
+        let report = "arm-bridge: fatal signal SIGSEGV (invalid memory access) in thread 'render': address 0x8, instruction 0x1\n\
+            backtrace:\n   0: mj_step\n\
+            arm-bridge: crashed with SIGSEGV in thread 'render' at libmujoco.so(mj_step+0x10); the backtrace is above\n";
+        std::fs::write(
+            &log,
+            format!("WARN arm-bridge: cannot reach the arm\n{report}WARN late line\n"),
+        )
+        .unwrap();
+        assert!(last_error_line(&log).contains("crashed with SIGSEGV in thread 'render'"));
+        let r = crash_report(&log).unwrap();
+        assert!(
+            r.starts_with("arm-bridge: fatal signal SIGSEGV") && r.contains("0: mj_step"),
+            "{r}"
+        );
+        // restarted, then an ordinary failure: the old crash is not this death's cause
+        let later: String = (0..20).map(|i| format!("INFO step {i}\n")).collect();
+        std::fs::write(
+            &log,
+            format!("{report}{later}ERROR arm-bridge: error: the arm refused\n"),
+        )
+        .unwrap();
+        assert_eq!(last_error_line(&log), "ERROR arm-bridge: error: the arm refused");
+        assert_eq!(crash_report(&log), None);
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }
