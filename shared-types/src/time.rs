@@ -3,7 +3,24 @@
 
 /// Nanoseconds on CLOCK_MONOTONIC, the clock of every `*_ns` field in the messages.
 pub fn monotonic_ns() -> u64 {
-    let ts = rustix::time::clock_gettime(rustix::time::ClockId::Monotonic);
+    clock_ns(libc::CLOCK_MONOTONIC)
+}
+
+/// CPU time the calling thread has used, nanoseconds.
+pub fn thread_cpu_ns() -> u64 {
+    clock_ns(libc::CLOCK_THREAD_CPUTIME_ID)
+}
+
+/// Reads a clock through the C library (its vDSO call, like rustix's, but one that Valgrind
+/// understands: rustix's own vDSO lookup faults under Valgrind, which then cannot check a
+/// stage for memory errors).
+fn clock_ns(clock: libc::clockid_t) -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: writes the time into `ts`; the clocks named above always exist on Linux.
+    unsafe { libc::clock_gettime(clock, &mut ts) };
     (ts.tv_sec as u64) * 1_000_000_000 + ts.tv_nsec as u64
 }
 

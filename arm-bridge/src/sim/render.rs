@@ -10,7 +10,7 @@ use mujoco_rs::prelude::*;
 use mujoco_rs::renderer::MjRenderer;
 use mujoco_rs::wrappers::mj_visualization::MjvCamera;
 use shared_types::frame::{FrameFormat, Intrinsics};
-use shared_types::time::monotonic_ns;
+use shared_types::time::{monotonic_ns, thread_cpu_ns};
 use shared_types::transport::{services, FramePublisher, TeleopNode};
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
 use std::time::{Duration, Instant};
@@ -205,12 +205,6 @@ pub fn limit_rasteriser_threads() {
 
 /// Triangles per mesh in the rendered scene by default (gym-xarm's have up to 40 000).
 pub const RENDER_MAX_FACES: usize = 1500;
-
-/// CPU time the calling thread has used, nanoseconds.
-fn thread_cpu_ns() -> u64 {
-    let t = rustix::time::clock_gettime(rustix::time::ClockId::ThreadCPUTime);
-    t.tv_sec as u64 * 1_000_000_000 + t.tv_nsec as u64
-}
 
 fn render_loop(
     kind: SceneKind,
