@@ -189,11 +189,24 @@ extern "C" fn handler(sig: c_int, info: *mut libc::siginfo_t, context: *mut c_vo
     if !REPORTING.swap(true, Ordering::SeqCst) {
         report(sig, info, context);
     }
-    // Hand the signal to whoever had it before (the Rust runtime tells a stack overflow from
-    // other faults), else its default action. A fault returns to the faulting instruction,
-    // which faults again; a signal sent with kill(2) is raised again.
-    // SAFETY: restores an action saved by `install`, or the default one.
+    // SAFETY: restores an action saved by `install`, or the default one; reads the siginfo
+    // the kernel passed.
     unsafe {
+        let sent = info.is_null() || (*info).si_code <= 0;
+        if sent {
+            // Sent with kill(2): nothing faults again on return, so die of it here (the
+            // runtime's handler would return and the process run on).
+            libc::signal(sig, libc::SIG_DFL);
+            let mut set: libc::sigset_t = std::mem::zeroed();
+            libc::sigemptyset(&mut set);
+            libc::sigaddset(&mut set, sig);
+            libc::pthread_sigmask(libc::SIG_UNBLOCK, &set, std::ptr::null_mut());
+            libc::raise(sig);
+            libc::_exit(128 + sig);
+        }
+        // A fault: hand it to whoever had it before (the Rust runtime tells a stack overflow
+        // from other faults), else to its default action; returning re-runs the faulting
+        // instruction, which faults again into that handler.
         let previous = PREVIOUS
             .get()
             .and_then(|p| p.iter().find(|(s, _)| *s == sig))
@@ -205,9 +218,6 @@ extern "C" fn handler(sig: c_int, info: *mut libc::siginfo_t, context: *mut c_vo
                 0
             }
         };
-        if info.is_null() || (*info).si_code <= 0 {
-            libc::raise(sig);
-        }
     }
 }
 
@@ -224,10 +234,22 @@ fn report(sig: c_int, info: *mut libc::siginfo_t, context: *mut c_void) {
     };
     let pc = instruction(context);
     let mut line = Line::new();
-    let _ = writeln!(
-        line,
-        "\n{program}: fatal signal {name} ({meaning}) in thread '{thread}': address {address:p}, instruction {pc:#x}"
-    );
+    // SAFETY: as above; si_pid is meaningful for a signal sent with kill(2) (si_code <= 0).
+    let sender = if info.is_null() || unsafe { (*info).si_code } > 0 {
+        None
+    } else {
+        Some(unsafe { (*info).si_pid() })
+    };
+    let _ = match sender {
+        Some(pid) => writeln!(
+            line,
+            "\n{program}: fatal signal {name} sent by process {pid}, in thread '{thread}' at instruction {pc:#x}"
+        ),
+        None => writeln!(
+            line,
+            "\n{program}: fatal signal {name} ({meaning}) in thread '{thread}': address {address:p}, instruction {pc:#x}"
+        ),
+    };
     line.flush();
     let mut frames = [std::ptr::null_mut::<c_void>(); MAX_FRAMES];
     // SAFETY: the buffer holds MAX_FRAMES pointers, as told.

@@ -19,28 +19,56 @@ fn crash_child() {
         return;
     }
     shared_types::crash::install("crash-test");
+    let sent = std::env::var(CHILD).unwrap() == "sent";
     std::thread::Builder::new()
         .name("faulting".into())
-        .spawn(|| println!("{}", a_function_that_reads_unmapped_memory()))
+        .spawn(move || {
+            if sent {
+                // SAFETY: signals this very thread; its death is the point.
+                unsafe { libc::pthread_kill(libc::pthread_self(), libc::SIGSEGV) };
+                std::thread::sleep(std::time::Duration::from_secs(2));
+                println!("survived");
+            } else {
+                println!("{}", a_function_that_reads_unmapped_memory());
+            }
+        })
         .unwrap()
         .join()
         .unwrap();
 }
 
+/// Runs the child; its exit status, stderr and pid.
+fn crash(how: &str) -> (std::process::ExitStatus, String, u32) {
+    let child = Command::new(std::env::current_exe().unwrap())
+        .args(["--exact", "crash_child", "--nocapture", "--test-threads=1"])
+        .env(CHILD, how)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let pid = child.id();
+    let out = child.wait_with_output().unwrap();
+    (out.status, String::from_utf8_lossy(&out.stderr).into_owned(), pid)
+}
+
+#[test]
+fn a_sigsegv_sent_by_another_process_is_reported_and_still_kills() {
+    let (status, err, pid) = crash("sent");
+    assert_eq!(status.signal(), Some(libc::SIGSEGV), "{status:?}\n{err}");
+    assert!(
+        err.contains(&format!("crash-test: fatal signal SIGSEGV sent by process {pid}")),
+        "{err}"
+    );
+    assert!(
+        err.contains("crash-test: crashed with SIGSEGV in thread 'faulting'"),
+        "{err}"
+    );
+}
+
 #[test]
 fn a_segfault_is_reported_with_its_thread_and_backtrace_and_still_kills_with_sigsegv() {
-    let out = Command::new(std::env::current_exe().unwrap())
-        .args(["--exact", "crash_child", "--nocapture", "--test-threads=1"])
-        .env(CHILD, "1")
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(
-        out.status.signal(),
-        Some(libc::SIGSEGV),
-        "{:?}\n{err}",
-        out.status
-    );
+    let (status, err, _) = crash("fault");
+    assert_eq!(status.signal(), Some(libc::SIGSEGV), "{status:?}\n{err}");
     assert!(
         err.contains(
             "crash-test: fatal signal SIGSEGV (invalid memory access) in thread 'faulting': address 0x8"
