@@ -113,6 +113,30 @@ pub struct PickResult {
 /// holds the cube.
 pub fn pick_demo(config: ControllerConfig) -> Result<PickResult, SimError> {
     let mut arm = sim_bridge(SceneKind::Single, config, GateConfig::default())?;
+    let (cube0, lift_to) = grasp_and_lift(&mut arm, 0.12);
+    let r = down();
+    let (mut lifted, mut held) = (0.0f64, 0.0);
+    let t = arm.backend.time();
+    while arm.backend.time() - t < 2.5 {
+        let _ = arm.command(0, &track(lift_to, r, 1.0), 1);
+        let _ = arm.step();
+        let z = arm.backend.sim.cube().expect("cube").z - cube0.z;
+        lifted = lifted.max(z);
+        if z >= 0.05 {
+            held += arm.backend.period();
+        }
+    }
+    Ok(PickResult {
+        lifted_m: lifted,
+        held_s: held,
+        success: lifted >= 0.05 && held >= 2.0,
+    })
+}
+
+/// In the one-cube scene, lets the cube settle, grasps it from above and lifts the gripper to
+/// `lift_m` above where the cube rested. Returns the cube's resting position (world frame)
+/// and the lifted gripper target (base frame).
+pub fn grasp_and_lift(arm: &mut Bridge<SimArm>, lift_m: f64) -> (Vector3<f64>, Vector3<f64>) {
     let base = Vector3::from(arm.backend.sim.arms[0].placement.base);
     // Let the cube settle on the table first.
     let here = arm.ee(0);
@@ -126,30 +150,16 @@ pub fn pick_demo(config: ControllerConfig) -> Result<PickResult, SimError> {
     let above = cube + Vector3::new(0.0, 0.0, 0.12);
     let grasp = cube + Vector3::new(0.0, 0.0, -0.01); // finger pads straddle the cube's middle
     let r = down();
-    goto(&mut arm, above, r, 0.0, 3.0);
-    goto(&mut arm, grasp, r, 0.0, 3.0);
+    goto(arm, above, r, 0.0, 3.0);
+    goto(arm, grasp, r, 0.0, 3.0);
     let t = arm.backend.time();
     while arm.backend.time() - t < 0.8 {
         let _ = arm.command(0, &track(grasp, r, 1.0), 1);
         let _ = arm.step();
     }
-    goto(&mut arm, cube + Vector3::new(0.0, 0.0, 0.12), r, 1.0, 3.0);
-    let (mut lifted, mut held) = (0.0f64, 0.0);
-    let t = arm.backend.time();
-    while arm.backend.time() - t < 2.5 {
-        let _ = arm.command(0, &track(cube + Vector3::new(0.0, 0.0, 0.12), r, 1.0), 1);
-        let _ = arm.step();
-        let z = arm.backend.sim.cube().expect("cube").z - cube0.z;
-        lifted = lifted.max(z);
-        if z >= 0.05 {
-            held += arm.backend.period();
-        }
-    }
-    Ok(PickResult {
-        lifted_m: lifted,
-        held_s: held,
-        success: lifted >= 0.05 && held >= 2.0,
-    })
+    let lift_to = cube + Vector3::new(0.0, 0.0, lift_m);
+    goto(arm, lift_to, r, 1.0, 3.0);
+    (cube0, lift_to)
 }
 
 /// Holds arm 0 at `p` (gripper down), gripper `g`, for `secs` simulated seconds.

@@ -189,6 +189,33 @@ fn a_restored_simulation_continues_from_the_published_state() {
     assert!(moved < 0.01, "the cube is where it was: {moved}");
 }
 
+/// A cube held in the gripper is still held after a restore: the state carries the gripper's
+/// drive joint but not its linkage, and fingers closing from the open default squeezed the
+/// cube out of the grasp and dropped it (found by crashing the arm bridge mid-lift).
+#[test]
+fn a_cube_held_up_in_the_gripper_is_still_held_up_after_a_restore() {
+    let mut a = arm();
+    let (rest, lift_to) = arm_bridge::demos::grasp_and_lift(&mut a, 0.08);
+    let published = a.states_message(shared_types::MessageHeader::unframed(), 0);
+    let held_at = a.backend.sim.cube().unwrap();
+    assert!(
+        held_at.z - rest.z > 0.05,
+        "lifted first: {held_at:?} from {rest:?}"
+    );
+    let mut b = arm();
+    b.backend.restore(&published);
+    let t = b.backend.time();
+    while b.backend.time() - t < 1.0 {
+        let _ = b.command(0, &track(lift_to, down(), 1.0), 1);
+        b.step().unwrap();
+    }
+    let now = b.backend.sim.cube().unwrap();
+    assert!(
+        (now - held_at).norm() < 0.01,
+        "the cube stays in the grasp: {now:?}, held at {held_at:?}"
+    );
+}
+
 /// A drawer left open is restored open: the slide's position goes out in the state (as its
 /// handle's position) and comes back from it, and the slide's friction holds it there.
 #[test]

@@ -8,8 +8,12 @@ use mujoco_rs::prelude::*;
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use shared_types::arm::ObjectPose;
 
-/// Physics steps a restored simulation settles for (the gripper's passive joints, contacts).
+/// Physics steps a restored simulation settles for once its objects are let go.
 pub const SETTLE_STEPS: usize = 100;
+
+/// The longest a restored gripper takes to close onto the objects held where they were,
+/// simulated seconds (it closes fully in about 0.5 s).
+pub const GRIP_RESTORE_S: f64 = 1.0;
 
 /// The gripper's drive joint when closed, radians (0 = open).
 pub const GRIPPER_CLOSED_RAD: f64 = 0.85;
@@ -77,11 +81,15 @@ pub enum ObjectJoint {
     Free {
         /// Address of its 7 qpos values.
         qpos: usize,
+        /// Address of its 6 dof (velocity) values.
+        dof: usize,
     },
     /// Along a slide (a drawer on a prismatic joint, its body not rotated).
     Slide {
         /// Address of its qpos value.
         qpos: usize,
+        /// Address of its dof value.
+        dof: usize,
         /// Its body.
         body: usize,
         /// The body's world position at the joint's zero.
@@ -186,12 +194,16 @@ impl Sim {
                     let body = model.jnt_bodyid()[j] as usize;
                     ObjectJoint::Slide {
                         qpos,
+                        dof: model.jnt_dofadr()[j] as usize,
                         body,
                         origin: Vector3::from(data.xpos()[body]),
                         axis: Vector3::from(model.jnt_axis()[j]),
                     }
                 } else {
-                    ObjectJoint::Free { qpos }
+                    ObjectJoint::Free {
+                        qpos,
+                        dof: model.jnt_dofadr()[j] as usize,
+                    }
                 }
             })
             .collect();
@@ -269,7 +281,7 @@ impl Sim {
     /// Object `i`'s pose in the world.
     pub fn object_world(&self, i: usize) -> Option<(Vector3<f64>, [f64; 4])> {
         match *self.objects.get(i)? {
-            ObjectJoint::Free { qpos: a } => {
+            ObjectJoint::Free { qpos: a, .. } => {
                 let q = self.data.qpos();
                 Some((
                     Vector3::new(q[a], q[a + 1], q[a + 2]),
@@ -299,49 +311,98 @@ impl Sim {
     }
 
     /// Puts the arms and objects where a previous run left them (its last published state):
-    /// joint positions, the gripper's drive joint, the objects' poses; velocities zero.
-    /// The gripper and the objects then settle for [`SETTLE_STEPS`] physics steps while the
-    /// arms are held exactly there (the state does not carry the gripper's passive joints).
+    /// joint positions, the objects' poses, the gripper closed as far as it was.
+    ///
+    /// The state carries the gripper's drive joint but not its linkage, and a gripper that
+    /// holds an object has its linkage bent by it: the closure cannot be set, only redone.
+    /// So the gripper starts open, the objects are put where they were and held there while
+    /// the gripper closes onto them (for at most [`GRIP_RESTORE_S`], until it stops), then
+    /// they are let go and everything settles for [`SETTLE_STEPS`] physics steps. The arms are
+    /// held at their joints throughout, velocities zero.
     pub fn restore(&mut self, joints: &[[f64; DOF + 1]], objects: &[ObjectPose], gripper: &[f64]) {
-        for (arm, q) in self.arms.iter().zip(joints) {
-            for (j, qj) in q.iter().take(DOF).enumerate() {
-                self.data.qpos_mut()[arm.qpos[j]] = qj.clamp(arm.range[j][0], arm.range[j][1]);
-            }
-            self.data.qpos_mut()[arm.gripper_qpos] = q[DOF].clamp(0.0, GRIPPER_CLOSED_RAD);
+        let held: Vec<[f64; DOF]> = self
+            .arms
+            .iter()
+            .zip(joints)
+            .map(|(arm, q)| std::array::from_fn(|j| q[j].clamp(arm.range[j][0], arm.range[j][1])))
+            .collect();
+        for arm in &self.arms {
+            self.data.qpos_mut()[arm.gripper_qpos] = 0.0;
         }
-        let base = Vector3::from(self.arms[0].placement.base);
-        let yaw = base_rotation(&self.arms[0]);
-        for (joint, o) in self.objects.iter().zip(objects) {
-            let p = yaw * Vector3::from(o.pos_m) + base;
-            match *joint {
-                ObjectJoint::Free { qpos: a } => {
-                    let [w, x, y, z] = o.quat_wxyz;
-                    let q = yaw * UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z));
-                    let qpos = self.data.qpos_mut();
-                    qpos[a..a + 3].copy_from_slice(p.as_slice());
-                    qpos[a + 3..a + 7].copy_from_slice(&[q.w, q.i, q.j, q.k]);
-                }
-                ObjectJoint::Slide {
-                    qpos, origin, axis, ..
-                } => {
-                    self.data.qpos_mut()[qpos] = (p - origin).dot(&axis);
-                }
-            }
-        }
-        self.data.qvel_mut().iter_mut().for_each(|v| *v = 0.0);
+        self.hold_arms(&held);
+        let poses = self.object_qpos(objects);
+        self.hold_objects(&poses);
         self.data.forward();
-        let held: Vec<[f64; DOF]> = (0..self.arms.len()).map(|a| self.q(a)).collect();
         let no_torque = vec![[0.0; DOF]; self.arms.len()];
+        // the gripper closes onto the held objects, as far as it was closed
+        let closing_steps = (GRIP_RESTORE_S / self.timestep()).ceil() as usize;
+        for i in 0..closing_steps {
+            let before: Vec<f64> = (0..self.arms.len()).map(|a| self.gripper(a)).collect();
+            self.step(&no_torque, gripper);
+            self.hold_arms(&held);
+            self.hold_objects(&poses);
+            let stopped = (0..self.arms.len()).all(|a| (self.gripper(a) - before[a]).abs() < 1e-5);
+            if stopped && i * 10 > closing_steps {
+                break;
+            }
+        }
         for _ in 0..SETTLE_STEPS {
             self.step(&no_torque, gripper);
-            for (arm, q) in self.arms.iter().zip(&held) {
-                for (j, qj) in q.iter().enumerate() {
-                    self.data.qpos_mut()[arm.qpos[j]] = *qj;
-                    self.data.qvel_mut()[arm.dof[j]] = 0.0;
+            self.hold_arms(&held);
+        }
+        self.data.forward();
+    }
+
+    /// The qpos value(s) of each object at its published pose.
+    fn object_qpos(&self, objects: &[ObjectPose]) -> Vec<(ObjectJoint, [f64; 7])> {
+        let base = Vector3::from(self.arms[0].placement.base);
+        let yaw = base_rotation(&self.arms[0]);
+        self.objects
+            .iter()
+            .zip(objects)
+            .map(|(joint, o)| {
+                let p = yaw * Vector3::from(o.pos_m) + base;
+                let q = match *joint {
+                    ObjectJoint::Free { .. } => {
+                        let [w, x, y, z] = o.quat_wxyz;
+                        let q = yaw * UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z));
+                        [p.x, p.y, p.z, q.w, q.i, q.j, q.k]
+                    }
+                    ObjectJoint::Slide { origin, axis, .. } => {
+                        [(p - origin).dot(&axis), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+                    }
+                };
+                (*joint, q)
+            })
+            .collect()
+    }
+
+    /// Puts the objects at `poses`, at rest.
+    fn hold_objects(&mut self, poses: &[(ObjectJoint, [f64; 7])]) {
+        for (joint, q) in poses {
+            match *joint {
+                ObjectJoint::Free { qpos, dof } => {
+                    self.data.qpos_mut()[qpos..qpos + 7].copy_from_slice(q);
+                    self.data.qvel_mut()[dof..dof + 6]
+                        .iter_mut()
+                        .for_each(|v| *v = 0.0);
+                }
+                ObjectJoint::Slide { qpos, dof, .. } => {
+                    self.data.qpos_mut()[qpos] = q[0];
+                    self.data.qvel_mut()[dof] = 0.0;
                 }
             }
         }
-        self.data.forward();
+    }
+
+    /// Puts each arm's 7 joints at `held`, at rest.
+    fn hold_arms(&mut self, held: &[[f64; DOF]]) {
+        for (arm, q) in self.arms.iter().zip(held) {
+            for ((qpos, dof), qj) in arm.qpos.iter().zip(&arm.dof).zip(q) {
+                self.data.qpos_mut()[*qpos] = *qj;
+                self.data.qvel_mut()[*dof] = 0.0;
+            }
+        }
     }
 
     /// Forward kinematics of an arm at `q` (other joints as they are now): the grasp site's pose
