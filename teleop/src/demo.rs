@@ -74,6 +74,25 @@ pub struct DemoSummary {
     pub phases: Vec<String>,
     /// The simulated task, when one was run (`--task`).
     pub task: Option<TaskOutcome>,
+    /// Stages that died during the demo and were started again by the supervisor, as
+    /// `teleop run` does (the simulated arm continues from its last published state). Empty
+    /// in a healthy run.
+    pub stage_deaths: Vec<StageDeath>,
+}
+
+/// A stage that died during the demo.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct StageDeath {
+    /// Its program.
+    pub program: String,
+    /// How it died.
+    pub status: String,
+    /// The last error line of its log.
+    pub last_error: String,
+    /// Seconds into the demo.
+    pub at_s: f64,
+    /// What it wrote when it crashed in native code: the faulting thread and its backtrace.
+    pub crash_report: Option<String>,
 }
 
 /// How a task went, judged from the simulation's object poses (the arm state), never from
@@ -128,7 +147,6 @@ pub fn run(
     config.camera.looping = false;
     config.camera.performance = Performance::FollowWizard;
     config.correspondence.calibration = None;
-    config.supervisor.restart = false;
     let task = config.task.filter(|t| t.task != Task::Lift);
     let timeout = match &task {
         Some(t) => {
@@ -182,11 +200,55 @@ pub fn run(
         recorder.poll()?;
         for ev in &out.events {
             match ev {
+                // the scripted operator is done: it must not start over
                 StageEvent::Died {
-                    stage: Stage::Camera, ..
-                } => camera_done = true,
-                died @ StageEvent::Died { .. } => {
+                    stage: Stage::Camera,
+                    exited_cleanly: true,
+                    ..
+                } => {
+                    sup.pipeline
+                        .hold_down(Stage::Camera, "the scripted operator is done");
+                    camera_done = true;
+                }
+                // the operator's script cannot resume, nor can a stage that is not restarted
+                died @ StageEvent::Died { stage, .. }
+                    if *stage == Stage::Camera || !config.supervisor.restart =>
+                {
                     anyhow::bail!(crate::stages::died_during("the demo", died, &dir))
+                }
+                // as in `teleop run`, the supervisor starts it again (the simulated arm from
+                // its last published state); the summary lists it
+                StageEvent::Died {
+                    stage,
+                    program,
+                    status,
+                    last_error,
+                    ..
+                } => {
+                    let at_s = start.elapsed().as_secs_f64();
+                    let resume = if *stage == Stage::Arm {
+                        " from the arm's last state"
+                    } else {
+                        ""
+                    };
+                    // shown even with --quiet: a crash must never pass unseen
+                    eprintln!(
+                        "teleop demo: {program} died at t = {at_s:.1} s ({status}): {last_error}; the supervisor starts it again{resume}"
+                    );
+                    let report = crate::stages::crash_report(&dir.join(format!("{program}.log")));
+                    if let Some(r) = &report {
+                        eprintln!("{r}");
+                    }
+                    run.stage_deaths.push(StageDeath {
+                        program: program.clone(),
+                        status: status.clone(),
+                        last_error: last_error.clone(),
+                        at_s,
+                        crash_report: report,
+                    });
+                }
+                StageEvent::GaveUp { .. } => {
+                    anyhow::bail!("the demo cannot go on: {ev:?}; see {}", dir.display())
                 }
                 _ => {}
             }
@@ -281,6 +343,7 @@ pub fn run(
             }
         }),
         phases: run.phases,
+        stage_deaths: run.stage_deaths,
     })
 }
 
@@ -318,6 +381,7 @@ struct DemoRun {
     done_after: Option<f64>,
     ee_path: f64,
     last_ee: Option<[f64; 3]>,
+    stage_deaths: Vec<StageDeath>,
 }
 
 fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {

@@ -301,6 +301,7 @@ pub fn died_during(activity: &str, died: &StageEvent, run_dir: &Path) -> String 
         program,
         status,
         last_error,
+        ..
     } = died
     else {
         return format!("{activity} stopped: {died:?}");
@@ -325,6 +326,8 @@ pub enum StageEvent {
         program: String,
         /// How.
         status: String,
+        /// Whether it exited with status 0 (a stage that finished, like the scripted operator).
+        exited_cleanly: bool,
         /// The last error line of its log.
         last_error: String,
     },
@@ -565,6 +568,7 @@ impl Pipeline {
                         stage,
                         program: p.program.name.clone(),
                         status: status.to_string(),
+                        exited_cleanly: status.success(),
                         last_error: last_error.clone(),
                     });
                     p.health = if !sup.restart {

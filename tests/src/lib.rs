@@ -220,6 +220,21 @@ pub fn alive(pid: u32) -> bool {
         .unwrap_or(false)
 }
 
+/// The pid of a live child of process `parent` running `program` (by its command name).
+pub fn child_named(parent: u32, program: &str) -> Option<u32> {
+    let comm: String = program.chars().take(15).collect();
+    std::fs::read_dir("/proc").ok()?.flatten().find_map(|e| {
+        let pid: u32 = e.file_name().to_str()?.parse().ok()?;
+        let stat = std::fs::read_to_string(e.path().join("stat")).ok()?;
+        // pid (comm) state ppid ...
+        let (name, rest) = stat.split_once(" (")?.1.rsplit_once(") ")?;
+        let mut fields = rest.split(' ');
+        let state = fields.next()?;
+        let ppid: u32 = fields.next()?.parse().ok()?;
+        (ppid == parent && name == comm && state != "Z").then_some(pid)
+    })
+}
+
 /// The pid in a line ending "pid N".
 pub fn pid_in(line: &str) -> u32 {
     line.rsplit(' ')

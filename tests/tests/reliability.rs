@@ -302,3 +302,111 @@ fn every_stage_restarts_without_a_jump_and_nothing_survives_the_supervisor() {
         "a restart made the arm move faster ({after:.3} m/s) than it normally does ({before:.3} m/s)"
     );
 }
+
+/// The robot state's end effector and first object positions, by log time, from a recording.
+fn arm_and_object(recording: &Path) -> Vec<(u64, [f64; 3], [f64; 3])> {
+    let mut reader = recording::RecordingReader::open(recording).unwrap();
+    let mut out = Vec::new();
+    let xyz = |v: &serde_json::Value| -> [f64; 3] {
+        let a = v.as_array().unwrap();
+        std::array::from_fn(|i| a[i].as_f64().unwrap())
+    };
+    while let Some(msg) = reader.next_message().unwrap() {
+        if &*msg.topic != recording::topics::ROBOT_STATE {
+            continue;
+        }
+        let v: serde_json::Value = serde_json::from_slice(&msg.data).unwrap();
+        out.push((
+            msg.log_time_ns,
+            xyz(&v["arms"][0]["ee_pos_m"]),
+            xyz(&v["objects"][0]["pos_m"]),
+        ));
+    }
+    out
+}
+
+fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
+
+#[test]
+fn a_native_crash_of_the_simulated_arm_mid_lift_is_reported_and_the_demo_goes_on_from_where_it_was() {
+    let _one = system_tests::one_pipeline_at_a_time();
+    let dir = scratch("crash_demo");
+    let config = dir.join("teleop.toml");
+    std::fs::write(&config, "[supervisor]\ndomain = \"test_crash_demo\"\n").unwrap();
+    let json = dir.join("summary.json");
+    let rec = dir.join("demo.mcap");
+    let mut demo = Teleop::start(&[
+        "demo",
+        "--config",
+        config.to_str().unwrap(),
+        "--console",
+        "off",
+        "--no-images",
+        "--json",
+        json.to_str().unwrap(),
+        "--record",
+        rec.to_str().unwrap(),
+    ]);
+    // The cube is in the gripper, going up: the arm bridge faults (SIGSEGV, as MuJoCo or
+    // Mesa would).
+    demo.wait_for("operator: lift", Duration::from_secs(90))
+        .unwrap_or_else(|| panic!("the operator never lifted: {:?}", demo.seen));
+    std::thread::sleep(Duration::from_millis(600));
+    let arm = system_tests::child_named(demo.child.id(), "arm-bridge").expect("the arm bridge runs");
+    kill(arm, Signal::SEGV);
+    let deadline = Instant::now() + Duration::from_secs(120);
+    let status = loop {
+        if let Some(s) = demo.child.try_wait().unwrap() {
+            break s;
+        }
+        assert!(Instant::now() < deadline, "the demo did not end: {:?}", demo.seen);
+        demo.drain();
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    demo.drain();
+    let said = demo.seen.join("\n");
+    assert!(status.success(), "{said}");
+    // Said on the terminal, with the crash report, and listed in the summary.
+    assert!(
+        said.contains("arm-bridge died at t =")
+            && said.contains("the supervisor starts it again from the arm's last state")
+            && said.contains("arm-bridge: fatal signal SIGSEGV sent by process"),
+        "{said}"
+    );
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let deaths = summary["stage_deaths"].as_array().unwrap();
+    assert_eq!(deaths.len(), 1, "{deaths:?}");
+    assert_eq!(deaths[0]["program"], "arm-bridge");
+    assert!(
+        deaths[0]["status"].as_str().unwrap().contains("SIGSEGV"),
+        "{deaths:?}"
+    );
+    let report = deaths[0]["crash_report"].as_str().unwrap();
+    assert!(
+        report.contains("\nbacktrace:\n") && report.contains("crashed with SIGSEGV"),
+        "{report}"
+    );
+    assert_eq!(summary["cube_moved"], true, "{summary:#}");
+    // The restarted arm went on from its last published state: across the gap in the
+    // recorded state, neither the end effector nor the cube moved by more than 1 cm (a fresh
+    // simulation would have put the arm in its ready pose and the cube back on the table).
+    let states = arm_and_object(&rec);
+    let (i, gap) = states
+        .windows(2)
+        .enumerate()
+        .map(|(i, w)| (i, w[1].0 - w[0].0))
+        .max_by_key(|(_, g)| *g)
+        .unwrap();
+    assert!(gap > 300_000_000, "no gap in the arm state: {gap} ns");
+    let (before, after) = (states[i], states[i + 1]);
+    assert!(
+        dist(before.1, after.1) < 0.01,
+        "the end effector jumped: {before:?} -> {after:?}"
+    );
+    assert!(
+        dist(before.2, after.2) < 0.01,
+        "the cube jumped: {before:?} -> {after:?}"
+    );
+}
