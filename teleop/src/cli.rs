@@ -122,6 +122,8 @@ pub enum Command {
     },
     /// The embedded demo: the scripted operator calibrates with the wizard and performs a task
     /// through the whole pipeline into the simulated arm; records an MCAP and prints a summary.
+    /// A stage that dies is started again as under `run` (the arm from its last state) and
+    /// listed in the summary's `stage_deaths`, with its crash report when it crashed.
     Demo {
         /// Pipeline settings (TOML).
         #[arg(long)]
