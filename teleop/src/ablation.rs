@@ -73,7 +73,7 @@ impl Ablation {
         let constant: serde_json::Map<String, serde_json::Value> = self
             .constant
             .iter()
-            .map(|c| (format!("{}", c.constant_alpha.unwrap_or_default()), c.summary()))
+            .map(|c| (alpha_key(c.constant_alpha.unwrap_or_default()), c.summary()))
             .collect();
         serde_json::json!({
             "task": self.task.name(),
@@ -82,6 +82,11 @@ impl Ablation {
             "constant": constant,
         })
     }
+}
+
+/// A constant alpha as the table names it: always with a decimal point ("0.03", "0.3", "1.0").
+fn alpha_key(alpha: f64) -> String {
+    format!("{alpha:?}")
 }
 
 fn condition(
@@ -243,4 +248,29 @@ pub fn svg(a: &Ablation) -> String {
         base
     ));
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_table_names_each_constant_alpha_with_its_decimal_point() {
+        let condition = |a: Option<f64>| Condition {
+            constant_alpha: a,
+            trials: Vec::new(),
+            alpha_over_time: Vec::new(),
+            clutches: Vec::new(),
+        };
+        let a = Ablation {
+            task: Task::PegInHole,
+            time_limit_s: 120.0,
+            dynamic: condition(None),
+            constant: [0.03, 0.3, 1.0].map(|x| condition(Some(x))).to_vec(),
+        };
+        let t = a.table();
+        let keys: Vec<&String> = t["constant"].as_object().unwrap().keys().collect();
+        assert_eq!(keys, ["0.03", "0.3", "1.0"]);
+        assert_eq!(t["dynamic"]["success_rate"], 0.0);
+    }
 }
