@@ -18,15 +18,14 @@ with sync_playwright() as p:
     page.wait_for_function("() => /^[0-9.]+$/.test(document.getElementById('alpha').textContent)", timeout=20000)
     page.wait_for_function("() => document.querySelectorAll('#stages tbody tr').length === 4", timeout=20000)
     page.wait_for_function("() => document.getElementById('connection').textContent === 'live'", timeout=20000)
-    # the views: three decoded images, updated over the WebSocket (blob: URLs)
-    page.wait_for_function("""() => ['operator', 'wrist', 'tripod'].every((v) => {
-        const img = document.getElementById('view-' + v);
-        return img.complete && img.naturalWidth > 0 && img.src.startsWith('blob:');
-    })""", timeout=30000)
-    sizes = page.evaluate("""() => ['operator', 'wrist', 'tripod'].map((v) => {
-        const img = document.getElementById('view-' + v);
-        return [img.naturalWidth, img.naturalHeight];
-    })""")
+    # the views: three decoded images, updated over the WebSocket (blob: URLs). Their sizes are
+    # read in the same evaluation that finds them decoded: each new frame replaces a view's
+    # source, and an image whose new source is still decoding has no size for a moment.
+    sizes = page.wait_for_function("""() => {
+        const imgs = ['operator', 'wrist', 'tripod'].map((v) => document.getElementById('view-' + v));
+        const ready = imgs.every((img) => img.complete && img.naturalWidth > 0 && img.src.startsWith('blob:'));
+        return ready ? imgs.map((img) => [img.naturalWidth, img.naturalHeight]) : null;
+    }""", timeout=30000).json_value()
     rates = page.evaluate("""() => [...document.querySelectorAll('#stages tbody tr')].map((r) => r.children[3].textContent)""")
     page.wait_for_timeout(1500)
     page.screenshot(path=shot, full_page=True)
