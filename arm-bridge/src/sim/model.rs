@@ -320,6 +320,8 @@ impl Sim {
     /// they are let go and everything settles for [`SETTLE_STEPS`] physics steps. The arms are
     /// held at their joints throughout, velocities zero.
     pub fn restore(&mut self, joints: &[[f64; DOF + 1]], objects: &[ObjectPose], gripper: &[f64]) {
+        // the steps below set the scene up: they take no time of the run's
+        let t0 = self.data.time();
         let held: Vec<[f64; DOF]> = self
             .arms
             .iter()
@@ -350,6 +352,7 @@ impl Sim {
             self.step(&no_torque, gripper);
             self.hold_arms(&held);
         }
+        self.data.set_time(t0);
         self.data.forward();
     }
 
