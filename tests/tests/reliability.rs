@@ -121,6 +121,9 @@ fn ee_speeds(recording: &Path) -> Vec<(u64, f64)> {
 
 #[test]
 fn every_stage_restarts_without_a_jump_and_nothing_survives_the_supervisor() {
+    // alone on the machine: a second pipeline (the crash test below) on two cores slows the
+    // restarts this test times
+    let _one = system_tests::one_pipeline_at_a_time();
     let domain = "test_reliability";
     let dir = scratch("reliability");
     let cal = teleop::calibrate::scripted_calibration(&dir).unwrap();
