@@ -223,6 +223,7 @@ pub fn run(
                     program,
                     status,
                     last_error,
+                    crash_report,
                     ..
                 } => {
                     let at_s = start.elapsed().as_secs_f64();
@@ -235,8 +236,7 @@ pub fn run(
                     eprintln!(
                         "teleop demo: {program} died at t = {at_s:.1} s ({status}): {last_error}; the supervisor starts it again{resume}"
                     );
-                    let report = crate::stages::crash_report(&dir.join(format!("{program}.log")));
-                    if let Some(r) = &report {
+                    if let Some(r) = crash_report {
                         eprintln!("{r}");
                     }
                     run.stage_deaths.push(StageDeath {
@@ -244,7 +244,7 @@ pub fn run(
                         status: status.clone(),
                         last_error: last_error.clone(),
                         at_s,
-                        crash_report: report,
+                        crash_report: crash_report.clone(),
                     });
                 }
                 StageEvent::GaveUp { .. } => {

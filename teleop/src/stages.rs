@@ -253,8 +253,11 @@ fn log_tail(log: &Path) -> Vec<String> {
 /// The last error line of a log: a native crash's summary ([`shared_types::crash`]), else the
 /// last line naming the program and an error, else the last non-empty line.
 pub fn last_error_line(log: &Path) -> String {
-    let lines = log_tail(log);
-    crash_summary(&lines)
+    last_error_in(&log_tail(log))
+}
+
+fn last_error_in(lines: &[String]) -> String {
+    crash_summary(lines)
         .map(|i| &lines[i])
         .or_else(|| {
             lines.iter().rev().find(|l| {
@@ -284,8 +287,11 @@ fn crash_summary(lines: &[String]) -> Option<usize> {
 /// The report a stage wrote when it crashed in native code ([`shared_types::crash`]), from its
 /// `fatal signal` line to the end, if the log ends with one.
 pub fn crash_report(log: &Path) -> Option<String> {
-    let lines = log_tail(log);
-    let end = crash_summary(&lines)?;
+    crash_report_in(&log_tail(log))
+}
+
+fn crash_report_in(lines: &[String]) -> Option<String> {
+    let end = crash_summary(lines)?;
     let start = lines[..end]
         .iter()
         .rposition(|l| l.contains(shared_types::crash::HEADER_MARK))?;
@@ -298,15 +304,16 @@ pub fn crash_report(log: &Path) -> Option<String> {
 pub fn died_during(activity: &str, died: &StageEvent, run_dir: &Path) -> String {
     let StageEvent::Died {
         stage,
-        program,
         status,
         last_error,
+        crash_report,
         ..
     } = died
     else {
         return format!("{activity} stopped: {died:?}");
     };
-    let report = crash_report(&run_dir.join(format!("{program}.log")))
+    let report = crash_report
+        .as_ref()
         .map(|r| format!("\n{r}"))
         .unwrap_or_default();
     format!(
@@ -330,6 +337,8 @@ pub enum StageEvent {
         exited_cleanly: bool,
         /// The last error line of its log.
         last_error: String,
+        /// Its crash report, when it crashed in native code ([`crash_report`]).
+        crash_report: Option<String>,
     },
     /// It was started again.
     Restarted {
@@ -563,13 +572,15 @@ impl Pipeline {
                         p.failures = 0;
                     }
                     p.failures += 1;
-                    let last_error = p.last_error();
+                    let lines = log_tail(&p.log);
+                    let last_error = last_error_in(&lines);
                     events.push(StageEvent::Died {
                         stage,
                         program: p.program.name.clone(),
                         status: status.to_string(),
                         exited_cleanly: status.success(),
                         last_error: last_error.clone(),
+                        crash_report: crash_report_in(&lines),
                     });
                     p.health = if !sup.restart {
                         Health::Down { last_error }
