@@ -55,7 +55,15 @@ def parse_args(argv):
         help="which frame stream: the operator camera (default) or a robot-space camera",
     )
     p.add_argument("--frames", type=int, default=0, help="stop after this many frames (0: never)")
+    p.add_argument(
+        "--stage-config",
+        metavar="FILE",
+        help="read serial, fps, bag and looping from this JSON file instead of the flags (how "
+        "`teleop run` hands them over: stage_config::RealsenseConfig)",
+    )
     a = p.parse_args(argv)
+    if a.stage_config:
+        apply_stage_config(p, a)
     if a.loop and not a.bag:
         p.error("--loop needs --bag")
     if not (0 < a.width <= 4096 and 0 < a.height <= 4096 and 0 < a.fps <= 300):
@@ -65,8 +73,30 @@ def parse_args(argv):
     return a
 
 
+STAGE_CONFIG_KEYS = {"serial", "fps", "bag", "looping"}
+
+
+def apply_stage_config(parser, args):
+    """Overrides the flags with a handed-over stage configuration; unknown keys are refused, as
+    the Rust stages refuse them."""
+    import json
+
+    try:
+        with open(args.stage_config, encoding="utf-8") as f:
+            config = json.load(f)
+    except (OSError, ValueError) as e:
+        parser.error(f"--stage-config {args.stage_config}: {e}")
+    if not isinstance(config, dict) or set(config) - STAGE_CONFIG_KEYS:
+        unknown = sorted(set(config) - STAGE_CONFIG_KEYS) if isinstance(config, dict) else config
+        parser.error(f"--stage-config {args.stage_config}: unknown keys {unknown} (expected {sorted(STAGE_CONFIG_KEYS)})")
+    args.serial = config.get("serial", args.serial)
+    args.fps = int(config.get("fps", args.fps))
+    args.bag = config.get("bag", args.bag)
+    args.loop = bool(config.get("looping", args.loop))
+
+
 class FrameStream:
-    """The publisher side of one frame stream, as shared_types::transport::FramePublisher."""
+    """The publisher side of one frame stream, as transport::FramePublisher (Rust)."""
 
     def __init__(self, service, width, height):
         import iceoryx2 as iox2
@@ -80,7 +110,7 @@ class FrameStream:
         self.width, self.height = width, height
         self.color_bytes = width * height * 3
         self.payload_bytes = self.color_bytes + width * height * 2
-        # the payload is a slice of 8-byte words (shared_types::transport::PAYLOAD_WORD)
+        # the payload is a slice of 8-byte words (transport::PAYLOAD_WORD)
         self.payload_words = -(-self.payload_bytes // fl.PAYLOAD_WORD)
         svc = (
             self.node.service_builder(iox2.ServiceName.new(service))

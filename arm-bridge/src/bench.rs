@@ -49,7 +49,7 @@ pub fn period_cost(periods: usize) -> anyhow::Result<Vec<PeriodCost>> {
             costs.push(t0.elapsed().as_secs_f64() * 1e3);
         }
         let wall = t.elapsed().as_secs_f64();
-        let p = shared_types::stats::Percentiles::of(&costs).expect("periods were timed");
+        let p = metrics::stats::Percentiles::of(&costs).expect("periods were timed");
         out.push(PeriodCost {
             scene,
             periods,
@@ -125,7 +125,7 @@ pub fn render_cost(seconds: f64) -> anyhow::Result<Vec<RenderCost>> {
             );
         }
         let wall = start.elapsed().as_secs_f64();
-        let p = shared_types::stats::Percentiles::of(&costs).expect("periods were timed");
+        let p = metrics::stats::Percentiles::of(&costs).expect("periods were timed");
         let rendered = arm.backend.frames_rendered() - rendered0;
         let cpu = arm.backend.render_cpu_s() - cpu0;
         out.push(RenderCost {
@@ -272,7 +272,7 @@ pub fn response(config: ControllerConfig) -> anyhow::Result<Response> {
         arm.step()?;
         ee_path.push((sim_ns(arm.backend.time()), arm.ee(0).position.into()));
     }
-    let fit = shared_types::lag::follow_lag(&target_path, &ee_path, 500.0);
+    let fit = metrics::lag::follow_lag(&target_path, &ee_path, 500.0);
     Ok(Response {
         overshoot_mm: steps.iter().map(|s| s.overshoot_mm).fold(0.0, f64::max),
         steps,

@@ -104,7 +104,6 @@ impl<B: ArmBackend> Bridge<B> {
     pub fn arm_state(&self, arm: usize) -> ArmState {
         let s = self.backend.state(arm);
         let gate = &self.gates[arm];
-        let q = s.ee.rotation.into_inner();
         ArmState {
             status: self.status(arm) as u8,
             joint_count: s.joint_count as u8,
@@ -113,7 +112,7 @@ impl<B: ArmBackend> Bridge<B> {
             warning_code: s.warning_code,
             joint_pos_rad: s.joints,
             ee_pos_m: s.ee.position.into(),
-            ee_quat_wxyz: [q.w, q.i, q.j, q.k],
+            ee_quat_wxyz: shared_types::geometry::wxyz(&s.ee.rotation),
             gripper: s.gripper as f32,
             tracking_error_m: s.tracking_error_m as f32,
             clamped_m: gate.clamped_m() as f32,

@@ -14,8 +14,9 @@ use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use nalgebra::{UnitQuaternion, Vector3};
 use shared_types::config::ArmBackendKind;
-use shared_types::task::Task;
+use stage_config::ArmConfig;
 use std::path::PathBuf;
+use task_scenes::Task;
 
 /// The command line.
 #[derive(Parser)]
@@ -67,51 +68,13 @@ pub enum Command {
     },
     /// Stream: take commands, drive the arm (the simulation, or a real xArm), publish its state.
     Run {
-        /// Which arm: the MuJoCo simulation, or a UFACTORY xArm over its controller's TCP
-        /// protocol (servo mode; the same command gate as the simulation).
-        #[arg(long, value_enum, default_value = "sim")]
-        backend: ArmBackendKind,
-        /// xArm: the controller's address (its IP in UFACTORY Studio).
-        #[arg(long, required_if_eq("backend", "xarm"))]
-        host: Option<String>,
-        /// xArm: added to the vendor's ports (502, 30001-30003); 0 for a real arm.
-        #[arg(long, default_value_t = 0)]
-        port_offset: u16,
-        /// Two arms and a large container (the paper's two-arm task; simulation only): the
-        /// scene of `--task dual-arm`.
-        #[arg(long, conflicts_with = "task")]
-        dual: bool,
-        /// The scene of a task: its objects, target zones and fixtures (simulation only; the
-        /// default is the one-cube lift scene).
-        #[arg(long, value_enum)]
-        task: Option<Task>,
-        /// Model a vendor controller's latency: seconds to reach a new pose (the paper's
-        /// controller took 2-3 s); 0 = responsive.
-        #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
-        latency: f64,
-        /// Continue from this arm state (JSON of the last published state, as the supervisor
-        /// saves it on a restart): joints, gripper, objects.
-        #[arg(long)]
-        restore: Option<PathBuf>,
-        /// Start with arm 0's end effector at x,y,z (base frame, metres; gripper down) instead
-        /// of the ready pose: where the task begins. With two arms, arm 1 starts at its mirror
-        /// image across the line midway between them (x, -y, z in its own base frame).
-        #[arg(long, allow_hyphen_values = true, value_parser = parse_point, conflicts_with = "restore")]
-        start_ee: Option<Vector3<f64>>,
-        /// Render the wrist and tripod cameras and publish them
-        /// (rgbd-teleop/robot/{wrist,tripod}/frames).
-        #[arg(long)]
-        render: bool,
-        /// Size of the rendered images, WxH.
-        #[arg(long, default_value = "320x240", value_parser = shared_types::cli::parse_size)]
-        render_size: (u32, u32),
-        /// Frames per second of each rendered camera.
-        #[arg(long, default_value_t = 12.0, allow_hyphen_values = true)]
-        render_rate: f64,
-        /// Triangles per mesh, at most, in the rendered copy of the scene (0: gym-xarm's full
-        /// meshes, ~40 ms a frame on the CPU).
-        #[arg(long, default_value_t = crate::sim::render::RENDER_MAX_FACES)]
-        render_mesh_faces: usize,
+        /// Which arm and how: the stage configuration the supervisor hands over.
+        #[command(flatten)]
+        arm: ArmConfig,
+        /// Read the arm's settings from this JSON file instead of the flags (how the supervisor
+        /// hands them over; it keeps the file in the run folder).
+        #[arg(long, value_name = "FILE")]
+        stage_config: Option<PathBuf>,
         /// Stop after this many seconds.
         #[arg(long, allow_hyphen_values = true)]
         seconds: Option<f64>,
@@ -127,7 +90,7 @@ pub enum Command {
         #[arg(long, default_value_t = 0)]
         port_offset: u16,
         /// Start with the end effector at x,y,z (base frame, metres; gripper down).
-        #[arg(long, allow_hyphen_values = true, value_parser = parse_point)]
+        #[arg(long, allow_hyphen_values = true, value_parser = stage_config::parse_point)]
         start_ee: Option<Vector3<f64>>,
         /// Render the wrist and tripod cameras and publish them, as `run --render` does.
         #[arg(long)]
@@ -151,16 +114,99 @@ pub enum Command {
     },
 }
 
-fn parse_point(s: &str) -> Result<Vector3<f64>, String> {
-    let v: Vec<f64> = s
-        .split(',')
-        .map(|p| p.trim().parse::<f64>())
-        .collect::<Result<_, _>>()
-        .map_err(|e| e.to_string())?;
-    match v[..] {
-        [x, y, z] if v.iter().all(|c| c.is_finite()) => Ok(Vector3::new(x, y, z)),
-        _ => Err(format!("expected x,y,z (3 finite numbers, metres), got {s:?}")),
+/// `run --backend xarm`: a real xArm (or `serve-xarm`) behind the command gate.
+fn run_xarm(arm: ArmConfig, seconds: Option<f64>) -> Result<()> {
+    if arm.dual
+        || arm.task.is_some()
+        || arm.latency_s != 0.0
+        || arm.restore.is_some()
+        || arm.start_ee_m.is_some()
+        || arm.render
+    {
+        bail!("--dual, --task, --latency, --restore, --start-ee and --render are simulation options; a real xArm has its own state and cameras");
     }
+    let config = XArmConfig {
+        host: arm.host.unwrap_or_default(),
+        port_offset: arm.port_offset,
+        ..Default::default()
+    };
+    let xarm = XArm::connect(config)?;
+    let mut bridge = crate::bridge::Bridge::new(xarm, GateConfig::default());
+    let node = transport::TeleopNode::new("arm-bridge")?;
+    crate::node::run(&node, &mut bridge, seconds)?;
+    Ok(())
+}
+
+/// `run` in simulation: the scene of the task, continued from a saved state or started at a
+/// pose, optionally rendering the robot's cameras.
+fn run_sim(arm: ArmConfig, seconds: Option<f64>) -> Result<()> {
+    let latency = arm.latency_s;
+    if !(latency >= 0.0 && latency.is_finite() && latency <= 10.0) {
+        bail!("--latency must be 0..10 seconds, got {latency}");
+    }
+    let kind = match (arm.dual, arm.task) {
+        (true, _) => SceneKind::Dual,
+        (false, Some(t)) => SceneKind::for_task(t),
+        (false, None) => SceneKind::Single,
+    };
+    let config = ControllerConfig {
+        latency_s: latency,
+        ..Default::default()
+    };
+    let mut bridge = demos::sim_bridge(kind, config, GateConfig::default())?;
+
+    if let Some(path) = arm.restore {
+        let text =
+            std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
+        let state: shared_types::arm::ArmStates = serde_json::from_str(&text)
+            .with_context(|| format!("{} is not an arm state saved by the supervisor", path.display()))?;
+        state
+            .validate()
+            .with_context(|| format!("{} holds an invalid arm state", path.display()))?;
+        if state.arm_count as usize != bridge.backend.controllers.len() {
+            bail!(
+                "{} is the state of {} arm(s), this scene has {}",
+                path.display(),
+                state.arm_count,
+                bridge.backend.controllers.len()
+            );
+        }
+        bridge.backend.restore(&state);
+        tracing::warn!(path = %path.display(), "continuing from the last published state");
+    }
+    if let Some(p) = arm.start_ee_m {
+        for index in 0..kind.arm_count() {
+            let p = if index == 0 {
+                p
+            } else {
+                Vector3::from(task_scenes::mirror_for_arm1(p.into()))
+            };
+            let miss = bridge.backend.start_at(index, p);
+            anyhow::ensure!(
+                miss < 0.01,
+                "--start-ee: {:.3},{:.3},{:.3} (arm {index}) is {:.0} mm beyond the arm's reach",
+                p.x,
+                p.y,
+                p.z,
+                miss * 1e3
+            );
+        }
+    }
+    if arm.render {
+        let config = RenderConfig {
+            width: arm.render_size.0,
+            height: arm.render_size.1,
+            rate_hz: arm.render_rate_hz,
+            mesh_faces: arm.render_mesh_faces,
+        };
+        config
+            .validate()
+            .map_err(|e| anyhow::anyhow!("--render-size/--render-rate: {e}"))?;
+        bridge.backend.render_cameras(config);
+    }
+    let node = transport::TeleopNode::new("arm-bridge")?;
+    crate::node::run(&node, &mut bridge, seconds)?;
+    Ok(())
 }
 
 fn parse_quat(s: &str) -> Result<UnitQuaternion<f64>> {
@@ -171,13 +217,10 @@ fn parse_quat(s: &str) -> Result<UnitQuaternion<f64>> {
     let [w, x, y, z] = v[..] else {
         bail!("--quat takes w,x,y,z (4 numbers), got {}", v.len())
     };
-    let n = (w * w + x * x + y * y + z * z).sqrt();
-    if !(n.is_finite() && (n - 1.0).abs() < 0.05) {
-        bail!("--quat must be a unit quaternion (norm {n:.3})");
-    }
-    Ok(UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
-        w, x, y, z,
-    )))
+    shared_types::geometry::rotation([w, x, y, z]).ok_or_else(|| {
+        let n = (w * w + x * x + y * y + z * z).sqrt();
+        anyhow::anyhow!("--quat must be a unit quaternion (norm {n:.3})")
+    })
 }
 
 fn check_seconds(seconds: Option<f64>) -> Result<()> {
@@ -232,31 +275,16 @@ pub fn run(cli: Cli) -> Result<()> {
             );
         }
         Command::Run {
-            backend: ArmBackendKind::Xarm,
-            host,
-            port_offset,
-            dual,
-            task,
-            latency,
-            restore,
-            start_ee,
-            render,
+            arm,
+            stage_config,
             seconds,
-            ..
         } => {
-            if dual || task.is_some() || latency != 0.0 || restore.is_some() || start_ee.is_some() || render {
-                bail!("--dual, --task, --latency, --restore, --start-ee and --render are simulation options; a real xArm has its own state and cameras");
-            }
+            let arm = stage_config::handover::resolve(stage_config.as_deref(), arm)?;
             check_seconds(seconds)?;
-            let config = XArmConfig {
-                host: host.unwrap_or_default(),
-                port_offset,
-                ..Default::default()
-            };
-            let arm = XArm::connect(config)?;
-            let mut bridge = crate::bridge::Bridge::new(arm, GateConfig::default());
-            let node = shared_types::transport::TeleopNode::new("arm-bridge")?;
-            crate::node::run(&node, &mut bridge, seconds)?;
+            match arm.backend {
+                ArmBackendKind::Xarm => run_xarm(arm, seconds)?,
+                ArmBackendKind::Sim => run_sim(arm, seconds)?,
+            }
         }
         Command::ServeXarm {
             bind,
@@ -280,7 +308,7 @@ pub fn run(cli: Cli) -> Result<()> {
                 arm.render_cameras(RenderConfig::default());
             }
             let cube0 = arm.sim.cube();
-            let node = shared_types::transport::TeleopNode::new("serve-xarm")?;
+            let node = transport::TeleopNode::new("serve-xarm")?;
             let start = std::time::Instant::now();
             let config = ServeConfig {
                 bind,
@@ -306,88 +334,6 @@ pub fn run(cli: Cli) -> Result<()> {
                 std::fs::write(&path, format!("{summary}\n"))
                     .with_context(|| format!("cannot write {}", path.display()))?;
             }
-        }
-        Command::Run {
-            backend: ArmBackendKind::Sim,
-            host: _,
-            port_offset: _,
-            dual,
-            task,
-            latency,
-            restore,
-            start_ee,
-            render,
-            render_size,
-            render_rate,
-            render_mesh_faces,
-            seconds,
-        } => {
-            if !(latency >= 0.0 && latency.is_finite() && latency <= 10.0) {
-                bail!("--latency must be 0..10 seconds, got {latency}");
-            }
-            check_seconds(seconds)?;
-            let kind = match (dual, task) {
-                (true, _) => SceneKind::Dual,
-                (false, Some(t)) => SceneKind::for_task(t),
-                (false, None) => SceneKind::Single,
-            };
-            let config = ControllerConfig {
-                latency_s: latency,
-                ..Default::default()
-            };
-            let mut bridge = demos::sim_bridge(kind, config, GateConfig::default())?;
-            if let Some(path) = restore {
-                let text = std::fs::read_to_string(&path)
-                    .with_context(|| format!("cannot read {}", path.display()))?;
-                let state: shared_types::arm::ArmStates = serde_json::from_str(&text).with_context(|| {
-                    format!("{} is not an arm state saved by the supervisor", path.display())
-                })?;
-                state
-                    .validate()
-                    .with_context(|| format!("{} holds an invalid arm state", path.display()))?;
-                if state.arm_count as usize != bridge.backend.controllers.len() {
-                    bail!(
-                        "{} is the state of {} arm(s), this scene has {}",
-                        path.display(),
-                        state.arm_count,
-                        bridge.backend.controllers.len()
-                    );
-                }
-                bridge.backend.restore(&state);
-                tracing::warn!(path = %path.display(), "continuing from the last published state");
-            }
-            if let Some(p) = start_ee {
-                for arm in 0..kind.arm_count() {
-                    let p = if arm == 0 {
-                        p
-                    } else {
-                        Vector3::from(shared_types::task::mirror_for_arm1(p.into()))
-                    };
-                    let miss = bridge.backend.start_at(arm, p);
-                    anyhow::ensure!(
-                        miss < 0.01,
-                        "--start-ee: {:.3},{:.3},{:.3} (arm {arm}) is {:.0} mm beyond the arm's reach",
-                        p.x,
-                        p.y,
-                        p.z,
-                        miss * 1e3
-                    );
-                }
-            }
-            if render {
-                let config = RenderConfig {
-                    width: render_size.0,
-                    height: render_size.1,
-                    rate_hz: render_rate,
-                    mesh_faces: render_mesh_faces,
-                };
-                config
-                    .validate()
-                    .map_err(|e| anyhow::anyhow!("--render-size/--render-rate: {e}"))?;
-                bridge.backend.render_cameras(config);
-            }
-            let node = shared_types::transport::TeleopNode::new("arm-bridge")?;
-            crate::node::run(&node, &mut bridge, seconds)?;
         }
         Command::Bench { periods, json } => {
             let rows = crate::bench::period_cost(periods.max(1))?;

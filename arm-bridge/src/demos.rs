@@ -11,7 +11,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 use serde::Serialize;
 use shared_types::arm::ArmStatus;
 use shared_types::command::{ArmCommand, CommandMode};
-use shared_types::task::{Progress, Task, ARM1_BASE_M, CARRY, DRAWER, INSERTION_DEPTH_M, TABLE_TOP_Z_M};
+use task_scenes::{Progress, Task, ARM1_BASE_M, CARRY, DRAWER, INSERTION_DEPTH_M, TABLE_TOP_Z_M};
 
 /// The gripper pointing down (the default orientation of targets).
 pub fn down() -> UnitQuaternion<f64> {

@@ -200,11 +200,10 @@ impl CommandGate {
         if !finite {
             return self.reject(CommandError::NotFinite);
         }
-        let [w, x, y, z] = cmd.target_quat_wxyz;
-        let norm = (w * w + x * x + y * y + z * z).sqrt();
-        if (norm - 1.0).abs() > 0.05 {
+        let Some(rotation) = shared_types::geometry::rotation(cmd.target_quat_wxyz) else {
+            let norm = cmd.target_quat_wxyz.iter().map(|v| v * v).sum::<f64>().sqrt();
             return self.reject(CommandError::BadQuaternion(norm));
-        }
+        };
         let p = Vector3::from(cmd.target_pos_m);
         if mode == CommandMode::Track && p.norm() > self.config.max_reach_m {
             return self.reject(CommandError::Absurd {
@@ -237,7 +236,6 @@ impl CommandGate {
         } else {
             inside
         };
-        let rotation = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z));
         let target = Target { position, rotation };
         self.last = Some((now, target));
         self.counts.applied += 1;

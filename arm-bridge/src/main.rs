@@ -3,7 +3,7 @@
 use clap::Parser;
 
 fn main() {
-    shared_types::cli::run_main("arm-bridge", "warn", || {
+    stage_runtime::cli::run_main("arm-bridge", "warn", || {
         arm_bridge::cli::run(arm_bridge::cli::Cli::parse())
     });
 }

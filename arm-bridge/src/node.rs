@@ -6,10 +6,10 @@ use crate::backend::ArmBackend;
 use crate::bridge::Bridge;
 use shared_types::arm::ArmStates;
 use shared_types::command::ArmCommands;
-use shared_types::time::monotonic_ns;
-use shared_types::transport::{StreamPublisher, StreamSubscriber, TeleopNode, TransportError};
 use shared_types::{MessageHeader, Stage};
+use stage_runtime::time::monotonic_ns;
 use std::time::{Duration, Instant};
+use transport::{StreamPublisher, StreamSubscriber, TeleopNode, TransportError};
 
 /// Why the bridge stopped.
 #[derive(Debug, thiserror::Error)]

@@ -3,9 +3,9 @@
 
 use shared_types::arm::{ArmStates, ArmStatus};
 use shared_types::command::{ArmCommand, ArmCommands, CommandMode};
-use shared_types::transport::{StreamPublisher, StreamSubscriber, TeleopNode};
 use std::process::Command;
 use std::time::{Duration, Instant};
+use transport::{StreamPublisher, StreamSubscriber, TeleopNode};
 
 const BIN: &str = env!("CARGO_BIN_EXE_arm-bridge");
 
@@ -62,7 +62,7 @@ fn the_streaming_bridge_follows_commands_and_holds_when_they_stop() {
                 epoch: 1,
                 sequence: seq,
             },
-            shared_types::time::monotonic_ns(),
+            stage_runtime::time::monotonic_ns(),
             Default::default(),
         );
         msg.arms[0] = cmd;

@@ -220,7 +220,7 @@ fn a_cube_held_up_in_the_gripper_is_still_held_up_after_a_restore() {
 /// handle's position) and comes back from it, and the slide's friction holds it there.
 #[test]
 fn a_restored_drawer_is_as_far_open_as_it_was_published() {
-    use shared_types::task::{Task, DRAWER};
+    use task_scenes::{Task, DRAWER};
     let kind = SceneKind::Task(Task::Drawer);
     let a = sim_bridge(kind, ControllerConfig::default(), GateConfig::default()).unwrap();
     let shut = a.backend.objects()[1].pos_m;
@@ -256,7 +256,7 @@ fn a_5_cm_step_overshoots_by_at_most_2_mm_and_a_hand_path_is_followed_within_100
 /// in and push it shut, as the simulation itself judges from the objects' poses.
 #[test]
 fn scripted_moves_complete_each_task_scene() {
-    use shared_types::task::Task;
+    use task_scenes::Task;
     for task in [Task::PickAndPlace, Task::PegInHole, Task::DualArm, Task::Drawer] {
         let r = arm_bridge::demos::task_demo(task, ControllerConfig::default()).unwrap();
         assert!(r.progress.done, "{task}: {:?}", r.progress);

@@ -7,9 +7,9 @@ use crate::synthetic::operator::{Performance, TaskSpec};
 use crate::SourceSpec;
 use anyhow::{bail, Result};
 use clap::Parser;
-use shared_types::config::CameraSource;
-use shared_types::task::Task;
+use stage_config::CameraConfig;
 use std::path::PathBuf;
+use task_scenes::Task;
 
 /// The command line.
 #[derive(Parser)]
@@ -23,12 +23,13 @@ use std::path::PathBuf;
     webcams. --dump and --record write files instead of publishing."
 )]
 pub struct Cli {
-    /// Where frames come from.
-    #[arg(long, value_enum, default_value_t = CameraSource::Synthetic)]
-    source: CameraSource,
-    /// Input file (recordings).
-    #[arg(long)]
-    file: Option<PathBuf>,
+    /// What to publish and how: the stage configuration the supervisor hands over.
+    #[command(flatten)]
+    camera: CameraConfig,
+    /// Read the stream's settings from this JSON file instead of the flags (how the supervisor
+    /// hands them over; it keeps the file in the run folder).
+    #[arg(long, value_name = "FILE")]
+    stage_config: Option<PathBuf>,
     /// Stop after this many frames (0 = until the source ends, or forever with --loop).
     #[arg(long, default_value_t = 0)]
     frames: u64,
@@ -40,47 +41,6 @@ pub struct Cli {
     /// instead of publishing them.
     #[arg(long, conflicts_with = "dump")]
     record: Option<PathBuf>,
-    /// Publish at this rate (Hz) instead of the source's own.
-    #[arg(long, allow_negative_numbers = true)]
-    rate: Option<f64>,
-    /// Start again at the end of the source.
-    #[arg(long = "loop")]
-    looping: bool,
-    /// The camera delivers mirrored (selfie-view) images: marks every frame so, and pose-node
-    /// reads handedness accordingly.
-    #[arg(long)]
-    mirrored: bool,
-    /// How the synthetic operator performs: the fixed script, or following the calibration
-    /// wizard's prompts (then the task once calibrated).
-    #[arg(long, value_enum, default_value_t = Performance::Fixed)]
-    performance: Performance,
-    /// The synthetic operator performs this task closed loop once calibrated (with
-    /// --performance follow-wizard): it watches the arm state and moves its hands to do the
-    /// task (arm-bridge must run the same task's scene).
-    #[arg(long, value_enum, requires = "performance")]
-    task: Option<Task>,
-    /// The correspondence's coarse alpha, as the operator knows it (--task).
-    #[arg(long, default_value_t = 0.3, allow_negative_numbers = true)]
-    alpha_coarse: f64,
-    /// The correspondence's fine alpha, as the operator knows it (--task).
-    #[arg(long, default_value_t = 0.02, allow_negative_numbers = true)]
-    alpha_fine: f64,
-    /// The correspondence uses this one alpha (no fine mode, no clutch), as in the paper's
-    /// ablation or in dual-arm mode (--task dual-arm needs it); the operator knows it (--task).
-    #[arg(long, allow_negative_numbers = true)]
-    constant_alpha: Option<f64>,
-    /// Seed of the operator's tremor and motion errors (--task).
-    #[arg(long, default_value_t = 7)]
-    operator_seed: u64,
-    /// The operator gives up the task after this many seconds (--task).
-    #[arg(long, default_value_t = 240.0, allow_negative_numbers = true)]
-    time_limit: f64,
-    /// Webcam device for --source v4l2 (/dev/videoN or N).
-    #[arg(long, default_value = "0")]
-    device: String,
-    /// Webcam frame size WxH.
-    #[arg(long, default_value = "640x480", value_parser = shared_types::cli::parse_size)]
-    size: (u32, u32),
     /// Which frame stream to publish: the operator camera (the pipeline's input) or a
     /// robot-space camera the console shows (a real arm's wrist or tripod camera).
     #[arg(long, value_enum, default_value_t = Stream::Operator)]
@@ -106,9 +66,10 @@ pub enum Stream {
     Tripod,
 }
 
-/// Runs the subcommand `cli` names.
+/// Runs what `cli` asks for.
 pub fn run(cli: Cli) -> Result<()> {
-    if let Some(rate) = cli.rate {
+    let camera = stage_config::handover::resolve(cli.stage_config.as_deref(), cli.camera.clone())?;
+    if let Some(rate) = camera.rate_hz {
         if !(rate > 0.0 && rate.is_finite() && rate <= 1000.0) {
             bail!("--rate must be a number of frames per second in (0, 1000], got {rate}");
         }
@@ -126,49 +87,49 @@ pub fn run(cli: Cli) -> Result<()> {
         println!("{}", serde_json::json!({ "strokes": path }));
         return Ok(());
     }
-    let task = match cli.task {
+    let task = match camera.task {
         None => None,
         Some(task) => {
-            if cli.performance != Performance::FollowWizard {
+            if camera.performance != Performance::FollowWizard {
                 bail!("--task needs --performance follow-wizard: the operator does the task once calibrated");
             }
             let ok = |a: f64| a.is_finite() && a > 0.0 && a <= 2.0;
-            if !ok(cli.alpha_coarse) || !ok(cli.alpha_fine) || !cli.constant_alpha.is_none_or(ok) {
+            if !ok(camera.alpha_coarse) || !ok(camera.alpha_fine) || !camera.constant_alpha.is_none_or(ok) {
                 bail!("alphas must be in (0, 2]");
             }
-            if !(cli.time_limit > 0.0 && cli.time_limit.is_finite()) {
+            if !(camera.time_limit_s > 0.0 && camera.time_limit_s.is_finite()) {
                 bail!(
                     "--time-limit must be a positive number of seconds, got {}",
-                    cli.time_limit
+                    camera.time_limit_s
                 );
             }
-            if task == Task::DualArm && cli.constant_alpha.is_none() {
+            if task == Task::DualArm && camera.constant_alpha.is_none() {
                 bail!("--task dual-arm: give --constant-alpha, the correspondence's dual_arm.alpha (dual-arm mode has one alpha for both arms)");
             }
-            let scaling = match cli.constant_alpha {
+            let scaling = match camera.constant_alpha {
                 Some(a) => Scaling::Constant(a),
                 None => Scaling::Dynamic {
-                    coarse: cli.alpha_coarse,
-                    fine: cli.alpha_fine,
+                    coarse: camera.alpha_coarse,
+                    fine: camera.alpha_fine,
                 },
             };
             Some(TaskSpec {
                 task,
                 scaling,
                 params: Params {
-                    seed: cli.operator_seed,
-                    time_limit_s: cli.time_limit,
+                    seed: camera.operator_seed,
+                    time_limit_s: camera.time_limit_s,
                     ..Params::default()
                 },
             })
         }
     };
     let mut source = crate::open(&SourceSpec {
-        source: cli.source,
-        file: cli.file.clone(),
-        device: cli.device.clone(),
-        size: cli.size,
-        performance: cli.performance,
+        source: camera.source,
+        file: camera.file.clone(),
+        device: camera.device.clone(),
+        size: camera.size,
+        performance: camera.performance,
         task,
     })?;
     let limit = if cli.frames == 0 { u64::MAX } else { cli.frames };
@@ -182,20 +143,20 @@ pub fn run(cli: Cli) -> Result<()> {
         println!("{}", serde_json::json!({ "recorded": written, "file": path }));
         return Ok(());
     }
-    let node = shared_types::transport::TeleopNode::new("camera-node")?;
+    let node = transport::TeleopNode::new("camera-node")?;
     crate::publish::run(
         &node,
         source.as_mut(),
         PublishOptions {
-            rate_hz: cli.rate,
-            looping: cli.looping,
+            rate_hz: camera.rate_hz,
+            looping: camera.looping,
             max_frames: cli.frames,
             log_every_s: cli.log_every.max(0.5),
-            mirrored: cli.mirrored,
+            mirrored: camera.mirrored,
             service: match cli.stream {
-                Stream::Operator => shared_types::transport::services::FRAMES,
-                Stream::Wrist => shared_types::transport::services::ROBOT_WRIST_FRAMES,
-                Stream::Tripod => shared_types::transport::services::ROBOT_TRIPOD_FRAMES,
+                Stream::Operator => transport::services::FRAMES,
+                Stream::Wrist => transport::services::ROBOT_WRIST_FRAMES,
+                Stream::Tripod => transport::services::ROBOT_TRIPOD_FRAMES,
             },
         },
     )?;

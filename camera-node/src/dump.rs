@@ -85,7 +85,7 @@ pub fn record(source: &mut dyn FrameSource, frames: u64, path: &Path) -> anyhow:
     let mut out = recording::McapWriter::create(path, source.depth_scale_m())?;
     let mut color = vec![0u8; format.color_bytes()];
     let mut depth = vec![0u16; format.pixels()];
-    let start = shared_types::time::monotonic_ns();
+    let start = stage_runtime::time::monotonic_ns();
     let mut written = 0;
     while written < frames {
         let Some(info) = source.next_frame(&mut color, format.has_depth.then_some(&mut depth[..]))? else {

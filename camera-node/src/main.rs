@@ -3,7 +3,7 @@
 use clap::Parser;
 
 fn main() {
-    shared_types::cli::run_main("camera-node", "info", || {
+    stage_runtime::cli::run_main("camera-node", "info", || {
         camera_node::cli::run(camera_node::cli::Cli::parse())
     });
 }

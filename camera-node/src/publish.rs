@@ -7,10 +7,10 @@ use crate::source::{Feedback, FrameSource, OperatorTruth};
 use shared_types::arm::ArmStates;
 use shared_types::calibration::CalibrationStatus;
 use shared_types::operator::OperatorStatus;
-use shared_types::time::monotonic_ns;
-use shared_types::transport::{FramePublisher, StreamPublisher, StreamSubscriber, TeleopNode};
 use shared_types::{FrameId, MessageHeader, Stage, StageStamps};
+use stage_runtime::time::monotonic_ns;
 use std::time::{Duration, Instant};
+use transport::{FramePublisher, StreamPublisher, StreamSubscriber, TeleopNode};
 
 /// How to publish.
 #[derive(Debug, Clone, Copy)]

@@ -76,7 +76,7 @@ pub enum SourceError {
     Recording(#[from] recording::ReadError),
     /// Assets the synthetic operator needs are missing.
     #[error(transparent)]
-    Missing(#[from] shared_types::paths::MissingInstall),
+    Missing(#[from] stage_runtime::paths::MissingInstall),
     /// OpenCV failed.
     #[error("OpenCV failed: {0}")]
     OpenCv(#[from] opencv::Error),

@@ -7,7 +7,7 @@ use camera_node::source::{FrameSource, SourceError};
 use std::path::PathBuf;
 
 fn recording() -> (PathBuf, serde_json::Value) {
-    let path = shared_types::paths::data_dir().join("recordings/librealsense_software_device.bag");
+    let path = stage_runtime::paths::data_dir().join("recordings/librealsense_software_device.bag");
     let meta = std::fs::read_to_string(path.with_extension("bag.json"))
         .unwrap_or_else(|e| panic!("{e}: run scripts/setup.sh"));
     (path, serde_json::from_str(&meta).unwrap())

@@ -1,8 +1,8 @@
 //! camera-node as its own process, publishing into shared memory.
 
-use shared_types::transport::{FrameSubscriber, TeleopNode};
 use std::process::Command;
 use std::time::{Duration, Instant};
+use transport::{FrameSubscriber, TeleopNode};
 
 #[test]
 fn frames_arrive_in_order_stamped_and_intact() {

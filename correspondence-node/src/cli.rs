@@ -7,9 +7,10 @@ use crate::node::NodeOptions;
 use crate::teleop::Teleop;
 use crate::wizard::{Wizard, WizardTiming};
 use anyhow::{bail, Context, Result};
-use clap::{Parser, Subcommand, ValueEnum};
+use clap::{Parser, Subcommand};
 use shared_types::calibration::Calibration;
 use shared_types::command::FrameKind;
+use stage_config::{CorrespondenceConfig, OperatorFrameKind};
 use std::io::BufRead;
 use std::path::{Path, PathBuf};
 
@@ -30,20 +31,13 @@ pub struct Cli {
 }
 
 /// The operator frame to map through.
-#[derive(Clone, Copy, ValueEnum)]
-pub enum Frame {
-    /// The fitted axes projected onto SO(3).
-    Cartesian,
-    /// The fitted axes as they are (repeating a stroke moves the arm along exactly that axis).
-    Oblique,
-}
+pub type Frame = OperatorFrameKind;
 
-impl From<Frame> for FrameKind {
-    fn from(f: Frame) -> Self {
-        match f {
-            Frame::Cartesian => FrameKind::Cartesian,
-            Frame::Oblique => FrameKind::Oblique,
-        }
+/// The command's frame as the correspondence's own kind.
+fn frame_kind(f: Frame) -> FrameKind {
+    match f {
+        Frame::Cartesian => FrameKind::Cartesian,
+        Frame::Oblique => FrameKind::Oblique,
     }
 }
 
@@ -52,22 +46,13 @@ impl From<Frame> for FrameKind {
 pub enum Command {
     /// Stream: subscribe to hand poses, publish commands for one or two arms (Ctrl-C stops).
     Run {
-        /// Operator-frame calibration (CAL.json). Without one the arm holds until the wizard
-        /// makes one.
-        #[arg(long)]
-        calibration: Option<PathBuf>,
-        /// Where a calibration made with the wizard is saved.
-        #[arg(long)]
-        calibration_out: Option<PathBuf>,
-        /// Settings (TOML; every key optional; see the README).
-        #[arg(long)]
-        config: Option<PathBuf>,
-        /// Override the config's operator frame.
-        #[arg(long, value_enum)]
-        frame: Option<Frame>,
-        /// Drive two arms: the right hand arm 0, the left hand arm 1.
-        #[arg(long)]
-        dual_arm: bool,
+        /// The stream's settings: the stage configuration the supervisor hands over.
+        #[command(flatten)]
+        settings: CorrespondenceConfig,
+        /// Read the stream's settings from this JSON file instead of the flags (how the
+        /// supervisor hands them over; it keeps the file in the run folder).
+        #[arg(long, value_name = "FILE")]
+        stage_config: Option<PathBuf>,
     },
     /// Define the operator frame: from recorded strokes (--samples) or live from the hand-pose
     /// stream (--live, with prompts and a countdown). Writes CAL.json.
@@ -100,6 +85,10 @@ pub enum Command {
         /// A calibration (CAL.json).
         #[arg(long)]
         calibration: Option<PathBuf>,
+        /// Check the settings file and calibration of this handed-over stage configuration
+        /// (JSON, as `run --stage-config` reads it) instead of --config/--calibration.
+        #[arg(long, value_name = "FILE", conflicts_with_all = ["config", "calibration"])]
+        stage_config: Option<PathBuf>,
     },
     /// Map wrist positions with a calibration at constant alpha, no reset, origin p: reads
     /// {"t":F,"wrist_cam":[x,y,z]} lines, prints {"t":F,"p_wcf":[x,y,z]} lines.
@@ -136,15 +125,19 @@ fn load_config(path: Option<&Path>) -> Result<Config> {
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Run {
-            calibration,
-            calibration_out,
-            config,
-            frame,
-            dual_arm,
+            settings,
+            stage_config,
         } => {
+            let CorrespondenceConfig {
+                calibration,
+                calibration_out,
+                config,
+                frame,
+                dual_arm,
+            } = stage_config::handover::resolve(stage_config.as_deref(), settings)?;
             let mut config = load_config(config.as_deref())?;
             if let Some(f) = frame {
-                config.frame = f.into();
+                config.frame = frame_kind(f);
             }
             config.dual_arm.enabled |= dual_arm;
             let frame = match &calibration {
@@ -157,13 +150,13 @@ pub fn run(cli: Cli) -> Result<()> {
                 }
             };
             let out = calibration_out.unwrap_or_else(|| {
-                shared_types::paths::home()
+                stage_runtime::paths::home()
                     .join("calibrations")
                     .join("latest.json")
             });
             let mut wizard = Wizard::new(config.strokes, config.wizard);
             let mut teleop = Teleop::new(config, frame);
-            let node = shared_types::transport::TeleopNode::new("correspondence-node")?;
+            let node = transport::TeleopNode::new("correspondence-node")?;
             let opts = NodeOptions {
                 calibration_out: out,
                 calibration_in: calibration,
@@ -190,7 +183,7 @@ pub fn run(cli: Cli) -> Result<()> {
                 Some(path) => crate::offline::calibrate_samples(&path, &config.strokes)?,
                 None => {
                     debug_assert!(live, "clap requires --samples without --live");
-                    let node = shared_types::transport::TeleopNode::new("correspondence-calibrate")?;
+                    let node = transport::TeleopNode::new("correspondence-calibrate")?;
                     let timing = WizardTiming {
                         countdown_s: countdown,
                         stroke_s: stroke_seconds,
@@ -207,7 +200,18 @@ pub fn run(cli: Cli) -> Result<()> {
                 })
             );
         }
-        Command::Check { config, calibration } => {
+        Command::Check {
+            config,
+            calibration,
+            stage_config,
+        } => {
+            let (config, calibration) = match stage_config {
+                Some(file) => {
+                    let settings: CorrespondenceConfig = stage_config::handover::read(&file)?;
+                    (settings.config, settings.calibration)
+                }
+                None => (config, calibration),
+            };
             load_config(config.as_deref())?;
             if let Some(c) = calibration {
                 Calibration::load(&c)?;
@@ -229,7 +233,7 @@ pub fn run(cli: Cli) -> Result<()> {
                         .with_context(|| format!("cannot open {}", input.display()))?,
                 ))
             };
-            crate::offline::map_lines(&cal, frame.into(), alpha, reader, std::io::stdout().lock())?;
+            crate::offline::map_lines(&cal, frame_kind(frame), alpha, reader, std::io::stdout().lock())?;
         }
     }
     Ok(())

@@ -3,7 +3,7 @@
 use clap::Parser;
 
 fn main() {
-    shared_types::cli::run_main("correspondence-node", "info", || {
+    stage_runtime::cli::run_main("correspondence-node", "info", || {
         correspondence_node::cli::run(correspondence_node::cli::Cli::parse())
     });
 }

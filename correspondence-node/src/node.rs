@@ -12,14 +12,14 @@ use shared_types::calibration::{CalibrationRequest, CalibrationStatus, WizardAct
 use shared_types::command::{ArmCommand, ArmCommands, MAX_ARMS};
 use shared_types::hands::HandPoses;
 use shared_types::text::Text;
-use shared_types::time::monotonic_ns;
-use shared_types::transport::{
-    run_event_loop, LoopExit, StreamPublisher, StreamSubscriber, TeleopNode, TransportError, Wake,
-};
 use shared_types::{MessageHeader, Stage};
+use stage_runtime::time::monotonic_ns;
 use std::ops::ControlFlow;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
+use transport::{
+    run_event_loop, LoopExit, StreamPublisher, StreamSubscriber, TeleopNode, TransportError, Wake,
+};
 
 /// Builds the message for one step.
 pub fn commands_message(header: MessageHeader, commands: &[ArmCommand]) -> ArmCommands {
@@ -197,7 +197,7 @@ pub fn run(
     Ok(exit)
 }
 
-fn report_rejections<T: shared_types::transport::Stream>(sub: &StreamSubscriber<T>) {
+fn report_rejections<T: transport::Stream>(sub: &StreamSubscriber<T>) {
     let n = sub.rejected();
     if n > 0 && n.is_power_of_two() {
         if let Some(why) = sub.last_rejection() {

@@ -11,10 +11,10 @@ use serde::Deserialize;
 use shared_types::calibration::{WizardAction, WizardPhase};
 use shared_types::command::FrameKind;
 use shared_types::hands::HandPoses;
-use shared_types::transport::{StreamSubscriber, TeleopNode};
 use std::io::{BufRead, Write};
 use std::path::Path;
 use std::time::{Duration, Instant};
+use transport::{StreamSubscriber, TeleopNode};
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]

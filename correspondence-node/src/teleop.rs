@@ -17,7 +17,7 @@ use crate::config::{Config, WcfPose};
 use crate::filter::{PositionFilter, RotationFilter};
 use crate::gestures::{kp, pinch_ratio, Hysteresis};
 use crate::mapping::OperatorFrame;
-use nalgebra::{Isometry3, Matrix3, Rotation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use serde::Serialize;
 use shared_types::arm::ArmStates;
 use shared_types::command::{ArmCommand, CommandMode, FrameKind};
@@ -218,11 +218,8 @@ impl Teleop {
     /// a gap, a restart or a lagging arm never turns into a jump.
     pub fn observe_arms(&mut self, states: &ArmStates) {
         for (track, state) in self.arms.iter_mut().zip(states.active()) {
-            let p = Vector3::from(state.ee_pos_m);
-            let [w, x, y, z] = state.ee_quat_wxyz;
-            let q = nalgebra::Quaternion::new(w, x, y, z);
-            if p.iter().all(|v| v.is_finite()) && (q.norm() - 1.0).abs() < 0.05 {
-                track.measured = Some((p, UnitQuaternion::from_quaternion(q)));
+            if let Some(pose) = state.ee_pose() {
+                track.measured = Some((pose.translation.vector, pose.rotation));
             }
         }
     }
@@ -434,9 +431,12 @@ impl Teleop {
         }
         arm.alpha = alpha;
         let origin = arm.origin_cam.expect("set above");
-        // Position: the paper's equations on the displacement since the reset.
+        // Position: the paper's equations on the displacement since the reset: equations 1-5
+        // give it in {wcf}, whose origin is the target at the reset; equation 6 puts it in the
+        // base frame.
         let r_wcf = arm.wcf.rotation;
-        let wanted = arm.target_at_reset + r_wcf * frame.map(&(w - origin), kind, alpha);
+        let w_t_wcf = Isometry3::from_parts(Translation3::from(arm.target_at_reset), r_wcf);
+        let wanted = crate::mapping::to_base(&w_t_wcf, &frame.map(&(w - origin), kind, alpha));
         let mut step = wanted - arm.target;
         if step.norm() > safety.max_step_m {
             step *= safety.max_step_m / step.norm();

@@ -265,8 +265,8 @@ fn bad_input_gives_a_clear_message_and_a_non_zero_exit() {
 fn the_streaming_node_turns_hand_poses_into_commands_and_holds_when_they_stop() {
     use shared_types::command::{ArmCommands, CommandMode};
     use shared_types::hands::{DepthSource, HandPose, HandPoses};
-    use shared_types::transport::{StreamPublisher, StreamSubscriber, TeleopNode};
     use std::time::{Duration, Instant};
+    use transport::{StreamPublisher, StreamSubscriber, TeleopNode};
 
     let p = Vector3::new(0.0, 0.0, 0.8);
     let good = tmp("stream_samples.json");
@@ -322,7 +322,7 @@ fn the_streaming_node_turns_hand_poses_into_commands_and_holds_when_they_stop() 
                 epoch: 7,
                 sequence: i,
             },
-            shared_types::time::monotonic_ns(),
+            stage_runtime::time::monotonic_ns(),
             Default::default(),
         );
         arm.publish(&state).unwrap();
@@ -357,9 +357,9 @@ fn the_streaming_node_turns_hand_poses_into_commands_and_holds_when_they_stop() 
 #[test]
 fn live_calibration_prompts_each_stroke_and_fits_what_the_hand_stream_shows() {
     use shared_types::hands::{DepthSource, HandPose, HandPoses};
-    use shared_types::transport::{StreamPublisher, TeleopNode};
     use std::io::{BufRead, BufReader};
     use std::time::{Duration, Instant};
+    use transport::{StreamPublisher, TeleopNode};
 
     let domain = "test_correspondence_live";
     let out_path = tmp("live_cal.json");

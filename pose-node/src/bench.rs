@@ -6,10 +6,10 @@
 use crate::estimator::{Estimator, EstimatorConfig};
 use crate::image::OwnedRgb;
 use crate::models::{Inference, ModelKind};
+use metrics::stats::Percentiles;
 use serde::Serialize;
 use shared_types::config::value_name;
 use shared_types::frame::Intrinsics;
-use shared_types::stats::Percentiles;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Instant;
@@ -59,7 +59,7 @@ fn time_rust(
 
 /// MediaPipe's Python pipeline on the same images: (tracking ms, detection ms), or why not.
 fn time_mediapipe(model: ModelKind, paths: &[PathBuf], n: usize) -> Result<(Vec<f64>, Vec<f64>), String> {
-    let python = shared_types::paths::home().join("venv-mediapipe/bin/python");
+    let python = stage_runtime::paths::home().join("venv-mediapipe/bin/python");
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/mediapipe_reference.py");
     if !python.is_file() {
         return Err(format!(
@@ -103,7 +103,7 @@ fn landmark_difference(
     inference: Inference,
     images: &[(String, OwnedRgb)],
 ) -> anyhow::Result<Option<f64>> {
-    let path = shared_types::paths::data_dir().join("reference/mediapipe_hands.json");
+    let path = stage_runtime::paths::data_dir().join("reference/mediapipe_hands.json");
     let Ok(text) = std::fs::read_to_string(&path) else {
         return Ok(None);
     };

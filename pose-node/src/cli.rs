@@ -2,10 +2,11 @@
 //! and what each subcommand runs.
 
 use crate::estimator::{Estimator, EstimatorConfig, Variant};
-use crate::models::{Inference, InferenceBackend, ModelKind, Precision};
+use crate::models::{Inference, InferenceBackend, Precision};
 use anyhow::{bail, Result};
 use clap::{Parser, Subcommand};
 use shared_types::frame::Intrinsics;
+use stage_config::PoseConfig;
 use std::path::PathBuf;
 
 /// The command line.
@@ -23,62 +24,32 @@ pub struct Cli {
     command: Command,
 }
 
-/// The estimator's options, shared by the subcommands.
-#[derive(clap::Args, Clone)]
-pub struct EstimatorArgs {
-    /// Wrist depth from the depth image, or from the hand's apparent size (RGB only).
-    #[arg(long, value_enum, default_value_t = Variant::Depth)]
-    variant: Variant,
-    /// MediaPipe model pair: full (more accurate) or lite (faster).
-    #[arg(long, value_enum, default_value_t = ModelKind::Full)]
-    model: ModelKind,
-    /// Monocular variant: the operator's hand-size constant C (1 = the model's average hand;
-    /// calibrate it with `pose-node calibrate-mono`).
-    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
-    hand_size_c: f64,
-    /// Hands to look for.
-    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(1..=2))]
-    max_hands: u8,
-    /// Folder with the ONNX models (default: where scripts/setup.sh put them).
-    #[arg(long)]
-    models: Option<PathBuf>,
-    /// Inference threads per model. 1 (the default) leaves the other cores to the other
-    /// stages; on a 2-core machine 2 threads make the palm detector ~20% faster when idle.
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=16))]
-    threads: u8,
-    /// Inference library: ort (ONNX Runtime, the default) or openvino (needs a pose-node built
-    /// with `--features openvino`).
-    #[arg(long, value_enum, default_value_t = InferenceBackend::Ort)]
-    backend: InferenceBackend,
-    /// Arithmetic: f32 (the default) or bf16 (OpenVINO on CPUs with AVX512-BF16/AMX: faster,
-    /// keypoints less exact; `pose-node bench` measures both).
-    #[arg(long, value_enum, default_value_t = Precision::F32)]
-    precision: Precision,
-}
+/// The estimator's options, shared by the subcommands: the stage configuration the supervisor
+/// hands over ([`stage_config::PoseConfig`]).
+pub type EstimatorArgs = PoseConfig;
 
-impl EstimatorArgs {
-    /// The estimator's settings (frames are not mirrored unless said otherwise).
-    fn config(&self, mirrored: bool) -> Result<EstimatorConfig> {
-        if !(self.hand_size_c > 0.1 && self.hand_size_c < 10.0) {
-            bail!(
-                "--hand-size-c must be a positive factor near 1 (0.1..10), got {}",
-                self.hand_size_c
-            );
-        }
-        Ok(EstimatorConfig {
-            model: self.model,
-            variant: self.variant,
-            mirrored,
-            hand_size_c: self.hand_size_c,
-            max_hands: usize::from(self.max_hands),
-            track: true,
-            inference: Inference {
-                backend: self.backend,
-                precision: self.precision,
-                threads: usize::from(self.threads),
-            },
-        })
+/// The estimator's settings of a pose configuration (frames are not mirrored unless said
+/// otherwise).
+fn estimator_config(args: &PoseConfig, mirrored: bool) -> Result<EstimatorConfig> {
+    if !(args.hand_size_c > 0.1 && args.hand_size_c < 10.0) {
+        bail!(
+            "--hand-size-c must be a positive factor near 1 (0.1..10), got {}",
+            args.hand_size_c
+        );
     }
+    Ok(EstimatorConfig {
+        model: args.model,
+        variant: args.variant,
+        mirrored,
+        hand_size_c: args.hand_size_c,
+        max_hands: usize::from(args.max_hands),
+        track: true,
+        inference: Inference {
+            backend: args.backend,
+            precision: args.precision,
+            threads: usize::from(args.threads),
+        },
+    })
 }
 
 /// The subcommands.
@@ -90,6 +61,10 @@ pub enum Command {
         /// The estimator's options.
         #[command(flatten)]
         estimator: EstimatorArgs,
+        /// Read the estimator's options from this JSON file instead of the flags (how the
+        /// supervisor hands them over; it keeps the file in the run folder).
+        #[arg(long, value_name = "FILE")]
+        stage_config: Option<PathBuf>,
         /// Seconds between rate/latency log lines.
         #[arg(long, default_value_t = 5.0, allow_negative_numbers = true)]
         log_every: f64,
@@ -145,6 +120,10 @@ pub enum Command {
         /// Its precision.
         #[arg(long, value_enum, default_value_t = Precision::F32)]
         precision: Precision,
+        /// Check the backend and precision of this handed-over stage configuration (JSON, as
+        /// `run --stage-config` reads it) instead of --backend/--precision.
+        #[arg(long, value_name = "FILE", requires = "check")]
+        stage_config: Option<PathBuf>,
     },
     /// Time the pipeline on real photos against MediaPipe's Python pipeline.
     Bench {
@@ -185,12 +164,18 @@ fn parse_intrinsics(s: &str) -> Result<Intrinsics, String> {
 /// Runs the subcommand `cli` names.
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Run { estimator, log_every } => {
+        Command::Run {
+            estimator,
+            stage_config,
+            log_every,
+        } => {
             if !(log_every > 0.0 && log_every.is_finite()) {
                 bail!("--log-every must be a positive number of seconds, got {log_every}");
             }
-            let mut est = Estimator::new(estimator.config(false)?, estimator.models.as_deref())?;
-            let node = shared_types::transport::TeleopNode::new(match estimator.variant {
+            let estimator = stage_config::handover::resolve(stage_config.as_deref(), estimator)?;
+            estimator.validate()?;
+            let mut est = Estimator::new(estimator_config(&estimator, false)?, estimator.models.as_deref())?;
+            let node = transport::TeleopNode::new(match estimator.variant {
                 Variant::Depth => "pose-node",
                 Variant::Mono => "pose-node-mono",
             })?;
@@ -210,7 +195,7 @@ pub fn run(cli: Cli) -> Result<()> {
             estimator,
         } => {
             let out = crate::offline::infer(
-                estimator.config(mirrored)?,
+                estimator_config(&estimator, mirrored)?,
                 estimator.models.as_deref(),
                 &image,
                 depth.as_deref(),
@@ -234,7 +219,15 @@ pub fn run(cli: Cli) -> Result<()> {
             check,
             backend,
             precision,
+            stage_config,
         } => {
+            let (backend, precision) = match stage_config {
+                Some(file) => {
+                    let config: PoseConfig = stage_config::handover::read(&file)?;
+                    (config.backend, config.precision)
+                }
+                None => (backend, precision),
+            };
             if check {
                 Inference {
                     backend,
@@ -266,7 +259,7 @@ pub fn run(cli: Cli) -> Result<()> {
                 backends.extend(Inference::built_in().into_iter().filter(|b| *b != primary));
             }
             let images = if images.is_empty() {
-                let dir = shared_types::paths::data_dir().join("photos");
+                let dir = stage_runtime::paths::data_dir().join("photos");
                 vec![dir.join("handSrc.jpg"), dir.join("handDst.jpg")]
             } else {
                 images

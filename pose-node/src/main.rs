@@ -3,7 +3,7 @@
 use clap::Parser;
 
 fn main() {
-    shared_types::cli::run_main("pose-node", "info", || {
+    stage_runtime::cli::run_main("pose-node", "info", || {
         pose_node::cli::run(pose_node::cli::Cli::parse())
     });
 }

@@ -69,7 +69,7 @@ static RUNTIME: OnceLock<Result<Environment, String>> = OnceLock::new();
 pub fn init_runtime() -> Result<&'static Environment, ModelError> {
     let path = std::env::var_os("ORT_DYLIB_PATH")
         .map(PathBuf::from)
-        .unwrap_or_else(shared_types::paths::onnxruntime_library);
+        .unwrap_or_else(stage_runtime::paths::onnxruntime_library);
     let result = RUNTIME.get_or_init(|| {
         if !path.is_file() {
             return Err("the file does not exist".to_owned());

@@ -3,15 +3,15 @@
 use crate::estimator::{Estimator, Variant};
 use crate::image::{DepthImage, RgbImage};
 use crate::output::fill_poses;
+use metrics::stats::Percentiles;
 use shared_types::hands::HandPoses;
-use shared_types::stats::Percentiles;
-use shared_types::time::monotonic_ns;
-use shared_types::transport::{
-    run_event_loop, FrameSubscriber, LoopExit, StreamPublisher, TeleopNode, TransportError, Wake,
-};
 use shared_types::{MessageHeader, Stage};
+use stage_runtime::time::monotonic_ns;
 use std::ops::ControlFlow;
 use std::time::{Duration, Instant};
+use transport::{
+    run_event_loop, FrameSubscriber, LoopExit, StreamPublisher, TeleopNode, TransportError, Wake,
+};
 
 /// Why the node stopped with an error.
 #[derive(Debug, thiserror::Error)]

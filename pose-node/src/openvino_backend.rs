@@ -18,7 +18,7 @@ static LIBRARY: OnceLock<Result<(), String>> = OnceLock::new();
 fn init_library() -> Result<(), ModelError> {
     let path = std::env::var_os(LIBRARY_ENV)
         .map(PathBuf::from)
-        .unwrap_or_else(shared_types::paths::openvino_library);
+        .unwrap_or_else(stage_runtime::paths::openvino_library);
     let result = LIBRARY.get_or_init(|| {
         if !path.exists() {
             return Err("the file does not exist".to_owned());

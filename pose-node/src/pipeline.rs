@@ -61,7 +61,7 @@ impl HandPipeline {
     ) -> Result<Self, ModelError> {
         let dir = models_dir
             .map(Path::to_path_buf)
-            .unwrap_or_else(shared_types::paths::models_dir);
+            .unwrap_or_else(stage_runtime::paths::models_dir);
         let (palm_file, landmark_file) = model_files(kind);
         let (palm_path, landmark_path) = (dir.join(palm_file), dir.join(landmark_file));
         // The sessions are built at the same time (a restarted pose node is back sooner).

@@ -11,7 +11,7 @@ fn pose_node(args: &[&str]) -> std::process::Output {
 }
 
 fn photo(name: &str) -> String {
-    shared_types::paths::data_dir()
+    stage_runtime::paths::data_dir()
         .join("photos")
         .join(name)
         .display()

@@ -5,7 +5,7 @@ use pose_node::estimator::{Estimator, EstimatorConfig, HandEstimate, Side, Varia
 use pose_node::image::{load_rgb, scaled_on_canvas, DepthImage, OwnedRgb};
 use pose_node::models::{Inference, ModelKind};
 use shared_types::frame::Intrinsics;
-use shared_types::paths;
+use stage_runtime::paths;
 use std::path::PathBuf;
 
 fn photo(name: &str) -> OwnedRgb {

@@ -4,10 +4,10 @@
 use pose_node::image::load_rgb;
 use shared_types::frame::{FrameFormat, Intrinsics};
 use shared_types::hands::HandPoses;
-use shared_types::transport::{FramePublisher, StreamSubscriber, TeleopNode};
 use shared_types::Stage;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
+use transport::{FramePublisher, StreamSubscriber, TeleopNode};
 
 #[test]
 fn the_node_publishes_the_hand_of_each_frame_it_receives() {
@@ -22,13 +22,13 @@ fn the_node_publishes_the_hand_of_each_frame_it_receives() {
     let node = TeleopNode::in_domain("test-camera", domain).unwrap();
     let poses = StreamSubscriber::<HandPoses>::new(&node).unwrap();
     let mut publisher = FramePublisher::new(&node, FrameFormat::rgbd(640, 480)).unwrap();
-    let img = load_rgb(&shared_types::paths::data_dir().join("photos/handDst.jpg")).unwrap();
+    let img = load_rgb(&stage_runtime::paths::data_dir().join("photos/handDst.jpg")).unwrap();
     let k = Intrinsics::d435_like(640, 480);
 
     let start = Instant::now();
     let mut got = Vec::new();
     while got.len() < 5 && start.elapsed() < Duration::from_secs(30) {
-        let t = shared_types::time::monotonic_ns();
+        let t = stage_runtime::time::monotonic_ns();
         publisher
             .publish(t, k, 0.001, |color, depth| {
                 color.copy_from_slice(&img.data);

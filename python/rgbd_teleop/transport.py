@@ -1,5 +1,5 @@
 """The pipeline's streams from Python, on the same iceoryx2 shared memory and with the same
-service settings as shared_types::transport (Rust): a Python program subscribes to hand poses
+service settings as transport (Rust): a Python program subscribes to hand poses
 and arm state next to the stages, or publishes commands, without copying anything through a
 socket."""
 import ctypes

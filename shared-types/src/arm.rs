@@ -4,9 +4,12 @@
 //! continue where the last one stopped.
 
 use crate::command::MAX_ARMS;
+use crate::message::Tag;
 use crate::message::{MessageError, MessageHeader};
 use crate::text::Text;
-use iceoryx2::prelude::*;
+use iceoryx2_bb_derive_macros::ZeroCopySend;
+use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
+use nalgebra::Isometry3;
 use serde::{Deserialize, Serialize};
 
 /// Most joints an arm state reports (a 7-DoF arm plus its gripper).
@@ -15,7 +18,7 @@ pub const MAX_JOINTS: usize = 8;
 pub const MAX_OBJECTS: usize = 4;
 
 /// What the arm controller is doing.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, bytemuck::CheckedBitPattern)]
 #[serde(rename_all = "snake_case")]
 #[repr(u8)]
 pub enum ArmStatus {
@@ -33,25 +36,11 @@ pub enum ArmStatus {
     Clamped = 5,
 }
 
-impl ArmStatus {
-    /// Decodes the tag stored in a message.
-    pub fn from_u8(v: u8) -> Result<Self, MessageError> {
-        Ok(match v {
-            0 => Self::Holding,
-            1 => Self::Tracking,
-            2 => Self::Unreachable,
-            3 => Self::Rejected,
-            4 => Self::Fault,
-            5 => Self::Clamped,
-            _ => {
-                return Err(MessageError::InvalidField {
-                    field: "status",
-                    value: u64::from(v),
-                })
-            }
-        })
-    }
+impl crate::message::Tag for ArmStatus {
+    const FIELD: &'static str = "status";
+}
 
+impl ArmStatus {
     /// The status as the status line and the console print it.
     pub fn name(self) -> &'static str {
         match self {
@@ -104,6 +93,18 @@ impl ArmState {
     pub fn status(&self) -> Result<ArmStatus, MessageError> {
         ArmStatus::from_u8(self.status)
     }
+
+    /// The end effector's pose in the arm's base frame, if the state holds one (finite, a
+    /// rotation).
+    pub fn ee_pose(&self) -> Option<Isometry3<f64>> {
+        crate::geometry::pose(self.ee_pos_m, self.ee_quat_wxyz)
+    }
+
+    /// Sets the end effector's pose.
+    pub fn set_ee_pose(&mut self, pose: &Isometry3<f64>) {
+        self.ee_pos_m = pose.translation.vector.into();
+        self.ee_quat_wxyz = crate::geometry::wxyz(&pose.rotation);
+    }
 }
 
 /// Commands the bridge received, by what it did with them (since it started).
@@ -126,6 +127,21 @@ pub struct ObjectPose {
     pub pos_m: [f64; 3],
     /// Orientation, unit quaternion [w, x, y, z].
     pub quat_wxyz: [f64; 4],
+}
+
+impl ObjectPose {
+    /// The object's pose, from nalgebra's.
+    pub fn new(pose: &Isometry3<f64>) -> Self {
+        Self {
+            pos_m: pose.translation.vector.into(),
+            quat_wxyz: crate::geometry::wxyz(&pose.rotation),
+        }
+    }
+
+    /// The object's pose, if the message holds one (finite, a rotation).
+    pub fn pose(&self) -> Option<Isometry3<f64>> {
+        crate::geometry::pose(self.pos_m, self.quat_wxyz)
+    }
 }
 
 /// The state of every arm.

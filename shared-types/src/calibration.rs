@@ -5,9 +5,11 @@
 //!
 //! The fitting itself (RANSAC lines, SO(3) projection, closest point) is correspondence-node's.
 
+use crate::message::Tag;
 use crate::message::{MessageError, MessageHeader};
 use crate::text::Text;
-use iceoryx2::prelude::*;
+use iceoryx2_bb_derive_macros::ZeroCopySend;
+use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -18,7 +20,7 @@ use std::path::Path;
 pub const MAX_CONDITION_NUMBER: f64 = 10.0;
 
 /// A robot axis the operator demonstrates.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, bytemuck::CheckedBitPattern)]
 #[serde(rename_all = "lowercase")]
 #[repr(u8)]
 pub enum Axis {
@@ -30,6 +32,10 @@ pub enum Axis {
     Z = 2,
 }
 
+impl crate::message::Tag for Axis {
+    const FIELD: &'static str = "axis";
+}
+
 impl Axis {
     /// x, y, z.
     pub const ALL: [Axis; 3] = [Axis::X, Axis::Y, Axis::Z];
@@ -37,17 +43,6 @@ impl Axis {
     /// 'x', 'y' or 'z'.
     pub fn letter(self) -> char {
         ['x', 'y', 'z'][self as usize]
-    }
-
-    /// Decodes a tag stored in a message.
-    pub fn from_u8(v: u8) -> Result<Self, MessageError> {
-        Self::ALL
-            .get(usize::from(v))
-            .copied()
-            .ok_or(MessageError::InvalidField {
-                field: "axis",
-                value: u64::from(v),
-            })
     }
 }
 
@@ -328,7 +323,7 @@ impl Calibration {
 }
 
 /// What the calibration wizard is doing.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, bytemuck::CheckedBitPattern)]
 #[serde(rename_all = "snake_case")]
 #[repr(u8)]
 pub enum WizardPhase {
@@ -346,28 +341,14 @@ pub enum WizardPhase {
     Refused = 5,
 }
 
-impl WizardPhase {
-    /// Decodes a tag stored in a message.
-    pub fn from_u8(v: u8) -> Result<Self, MessageError> {
-        Ok(match v {
-            0 => Self::Idle,
-            1 => Self::Countdown,
-            2 => Self::Recording,
-            3 => Self::Review,
-            4 => Self::Done,
-            5 => Self::Refused,
-            _ => {
-                return Err(MessageError::InvalidField {
-                    field: "phase",
-                    value: u64::from(v),
-                })
-            }
-        })
-    }
+impl crate::message::Tag for WizardPhase {
+    const FIELD: &'static str = "phase";
 }
 
+impl WizardPhase {}
+
 /// What the operator (or the console) asks of the wizard.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, bytemuck::CheckedBitPattern)]
 #[serde(rename_all = "snake_case")]
 #[repr(u8)]
 pub enum WizardAction {
@@ -381,23 +362,11 @@ pub enum WizardAction {
     Cancel = 4,
 }
 
-impl WizardAction {
-    /// Decodes a tag stored in a message.
-    pub fn from_u8(v: u8) -> Result<Self, MessageError> {
-        Ok(match v {
-            1 => Self::Start,
-            2 => Self::Accept,
-            3 => Self::Redo,
-            4 => Self::Cancel,
-            _ => {
-                return Err(MessageError::InvalidField {
-                    field: "action",
-                    value: u64::from(v),
-                })
-            }
-        })
-    }
+impl crate::message::Tag for WizardAction {
+    const FIELD: &'static str = "action";
 }
+
+impl WizardAction {}
 
 /// A request to the calibration wizard.
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]

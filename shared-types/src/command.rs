@@ -1,14 +1,19 @@
 //! End-effector commands, the output of correspondence-node: per arm, a target pose in the
 //! robot base frame, the gripper opening, and the teleoperation state that produced it.
 
+use crate::message::Tag;
 use crate::message::{MessageError, MessageHeader};
-use iceoryx2::prelude::*;
+use iceoryx2_bb_derive_macros::ZeroCopySend;
+use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
+use nalgebra::Isometry3;
 
 /// Most arms one command message drives (the paper's dual-arm mode).
 pub const MAX_ARMS: usize = 2;
 
 /// What the arm should do with a command.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize, bytemuck::CheckedBitPattern,
+)]
 #[serde(rename_all = "lowercase")]
 #[repr(u8)]
 pub enum CommandMode {
@@ -18,8 +23,22 @@ pub enum CommandMode {
     Track = 1,
 }
 
+impl Tag for CommandMode {
+    const FIELD: &'static str = "mode";
+}
+
 /// Which operator frame mapped the wrist to the target.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Default,
+    serde::Serialize,
+    serde::Deserialize,
+    bytemuck::CheckedBitPattern,
+)]
 #[serde(rename_all = "lowercase")]
 #[repr(u8)]
 pub enum FrameKind {
@@ -29,6 +48,10 @@ pub enum FrameKind {
     /// repeating a calibration stroke then moves the arm along exactly that axis.
     #[default]
     Oblique = 1,
+}
+
+impl Tag for FrameKind {
+    const FIELD: &'static str = "frame";
 }
 
 /// The command for one arm.
@@ -74,26 +97,24 @@ impl ArmCommand {
 
     /// The decoded mode.
     pub fn mode(&self) -> Result<CommandMode, MessageError> {
-        match self.mode {
-            0 => Ok(CommandMode::Hold),
-            1 => Ok(CommandMode::Track),
-            v => Err(MessageError::InvalidField {
-                field: "mode",
-                value: u64::from(v),
-            }),
-        }
+        CommandMode::from_u8(self.mode)
     }
 
     /// The decoded frame kind.
     pub fn frame(&self) -> Result<FrameKind, MessageError> {
-        match self.frame {
-            0 => Ok(FrameKind::Cartesian),
-            1 => Ok(FrameKind::Oblique),
-            v => Err(MessageError::InvalidField {
-                field: "frame",
-                value: u64::from(v),
-            }),
-        }
+        FrameKind::from_u8(self.frame)
+    }
+
+    /// The target end-effector pose in the robot base frame, if it is one (finite, its
+    /// quaternion a rotation: see [`crate::geometry::pose`]).
+    pub fn target(&self) -> Option<Isometry3<f64>> {
+        crate::geometry::pose(self.target_pos_m, self.target_quat_wxyz)
+    }
+
+    /// Sets the target end-effector pose.
+    pub fn set_target(&mut self, target: &Isometry3<f64>) {
+        self.target_pos_m = target.translation.vector.into();
+        self.target_quat_wxyz = crate::geometry::wxyz(&target.rotation);
     }
 }
 

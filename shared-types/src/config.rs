@@ -5,7 +5,8 @@
 use serde::{Deserialize, Serialize};
 
 /// Where the camera's frames come from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum CameraSource {
     /// The scripted operator made of real hand photos (no camera needed).
@@ -22,7 +23,8 @@ pub enum CameraSource {
 }
 
 /// Which arm arm-bridge drives.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum ArmBackendKind {
     /// The MuJoCo simulation of an xArm7 with its gripper.
@@ -33,7 +35,8 @@ pub enum ArmBackendKind {
 }
 
 /// How the synthetic (scripted) operator performs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum Performance {
     /// The calibration strokes and the task on a fixed timeline, whatever the pipeline does.
@@ -45,7 +48,8 @@ pub enum Performance {
 }
 
 /// How pose-node measures the wrist's distance.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "lowercase")]
 pub enum PoseVariant {
     /// Deprojection from the depth image (RGB-D cameras).
@@ -56,7 +60,8 @@ pub enum PoseVariant {
 }
 
 /// Which MediaPipe model pair pose-node runs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "lowercase")]
 pub enum ModelKind {
     /// palm_detection_full + hand_landmark_full (MediaPipe's model_complexity 1).
@@ -67,7 +72,8 @@ pub enum ModelKind {
 }
 
 /// Which inference library runs the hand models.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "lowercase")]
 pub enum InferenceBackend {
     /// ONNX Runtime (the default; always built).
@@ -78,7 +84,8 @@ pub enum InferenceBackend {
 }
 
 /// The arithmetic the models run in.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "lowercase")]
 pub enum Precision {
     /// 32-bit floats, as the models were trained (the default).
@@ -88,42 +95,35 @@ pub enum Precision {
     Bf16,
 }
 
-/// The name clap and serde both give a value (`PoseVariant::Mono` -> "mono").
-pub fn value_name<T: clap::ValueEnum>(value: &T) -> String {
-    value
-        .to_possible_value()
-        .map(|v| v.get_name().to_owned())
-        .unwrap_or_default()
+/// The name a configuration file (serde) and a command line (clap, feature `cli`) both give a
+/// value (`PoseVariant::Mono` -> "mono").
+pub fn value_name<T: Serialize>(value: &T) -> String {
+    match serde_json::to_value(value) {
+        Ok(serde_json::Value::String(name)) => name,
+        _ => String::new(),
+    }
 }
 
-#[cfg(test)]
+#[cfg(all(test, feature = "cli"))]
 mod tests {
     use super::*;
     use clap::ValueEnum;
 
+    fn spelled_alike<T: ValueEnum + Serialize>() {
+        for v in T::value_variants() {
+            let clap_name = v.to_possible_value().map(|p| p.get_name().to_owned());
+            assert_eq!(clap_name.as_deref(), Some(value_name(v).as_str()));
+        }
+    }
+
     #[test]
     fn clap_and_serde_spell_every_value_alike() {
-        for v in CameraSource::value_variants() {
-            let serde_name = serde_json::to_value(v).unwrap();
-            assert_eq!(serde_name, value_name(v).as_str());
-        }
-        for v in PoseVariant::value_variants() {
-            assert_eq!(serde_json::to_value(v).unwrap(), value_name(v).as_str());
-        }
-        for v in Performance::value_variants() {
-            assert_eq!(serde_json::to_value(v).unwrap(), value_name(v).as_str());
-        }
-        for v in ArmBackendKind::value_variants() {
-            assert_eq!(serde_json::to_value(v).unwrap(), value_name(v).as_str());
-        }
-        for v in ModelKind::value_variants() {
-            assert_eq!(serde_json::to_value(v).unwrap(), value_name(v).as_str());
-        }
-        for v in InferenceBackend::value_variants() {
-            assert_eq!(serde_json::to_value(v).unwrap(), value_name(v).as_str());
-        }
-        for v in Precision::value_variants() {
-            assert_eq!(serde_json::to_value(v).unwrap(), value_name(v).as_str());
-        }
+        spelled_alike::<CameraSource>();
+        spelled_alike::<PoseVariant>();
+        spelled_alike::<Performance>();
+        spelled_alike::<ArmBackendKind>();
+        spelled_alike::<ModelKind>();
+        spelled_alike::<InferenceBackend>();
+        spelled_alike::<Precision>();
     }
 }

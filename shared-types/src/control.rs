@@ -1,8 +1,10 @@
 //! Requests to the supervisor from other processes (`teleop swap pose mono` in another
 //! terminal, the console's buttons), over the same transport.
 
+use crate::message::Tag;
 use crate::message::{MessageError, MessageHeader, Stage};
-use iceoryx2::prelude::*;
+use iceoryx2_bb_derive_macros::ZeroCopySend;
+use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 
 /// What is asked.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -1,9 +1,10 @@
 //! The RGB-D frame: a typed header (iceoryx2 user header) in front of a byte payload that holds
 //! the RGB8 colour image followed, for RGB-D sources, by the u16 depth image. Frames are written
-//! in place in shared memory by [`crate::transport::FramePublisher`]; nothing here copies pixels.
+//! in place in shared memory by the transport crate's `FramePublisher`; nothing here copies pixels.
 
 use crate::message::{FrameId, StageStamps, MESSAGE_VERSION};
-use iceoryx2::prelude::*;
+use iceoryx2_bb_derive_macros::ZeroCopySend;
+use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 
 /// Largest frame width the streams carry (1280x720, a RealSense D435's largest colour mode).
 pub const MAX_WIDTH: u32 = 1280;

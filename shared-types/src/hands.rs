@@ -2,8 +2,10 @@
 //! landmarks, handedness scores and the wrist pose in the camera frame; and the hand
 //! measurements every stage agrees on (the hand's size in the image, the palm's lengths).
 
+use crate::message::Tag;
 use crate::message::{MessageError, MessageHeader};
-use iceoryx2::prelude::*;
+use iceoryx2_bb_derive_macros::ZeroCopySend;
+use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 
 /// Number of MediaPipe hand keypoints.
 pub const KEYPOINTS: usize = 21;
@@ -113,7 +115,9 @@ pub struct PalmLengths {
 }
 
 /// Where the wrist's distance from the camera came from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize, bytemuck::CheckedBitPattern,
+)]
 #[serde(rename_all = "lowercase")]
 #[repr(u8)]
 pub enum DepthSource {
@@ -125,20 +129,11 @@ pub enum DepthSource {
     Mono = 2,
 }
 
-impl DepthSource {
-    /// Decodes the tag stored in a message.
-    pub fn from_u8(v: u8) -> Result<Self, MessageError> {
-        match v {
-            0 => Ok(Self::None),
-            1 => Ok(Self::Depth),
-            2 => Ok(Self::Mono),
-            _ => Err(MessageError::InvalidField {
-                field: "depth_source",
-                value: u64::from(v),
-            }),
-        }
-    }
+impl crate::message::Tag for DepthSource {
+    const FIELD: &'static str = "depth_source";
 }
+
+impl DepthSource {}
 
 /// One hand, as pose-node saw it in one frame.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]

@@ -1,7 +1,9 @@
-//! The contract between the rgbd-teleop processes: every message that crosses a process
-//! boundary, the iceoryx2 transport that carries it, the files more than one process reads
-//! (the operator-frame calibration), the choices more than one process names, and where the
-//! set-up scripts put the libraries and models the nodes load.
+//! The contract between the rgbd-teleop processes, and nothing else: every message that crosses
+//! a process boundary (plain `#[repr(C)]` data, fixed size, marked `ZeroCopySend` for iceoryx2),
+//! the files more than one process reads (the operator-frame calibration), and the choices more
+//! than one process names. No I/O beyond reading and writing those files: the transport that
+//! carries the messages is the `transport` crate, what every process does at its edge is
+//! `stage-runtime`, the tasks' scenes are `task-scenes`.
 //!
 //! The pipeline is `camera-node -> pose-node -> correspondence-node -> arm-bridge`. Each stage
 //! publishes one stream; every message carries the frame it derives from (the camera's session
@@ -11,44 +13,30 @@
 //!
 //! # Examples
 //!
-//! ```no_run
-//! use shared_types::transport::{TeleopNode, FramePublisher};
-//! use shared_types::frame::{FrameFormat, Intrinsics};
+//! ```
+//! use shared_types::frame::FrameFormat;
+//! use shared_types::hands::HandPoses;
 //!
-//! let node = TeleopNode::new("camera-node").unwrap();
+//! // A 640x480 RGB-D frame's payload: colour, then 16-bit depth.
 //! let format = FrameFormat::rgbd(640, 480);
-//! let mut publisher = FramePublisher::new(&node, format).unwrap();
-//! let intrinsics = Intrinsics { fx: 615.0, fy: 615.0, cx: 320.0, cy: 240.0 };
-//! publisher
-//!     .publish(7, intrinsics, 0.001, |color, depth| {
-//!         color.fill(128);
-//!         if let Some(depth) = depth {
-//!             depth.fill(1000);
-//!         }
-//!     })
-//!     .unwrap();
+//! assert_eq!(format.color_bytes(), 640 * 480 * 3);
+//! // Messages are plain data: a default one holds no hand.
+//! let poses = HandPoses::default();
+//! assert!(!poses.left.is_present() && !poses.right.is_present());
 //! ```
 #![warn(missing_docs)]
 
 pub mod arm;
 pub mod calibration;
-pub mod cli;
 pub mod command;
 pub mod config;
 pub mod control;
-pub mod crash;
 pub mod frame;
+pub mod geometry;
 pub mod hands;
-pub mod lag;
 pub mod message;
 pub mod operator;
-pub mod paths;
-pub mod process;
 pub mod sequence;
-pub mod stats;
-pub mod task;
 pub mod text;
-pub mod time;
-pub mod transport;
 
-pub use message::{FrameId, MessageError, MessageHeader, Stage, StageStamps, MESSAGE_VERSION};
+pub use message::{FrameId, MessageError, MessageHeader, Stage, StageStamps, Tag, MESSAGE_VERSION};

@@ -2,8 +2,24 @@
 //! (the camera's session and sequence number), the frame's capture time, and one publish
 //! stamp per pipeline stage.
 
-use iceoryx2::prelude::*;
+use iceoryx2_bb_derive_macros::ZeroCopySend;
+use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 use serde::{Deserialize, Serialize};
+
+/// A field-less enum that a message stores as its `u8` tag: decoded through bytemuck's checked
+/// cast (the derive `CheckedBitPattern` knows the valid tags), a wrong tag named with its field.
+pub trait Tag: bytemuck::CheckedBitPattern<Bits = u8> {
+    /// The message field that holds the tag, as errors name it.
+    const FIELD: &'static str;
+
+    /// Decodes the tag stored in a message.
+    fn from_u8(v: u8) -> Result<Self, MessageError> {
+        bytemuck::checked::try_cast(v).map_err(|_| MessageError::InvalidField {
+            field: Self::FIELD,
+            value: u64::from(v),
+        })
+    }
+}
 
 /// Version of the message layouts in this crate. A reader rejects any other value, so a stage
 /// built from an older checkout can never misread a newer one's bytes.
@@ -11,7 +27,19 @@ pub const MESSAGE_VERSION: u32 = 2;
 
 /// The pipeline stages, in order. Used to index [`StageStamps`], to name a stage in the
 /// supervisor's configuration, status and requests, and in logs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Hash,
+    PartialOrd,
+    Ord,
+    Serialize,
+    Deserialize,
+    bytemuck::CheckedBitPattern,
+)]
 #[serde(rename_all = "lowercase")]
 #[repr(u8)]
 pub enum Stage {
@@ -23,6 +51,10 @@ pub enum Stage {
     Correspondence = 2,
     /// arm-bridge: the command was applied to the arm (the controller took it as its target).
     Arm = 3,
+}
+
+impl crate::message::Tag for Stage {
+    const FIELD: &'static str = "stage";
 }
 
 impl Stage {
@@ -37,17 +69,6 @@ impl Stage {
             Stage::Correspondence => "correspondence",
             Stage::Arm => "arm",
         }
-    }
-
-    /// The stage of a tag stored in a message.
-    pub fn from_u8(v: u8) -> Result<Self, MessageError> {
-        Self::ALL
-            .get(usize::from(v))
-            .copied()
-            .ok_or(MessageError::InvalidField {
-                field: "stage",
-                value: u64::from(v),
-            })
     }
 }
 

@@ -4,8 +4,10 @@
 //! without knowing the script.
 
 use crate::calibration::Axis;
+use crate::message::Tag;
 use crate::message::{MessageError, MessageHeader};
-use iceoryx2::prelude::*;
+use iceoryx2_bb_derive_macros::ZeroCopySend;
+use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 use serde::Serialize;
 
 /// What the scripted operator is doing.

@@ -1,7 +1,8 @@
 //! Short human-readable text inside fixed-size messages (a rejection reason, a prompt): UTF-8,
 //! zero-padded, cut at a character boundary when too long.
 
-use iceoryx2::prelude::*;
+use iceoryx2_bb_derive_macros::ZeroCopySend;
+use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 
 /// Up to `N` bytes of UTF-8 text, zero-padded.
 #[derive(Clone, Copy, PartialEq, Eq, ZeroCopySend)]

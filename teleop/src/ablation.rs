@@ -7,8 +7,8 @@
 
 use crate::config::{TaskRun, TeleopConfig};
 use crate::demo::{DemoSummary, TaskOutcome};
-use shared_types::task::Task;
 use std::path::Path;
+use task_scenes::Task;
 
 /// One condition's trials.
 #[derive(Debug, Clone, serde::Serialize)]
@@ -120,8 +120,8 @@ fn condition(
         if let Some(parent) = record.parent() {
             std::fs::create_dir_all(parent)?;
         }
-        eprintln!(
-            "teleop ablation: {} trial {} of {trials} (seed {seed})",
+        tracing::info!(
+            "{} trial {} of {trials} (seed {seed})",
             constant_alpha.map_or("dynamic scaling".to_owned(), |a| format!("constant alpha {a}")),
             trial + 1
         );
@@ -129,8 +129,8 @@ fn condition(
         let outcome = summary
             .task
             .ok_or_else(|| anyhow::anyhow!("the demo ran no task"))?;
-        eprintln!(
-            "teleop ablation:   success {} in {} s; {} of {} objects done",
+        tracing::info!(
+            "  success {} in {} s; {} of {} objects done",
             outcome.success,
             outcome.time_s.map_or("-".into(), |t| format!("{t:.1}")),
             outcome.progress.objects_done,

@@ -7,8 +7,8 @@ use crate::config::TeleopConfig;
 use crate::monitor::{percentiles, Trip};
 use crate::stages::StageEvent;
 use crate::supervise::Supervisor;
+use metrics::stats::Percentiles;
 use shared_types::config::{value_name, InferenceBackend, Performance, PoseVariant, Precision};
-use shared_types::stats::Percentiles;
 use shared_types::Stage;
 use std::time::{Duration, Instant};
 
@@ -233,7 +233,7 @@ fn run_one(
         .monitor
         .paths
         .as_ref()
-        .and_then(|p| shared_types::lag::follow_lag(&p.target, &p.ee_monotonic(), 500.0));
+        .and_then(|p| metrics::lag::follow_lag(&p.target, &p.ee_monotonic(), 500.0));
     println!(
             "{name:<6} start-up {:.2} s (start -> the arm tracking the operator); follow lag {} (RMS {} mm over {} s of motion)",
             startup_s.unwrap_or(f64::NAN),

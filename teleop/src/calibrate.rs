@@ -5,9 +5,9 @@
 
 use crate::wizard_client::WizardClient;
 use shared_types::calibration::{CalibrationStatus, WizardAction, WizardPhase};
-use shared_types::transport::{StreamSubscriber, TeleopNode};
 use std::io::{BufRead, Write};
 use std::time::{Duration, Instant};
+use transport::{StreamSubscriber, TeleopNode};
 
 /// Runs the wizard of the pipeline on `domain`; returns the calibration's path.
 pub fn run(domain: &str, countdown_s: f64, stroke_s: f64, yes: bool) -> anyhow::Result<String> {

@@ -7,11 +7,11 @@ use anyhow::Result;
 use clap::{Parser, Subcommand};
 use shared_types::config::PoseVariant;
 use shared_types::control::{RequestKind, SupervisorRequest};
-use shared_types::task::Task;
-use shared_types::transport::{StreamPublisher, TeleopNode};
 use shared_types::Stage;
 use std::path::PathBuf;
 use std::time::Duration;
+use task_scenes::Task;
+use transport::{StreamPublisher, TeleopNode};
 
 /// The command line.
 #[derive(Parser)]
@@ -24,8 +24,32 @@ use std::time::Duration;
     RGBD_TELEOP_DOMAIN overrides the configuration's domain."
 )]
 pub struct Cli {
+    /// Log format of the supervisor and of every stage it starts: text (for people) or json
+    /// (one JSON object per event, for machines).
+    #[arg(long, global = true, value_enum)]
+    log_format: Option<LogFormatArg>,
     #[command(subcommand)]
     command: Command,
+}
+
+/// `--log-format`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum LogFormatArg {
+    /// Human-readable lines.
+    Text,
+    /// One JSON object per event.
+    Json,
+}
+
+impl Cli {
+    /// The log format asked for on the command line, as [`stage_runtime::cli::LOG_FORMAT_ENV`]
+    /// spells it.
+    pub fn log_format(&self) -> Option<&'static str> {
+        self.log_format.map(|f| match f {
+            LogFormatArg::Text => "text",
+            LogFormatArg::Json => "json",
+        })
+    }
 }
 
 /// The subcommands.
@@ -261,7 +285,7 @@ fn parse_console(s: &str) -> Result<Console, String> {
 
 fn domain(given: Option<String>) -> String {
     given
-        .or_else(|| std::env::var(shared_types::transport::DOMAIN_ENV).ok())
+        .or_else(|| std::env::var(transport::DOMAIN_ENV).ok())
         .unwrap_or_else(|| "rgbd_teleop".into())
 }
 
@@ -277,7 +301,7 @@ fn positive_seconds(s: f64) -> Result<f64> {
 fn request(domain: &str, kind: RequestKind, stage: Option<Stage>) -> Result<()> {
     let node = TeleopNode::in_domain("teleop-request", domain)?;
     let publisher = StreamPublisher::<SupervisorRequest>::new(&node)?;
-    let msg = SupervisorRequest::new(kind, stage, shared_types::time::monotonic_ns());
+    let msg = SupervisorRequest::new(kind, stage, stage_runtime::time::monotonic_ns());
     for _ in 0..5 {
         publisher.publish(&msg)?;
         std::thread::sleep(Duration::from_millis(100));
@@ -433,11 +457,7 @@ pub fn run(cli: Cli) -> Result<()> {
             let result = crate::ablation::run(task, trials, &alphas, time_limit)?;
             crate::ablation::write(&result, &json, &plot)?;
             println!("{}", serde_json::to_string_pretty(&result.table())?);
-            eprintln!(
-                "teleop ablation: {} and {} written",
-                json.display(),
-                plot.display()
-            );
+            tracing::info!("{} and {} written", json.display(), plot.display());
             Ok(())
         }
         Command::Swap {

@@ -233,7 +233,7 @@ pub struct TeleopConfig {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TaskRun {
     /// The task (the arm's scene and the operator's plan).
-    pub task: shared_types::task::Task,
+    pub task: task_scenes::Task,
     /// One alpha whatever the left hand does (the ablation); `None`: dynamic scaling.
     pub constant_alpha: Option<f64>,
     /// Seed of the operator's tremor and motion errors.
@@ -248,7 +248,7 @@ impl TaskRun {
     /// works at a high constant alpha).
     pub fn alphas(&self) -> (f64, f64) {
         match self.task {
-            shared_types::task::Task::PickAndPlace | shared_types::task::Task::Drawer => (0.6, 0.02),
+            task_scenes::Task::PickAndPlace | task_scenes::Task::Drawer => (0.6, 0.02),
             _ => (0.3, 0.02),
         }
     }
@@ -260,7 +260,7 @@ impl TaskRun {
 
     /// The constant alpha the operator is told of: the ablation's, or dual-arm mode's.
     pub fn constant_alpha(&self) -> Option<f64> {
-        if self.task == shared_types::task::Task::DualArm {
+        if self.task == task_scenes::Task::DualArm {
             return Some(Self::DUAL_ARM_ALPHA);
         }
         self.constant_alpha
@@ -277,7 +277,7 @@ impl TaskRun {
         if let Some(a) = self.constant_alpha {
             s.push_str(&format!("constant_alpha = {a}\n"));
         }
-        if self.task == shared_types::task::Task::DualArm {
+        if self.task == task_scenes::Task::DualArm {
             s.push_str(&format!(
                 "[dual_arm]\nenabled = true\nalpha = {}\n",
                 Self::DUAL_ARM_ALPHA
@@ -352,7 +352,7 @@ impl TeleopConfig {
                 })?
             }
         };
-        if let Ok(domain) = std::env::var(shared_types::transport::DOMAIN_ENV) {
+        if let Ok(domain) = std::env::var(transport::DOMAIN_ENV) {
             c.supervisor.domain = domain;
         }
         c.validate()?;

@@ -3,9 +3,9 @@
 //! few seconds, in a grid, one PNG) or as an H.264 video of the pairs (MP4, 10 frames a second).
 
 use lerobot_export::video::VideoWriter;
-use shared_types::transport::{services, FrameSubscriber, TeleopNode};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
+use transport::{services, FrameSubscriber, TeleopNode};
 
 /// Seconds between two tiles of a contact sheet.
 const EVERY: Duration = Duration::from_secs(3);

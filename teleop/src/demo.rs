@@ -15,12 +15,12 @@ use shared_types::command::ArmCommands;
 use shared_types::config::{CameraSource, Performance};
 use shared_types::hands::HandPoses;
 use shared_types::operator::{OperatorStatus, Phase};
-use shared_types::task::{Progress, Task};
-use shared_types::transport::StreamSubscriber;
 use shared_types::Stage;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
+use task_scenes::{Progress, Task};
+use transport::StreamSubscriber;
 
 /// correspondence-node settings of the demo task: the operator's motions are scaled up (alpha
 /// 0.6 instead of 0.3) since the scripted strokes are short.
@@ -185,7 +185,7 @@ pub fn run(
         .transpose()?;
     let say = |s: String| {
         if !quiet {
-            eprintln!("teleop demo: {s}");
+            tracing::info!("{s}");
         }
     };
     say(format!("pipeline started; logs in {}", dir.display()));
@@ -233,11 +233,11 @@ pub fn run(
                         ""
                     };
                     // shown even with --quiet: a crash must never pass unseen
-                    eprintln!(
-                        "teleop demo: {program} died at t = {at_s:.1} s ({status}): {last_error}; the supervisor starts it again{resume}"
+                    tracing::warn!(
+                        "{program} died at t = {at_s:.1} s ({status}): {last_error}; the supervisor starts it again{resume}"
                     );
                     if let Some(r) = crash_report {
-                        eprintln!("{r}");
+                        tracing::warn!("{program}'s crash report:\n{r}");
                     }
                     run.stage_deaths.push(StageDeath {
                         program: program.clone(),

@@ -29,7 +29,7 @@ pub fn run_dir(label: &str) -> std::path::PathBuf {
         .duration_since(std::time::UNIX_EPOCH)
         .map(|d| d.as_secs())
         .unwrap_or(0);
-    shared_types::paths::home()
+    stage_runtime::paths::home()
         .join("runs")
         .join(format!("{t}-{label}-{}", std::process::id()))
 }

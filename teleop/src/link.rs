@@ -10,9 +10,9 @@
 //! other only through the endpoints given (`link.peer`, `link.listen`).
 
 use crate::config::{LinkConfig, Role};
-use shared_types::transport::services;
 use shared_types::Stage;
 use std::path::{Path, PathBuf};
+use transport::services;
 
 /// The version of `iceoryx2-integrations-zenoh-link-tunnel-cli` the set-up builds (it must
 /// match the iceoryx2 the stages are built with).
@@ -113,18 +113,18 @@ pub fn zenoh_config(link: &LinkConfig) -> Result<String, String> {
 }
 
 /// The tunnel program: `link.tunnel`, else `$RGBD_TELEOP_TUNNEL`, else the set-up's build.
-pub fn tunnel_program(link: &LinkConfig) -> Result<PathBuf, shared_types::paths::MissingInstall> {
+pub fn tunnel_program(link: &LinkConfig) -> Result<PathBuf, stage_runtime::paths::MissingInstall> {
     let path = link
         .tunnel
         .clone()
         .or_else(|| std::env::var_os(TUNNEL_ENV).map(PathBuf::from))
         .unwrap_or_else(|| {
-            shared_types::paths::home()
+            stage_runtime::paths::home()
                 .join(format!("iox2-tunnel-{TUNNEL_VERSION}"))
                 .join("bin")
                 .join("iox2-link-tunnel-zenoh")
         });
-    shared_types::paths::require(
+    stage_runtime::paths::require(
         path,
         &format!("the Zenoh tunnel (iox2-link-tunnel-zenoh {TUNNEL_VERSION})"),
     )
@@ -145,7 +145,7 @@ pub struct TunnelLaunch {
 /// Writes the tunnel's configuration for `domain` under `dir` and says how to start it.
 pub fn prepare(link: &LinkConfig, domain: &str, dir: &Path) -> anyhow::Result<TunnelLaunch> {
     let program = tunnel_program(link)?;
-    let iceoryx = shared_types::transport::domain_config(domain).map_err(anyhow::Error::msg)?;
+    let iceoryx = transport::domain_config(domain).map_err(anyhow::Error::msg)?;
     std::fs::create_dir_all(dir.join("config"))?;
     std::fs::write(
         dir.join("config").join("iceoryx2.toml"),

@@ -41,7 +41,7 @@ pub struct DomainLock {
 impl DomainLock {
     /// Takes the lock of `domain`.
     pub fn acquire(domain: &str) -> Result<Self, LockError> {
-        let dir = shared_types::paths::home().join("locks");
+        let dir = stage_runtime::paths::home().join("locks");
         let path = dir.join(format!("{domain}.lock"));
         let io = |source| LockError::Io {
             path: path.display().to_string(),

@@ -4,6 +4,7 @@
 //! followed by their camera session, so a restarted camera is a new stream, never old data;
 //! latency records are kept for a bounded window.
 
+use metrics::stats::Percentiles;
 use serde::Serialize;
 use shared_types::arm::{ArmStates, CommandCounts};
 use shared_types::calibration::CalibrationStatus;
@@ -11,12 +12,11 @@ use shared_types::command::ArmCommands;
 use shared_types::hands::HandPoses;
 use shared_types::operator::OperatorStatus;
 use shared_types::sequence::{Progress, SequenceTracker};
-use shared_types::stats::Percentiles;
-use shared_types::time::elapsed_ms;
-use shared_types::transport::{FrameSubscriber, StreamSubscriber, TeleopNode, TransportError};
 use shared_types::{MessageHeader, Stage};
+use stage_runtime::time::elapsed_ms;
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
+use transport::{FrameSubscriber, StreamSubscriber, TeleopNode, TransportError};
 
 /// How long latency records are kept.
 pub const TRIP_WINDOW: Duration = Duration::from_secs(60);
@@ -204,7 +204,7 @@ impl Monitor {
         while let Some(s) = next_valid(&self.states) {
             self.counts.states += 1;
             if let Some(paths) = &mut self.paths {
-                let seen = shared_types::time::monotonic_ns() as i128 - s.controller_time_ns as i128;
+                let seen = stage_runtime::time::monotonic_ns() as i128 - s.controller_time_ns as i128;
                 paths.clock_offset_ns = Some(paths.clock_offset_ns.map_or(seen, |o| o.min(seen)));
                 paths.ee.push((s.controller_time_ns, s.arms[0].ee_pos_m));
             }
@@ -270,7 +270,7 @@ impl Monitor {
     }
 }
 
-fn next_valid<T: shared_types::transport::Stream>(sub: &StreamSubscriber<T>) -> Option<T> {
+fn next_valid<T: transport::Stream>(sub: &StreamSubscriber<T>) -> Option<T> {
     loop {
         match sub.next() {
             Ok(m) => return m,

@@ -33,7 +33,7 @@ pub enum PreflightError {
     },
     /// Something the set-up installs is missing.
     #[error(transparent)]
-    Install(#[from] shared_types::paths::MissingInstall),
+    Install(#[from] stage_runtime::paths::MissingInstall),
     /// correspondence-node refused its configuration.
     #[error("correspondence-node refuses its configuration: {0}")]
     Correspondence(String),
@@ -73,15 +73,15 @@ pub fn sha256_file(path: &Path) -> std::io::Result<String> {
 
 /// Checks the hand models of the configured pair against the checksums the set-up recorded.
 fn check_models(model: shared_types::config::ModelKind) -> Result<(), PreflightError> {
-    let dir = shared_types::paths::models_dir();
-    let stamp = shared_types::paths::require(dir.join("STAMP"), "the converted hand models (STAMP)")?;
+    let dir = stage_runtime::paths::models_dir();
+    let stamp = stage_runtime::paths::require(dir.join("STAMP"), "the converted hand models (STAMP)")?;
     let text = std::fs::read_to_string(&stamp).unwrap_or_default();
     let kind = value_name(&model);
     for name in [
         format!("palm_detection_{kind}.onnx"),
         format!("hand_landmark_{kind}.onnx"),
     ] {
-        let path = shared_types::paths::require(dir.join(&name), "a hand model")?;
+        let path = stage_runtime::paths::require(dir.join(&name), "a hand model")?;
         let want = text
             .lines()
             .find(|l| l.ends_with(&format!("./{name}")))
@@ -111,25 +111,34 @@ fn check_backend(config: &TeleopConfig) -> Result<(), PreflightError> {
         why,
     };
     let bin = crate::stages::bin_dir().map_err(|e| fail(e.to_string()))?;
+    let settings = stage_config::PoseConfig {
+        backend,
+        precision,
+        ..Default::default()
+    };
+    let file = handover_file("pose-node");
+    stage_config::handover::write(&file, &settings).map_err(|e| fail(e.to_string()))?;
     let out = std::process::Command::new(bin.join("pose-node"))
-        .args(["backends", "--check"])
-        .args([
-            "--backend",
-            &value_name(&backend),
-            "--precision",
-            &value_name(&precision),
-        ])
+        .args(["backends", "--check", stage_config::STAGE_CONFIG_FLAG])
+        .arg(&file)
         .output()
-        .map_err(|e| fail(e.to_string()))?;
+        .map_err(|e| fail(e.to_string()));
+    let _ = std::fs::remove_file(&file);
+    let out = out?;
     if !out.status.success() {
         let msg = String::from_utf8_lossy(&out.stderr);
         let msg = msg.trim().strip_prefix("pose-node: ").unwrap_or(msg.trim());
         return Err(fail(msg.to_owned()));
     }
     if backend == InferenceBackend::Openvino {
-        shared_types::paths::require(shared_types::paths::openvino_library(), "OpenVINO")?;
+        stage_runtime::paths::require(stage_runtime::paths::openvino_library(), "OpenVINO")?;
     }
     Ok(())
+}
+
+/// A temporary file for a stage configuration handed to a check.
+fn handover_file(stage: &str) -> std::path::PathBuf {
+    std::env::temp_dir().join(format!("teleop-preflight-{stage}-{}.json", std::process::id()))
 }
 
 /// Everything checked before a process starts.
@@ -138,14 +147,14 @@ pub fn check(config: &TeleopConfig) -> Result<(), PreflightError> {
         exists("camera.file", f)?;
     }
     if config.camera.source == CameraSource::Realsense {
-        let script = shared_types::paths::repo_scripts_dir().join("realsense-camera");
+        let script = stage_runtime::paths::repo_scripts_dir().join("realsense-camera");
         if !script.is_file() {
             return Err(PreflightError::Realsense(format!(
                 "{} not found",
                 script.display()
             )));
         }
-        let python = shared_types::paths::home().join("venv-realsense/bin/python");
+        let python = stage_runtime::paths::home().join("venv-realsense/bin/python");
         if !python.is_file() {
             return Err(PreflightError::Realsense(format!(
                 "{} not found",
@@ -157,11 +166,20 @@ pub fn check(config: &TeleopConfig) -> Result<(), PreflightError> {
         exists("correspondence.config", c)?;
         // the stage's own parser and checks, before the stage itself runs
         let bin = crate::stages::bin_dir().map_err(|e| PreflightError::Correspondence(e.to_string()))?;
-        let out = std::process::Command::new(bin.join("correspondence-node"))
-            .arg("check")
-            .arg(format!("--config={}", c.display()))
-            .output()
+        let settings = stage_config::CorrespondenceConfig {
+            config: Some(c.clone()),
+            ..Default::default()
+        };
+        let file = handover_file("correspondence-node");
+        stage_config::handover::write(&file, &settings)
             .map_err(|e| PreflightError::Correspondence(e.to_string()))?;
+        let out = std::process::Command::new(bin.join("correspondence-node"))
+            .args(["check", stage_config::STAGE_CONFIG_FLAG])
+            .arg(&file)
+            .output()
+            .map_err(|e| PreflightError::Correspondence(e.to_string()));
+        let _ = std::fs::remove_file(&file);
+        let out = out?;
         if !out.status.success() {
             let msg = String::from_utf8_lossy(&out.stderr);
             let msg = msg
@@ -178,7 +196,7 @@ pub fn check(config: &TeleopConfig) -> Result<(), PreflightError> {
         crate::link::tunnel_program(&config.link)?;
     }
     if crate::link::local_stages(config.link.role).contains(&shared_types::Stage::Pose) {
-        shared_types::paths::require(shared_types::paths::onnxruntime_library(), "ONNX Runtime")?;
+        stage_runtime::paths::require(stage_runtime::paths::onnxruntime_library(), "ONNX Runtime")?;
         check_models(config.pose.model)?;
         check_backend(config)?;
     }

@@ -10,9 +10,9 @@ use shared_types::calibration::{Calibration, CalibrationStatus};
 use shared_types::command::ArmCommands;
 use shared_types::hands::HandPoses;
 use shared_types::sequence::SequenceTracker;
-use shared_types::time::monotonic_ns;
-use shared_types::transport::{services, FrameSubscriber, StreamSubscriber, TeleopNode};
+use stage_runtime::time::monotonic_ns;
 use std::path::{Path, PathBuf};
+use transport::{services, FrameSubscriber, StreamSubscriber, TeleopNode};
 
 /// A recorder attached to the streams.
 pub struct Recorder {
@@ -117,7 +117,7 @@ impl Recorder {
     }
 }
 
-fn valid<T: shared_types::transport::Stream>(sub: &StreamSubscriber<T>) -> anyhow::Result<Option<T>> {
+fn valid<T: transport::Stream>(sub: &StreamSubscriber<T>) -> anyhow::Result<Option<T>> {
     loop {
         match sub.next() {
             Ok(m) => return Ok(m),

@@ -5,9 +5,9 @@
 //! a grace period). Each stage's log goes to its own file in the run folder.
 
 use crate::config::TeleopConfig;
-use shared_types::config::{value_name, ArmBackendKind, CameraSource, PoseVariant};
-use shared_types::process::SUPERVISOR_PID_ENV;
+use shared_types::config::{ArmBackendKind, CameraSource, PoseVariant};
 use shared_types::Stage;
+use stage_runtime::process::SUPERVISOR_PID_ENV;
 use std::fs::File;
 use std::io::{BufRead, BufReader, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
@@ -27,7 +27,7 @@ pub struct Program {
 pub fn program(stage: Stage, config: &TeleopConfig, bin_dir: &Path) -> Program {
     let name = match stage {
         Stage::Camera if config.camera.source == CameraSource::Realsense => {
-            let script = shared_types::paths::repo_scripts_dir().join("realsense-camera");
+            let script = stage_runtime::paths::repo_scripts_dir().join("realsense-camera");
             return Program {
                 path: script,
                 name: "realsense-camera".into(),
@@ -57,106 +57,134 @@ pub struct RunState {
     pub arm_restore: Option<PathBuf>,
 }
 
-/// A stage's command-line arguments (`--key=value`, so negative numbers stay values).
-pub fn stage_args(stage: Stage, c: &TeleopConfig, state: &RunState) -> Vec<String> {
-    let mut a: Vec<String> = Vec::new();
-    let opt = |a: &mut Vec<String>, key: &str, v: &dyn std::fmt::Display| a.push(format!("--{key}={v}"));
-    match stage {
-        Stage::Camera if c.camera.source == CameraSource::Realsense => {
-            if let Some(f) = &c.camera.file {
-                opt(&mut a, "bag", &f.display());
-                if c.camera.looping {
-                    a.push("--loop".into());
-                }
-            }
-            if let Some(r) = c.camera.rate_hz {
-                opt(&mut a, "fps", &r.round());
-            }
-            if let Some(s) = &c.camera.serial {
-                opt(&mut a, "serial", s);
-            }
-        }
-        Stage::Camera => {
-            opt(&mut a, "source", &value_name(&c.camera.source));
-            if let Some(f) = &c.camera.file {
-                opt(&mut a, "file", &f.display());
-            }
-            if let Some(r) = c.camera.rate_hz {
-                opt(&mut a, "rate", &r);
-            }
-            if c.camera.looping {
-                a.push("--loop".into());
-            }
-            if c.camera.mirrored {
-                a.push("--mirrored".into());
-            }
-            if c.camera.source == CameraSource::V4l2 {
-                opt(&mut a, "device", &c.camera.device);
-            }
-            opt(&mut a, "performance", &value_name(&c.camera.performance));
-            if let Some(t) = &c.task {
-                let (coarse, fine) = t.alphas();
-                opt(&mut a, "task", &t.task);
-                opt(&mut a, "alpha-coarse", &coarse);
-                opt(&mut a, "alpha-fine", &fine);
-                if let Some(k) = t.constant_alpha() {
-                    opt(&mut a, "constant-alpha", &k);
-                }
-                opt(&mut a, "operator-seed", &t.seed);
-                opt(&mut a, "time-limit", &t.time_limit_s);
-            }
-        }
-        Stage::Pose => {
-            a.push("run".into());
-            opt(&mut a, "variant", &value_name(&state.pose_variant));
-            opt(&mut a, "model", &value_name(&c.pose.model));
-            opt(&mut a, "threads", &c.pose.threads);
-            opt(&mut a, "backend", &value_name(&c.pose.backend));
-            opt(&mut a, "precision", &value_name(&c.pose.precision));
-            opt(&mut a, "hand-size-c", &c.pose.hand_size_c);
-        }
-        Stage::Correspondence => {
-            a.push("run".into());
-            if let Some(p) = &state.calibration {
-                opt(&mut a, "calibration", &p.display());
-            }
-            opt(&mut a, "calibration-out", &state.calibration_out.display());
-            if let Some(p) = &c.correspondence.config {
-                opt(&mut a, "config", &p.display());
-            }
-            if c.correspondence.dual_arm {
-                a.push("--dual-arm".into());
-            }
-        }
-        Stage::Arm if c.arm.backend == ArmBackendKind::Xarm => {
-            // A real arm keeps its own state: no restore, no start pose, no rendering.
-            a.push("run".into());
-            opt(&mut a, "backend", &value_name(&c.arm.backend));
-            opt(&mut a, "host", &c.arm.xarm_host.as_deref().unwrap_or_default());
-            opt(&mut a, "port-offset", &c.arm.xarm_port_offset);
-        }
-        Stage::Arm => {
-            a.push("run".into());
-            if c.correspondence.dual_arm {
-                a.push("--dual".into());
-            } else if let Some(t) = &c.task {
-                opt(&mut a, "task", &t.task);
-            }
-            opt(&mut a, "latency", &c.arm.latency_s);
-            if c.arm.render {
-                a.push("--render".into());
-                let [w, h] = c.arm.render_size;
-                a.push(format!("--render-size={w}x{h}"));
-                opt(&mut a, "render-rate", &c.arm.render_rate_hz);
-            }
-            if let Some(p) = &state.arm_restore {
-                opt(&mut a, "restore", &p.display());
-            } else if let Some([x, y, z]) = c.arm.start_ee_m {
-                a.push(format!("--start-ee={x},{y},{z}"));
-            }
+/// What a stage is started with: its whole configuration, typed (the stage's own flags map onto
+/// the same struct). The supervisor writes it to the run folder and starts the stage with
+/// `--stage-config FILE`.
+#[derive(Debug, Clone, PartialEq)]
+pub enum StageSettings {
+    /// camera-node.
+    Camera(stage_config::CameraConfig),
+    /// The live RealSense camera (`scripts/realsense-camera`).
+    Realsense(stage_config::RealsenseConfig),
+    /// pose-node.
+    Pose(stage_config::PoseConfig),
+    /// correspondence-node.
+    Correspondence(stage_config::CorrespondenceConfig),
+    /// arm-bridge.
+    Arm(stage_config::ArmConfig),
+}
+
+impl StageSettings {
+    /// The stage's subcommand that streams, if it has subcommands.
+    fn subcommand(&self) -> Option<&'static str> {
+        match self {
+            StageSettings::Camera(_) | StageSettings::Realsense(_) => None,
+            _ => Some("run"),
         }
     }
-    a
+
+    /// Writes the settings for the stage to read back ([`stage_config::handover`]).
+    pub fn hand_over(&self, path: &Path) -> Result<(), stage_config::handover::HandoverError> {
+        use stage_config::handover::write;
+        match self {
+            StageSettings::Camera(c) => write(path, c),
+            StageSettings::Realsense(c) => write(path, c),
+            StageSettings::Pose(c) => write(path, c),
+            StageSettings::Correspondence(c) => write(path, c),
+            StageSettings::Arm(c) => write(path, c),
+        }
+    }
+
+    /// The stage's arguments when its settings are handed over in `file`.
+    pub fn args(&self, file: &Path) -> Vec<std::ffi::OsString> {
+        let mut args: Vec<std::ffi::OsString> = self.subcommand().into_iter().map(Into::into).collect();
+        args.push(stage_config::STAGE_CONFIG_FLAG.into());
+        args.push(file.into());
+        args
+    }
+}
+
+/// A stage's settings for this configuration and run.
+pub fn stage_settings(stage: Stage, c: &TeleopConfig, state: &RunState) -> StageSettings {
+    match stage {
+        Stage::Camera if c.camera.source == CameraSource::Realsense => {
+            let defaults = stage_config::RealsenseConfig::default();
+            StageSettings::Realsense(stage_config::RealsenseConfig {
+                serial: c.camera.serial.clone(),
+                fps: c.camera.rate_hz.map_or(defaults.fps, |r| r.round() as u32),
+                bag: c.camera.file.clone(),
+                looping: c.camera.file.is_some() && c.camera.looping,
+            })
+        }
+        Stage::Camera => {
+            let mut camera = stage_config::CameraConfig {
+                source: c.camera.source,
+                file: c.camera.file.clone(),
+                rate_hz: c.camera.rate_hz,
+                looping: c.camera.looping,
+                mirrored: c.camera.mirrored,
+                device: c.camera.device.clone(),
+                performance: c.camera.performance,
+                ..Default::default()
+            };
+            if let Some(t) = &c.task {
+                let (coarse, fine) = t.alphas();
+                camera.task = Some(t.task);
+                camera.alpha_coarse = coarse;
+                camera.alpha_fine = fine;
+                camera.constant_alpha = t.constant_alpha();
+                camera.operator_seed = t.seed;
+                camera.time_limit_s = t.time_limit_s;
+            }
+            StageSettings::Camera(camera)
+        }
+        Stage::Pose => StageSettings::Pose(stage_config::PoseConfig {
+            variant: state.pose_variant,
+            model: c.pose.model,
+            threads: u8::try_from(c.pose.threads).unwrap_or(u8::MAX),
+            backend: c.pose.backend,
+            precision: c.pose.precision,
+            hand_size_c: c.pose.hand_size_c,
+            ..Default::default()
+        }),
+        Stage::Correspondence => StageSettings::Correspondence(stage_config::CorrespondenceConfig {
+            calibration: state.calibration.clone(),
+            calibration_out: Some(state.calibration_out.clone()),
+            config: c.correspondence.config.clone(),
+            frame: None,
+            dual_arm: c.correspondence.dual_arm,
+        }),
+        // A real arm keeps its own state: no restore, no start pose, no rendering.
+        Stage::Arm if c.arm.backend == ArmBackendKind::Xarm => StageSettings::Arm(stage_config::ArmConfig {
+            backend: c.arm.backend,
+            host: Some(c.arm.xarm_host.clone().unwrap_or_default()),
+            port_offset: c.arm.xarm_port_offset,
+            ..Default::default()
+        }),
+        Stage::Arm => {
+            let [w, h] = c.arm.render_size;
+            StageSettings::Arm(stage_config::ArmConfig {
+                backend: c.arm.backend,
+                dual: c.correspondence.dual_arm,
+                task: c
+                    .task
+                    .as_ref()
+                    .filter(|_| !c.correspondence.dual_arm)
+                    .map(|t| t.task),
+                latency_s: c.arm.latency_s,
+                restore: state.arm_restore.clone(),
+                start_ee_m: c
+                    .arm
+                    .start_ee_m
+                    .filter(|_| state.arm_restore.is_none())
+                    .map(nalgebra::Vector3::from),
+                render: c.arm.render,
+                render_size: (w, h),
+                render_rate_hz: c.arm.render_rate_hz,
+                ..Default::default()
+            })
+        }
+    }
 }
 
 /// Where the stage binaries are: next to this executable.
@@ -217,6 +245,8 @@ pub struct StageProcess {
     /// Up, restarting or down.
     pub health: Health,
     log: PathBuf,
+    /// Where it reports why it failed ([`stage_runtime::report::REPORT_ENV`]).
+    report: PathBuf,
 }
 
 impl StageProcess {
@@ -230,9 +260,10 @@ impl StageProcess {
         &self.log
     }
 
-    /// The last line of the log that reads like an error (or the last line at all).
+    /// Why it last failed: its own report ([`stage_runtime::report`]) when it wrote one, else
+    /// the last line of its log.
     pub fn last_error(&self) -> String {
-        last_error_line(&self.log)
+        last_error(&self.report, &log_tail(&self.log))
     }
 }
 
@@ -250,28 +281,18 @@ fn log_tail(log: &Path) -> Vec<String> {
         .collect()
 }
 
-/// The last error line of a log: a native crash's summary ([`shared_types::crash`]), else the
-/// last line naming the program and an error, else the last non-empty line.
-pub fn last_error_line(log: &Path) -> String {
-    last_error_in(&log_tail(log))
+/// The last line of a log (for a process that writes no report: the link's tunnel, the
+/// RealSense script).
+pub fn last_log_line(log: &Path) -> String {
+    log_tail(log).pop().unwrap_or_default()
 }
 
-fn last_error_in(lines: &[String]) -> String {
-    crash_summary(lines)
-        .map(|i| &lines[i])
-        .or_else(|| {
-            lines.iter().rev().find(|l| {
-                l.contains("ERROR")
-                    || l.contains(": error")
-                    || l.contains("error:")
-                    || l.contains(": cannot")
-                    || l.contains("is not")
-                    || l.contains("invalid")
-            })
-        })
-        .or(lines.last())
-        .cloned()
-        .unwrap_or_default()
+/// Why a stage failed: the last failure it reported as data, else the last line of its log.
+fn last_error(report: &Path, log_lines: &[String]) -> String {
+    match stage_runtime::report::read_last(report) {
+        Some(failure) => failure.message,
+        None => log_lines.last().cloned().unwrap_or_default(),
+    }
 }
 
 /// Where a native crash's summary line is, if the log ends with one (a few lines may follow it:
@@ -280,11 +301,11 @@ fn crash_summary(lines: &[String]) -> Option<usize> {
     let from = lines.len().saturating_sub(10);
     lines[from..]
         .iter()
-        .rposition(|l| l.contains(shared_types::crash::SUMMARY_MARK))
+        .rposition(|l| l.contains(stage_runtime::crash::SUMMARY_MARK))
         .map(|i| from + i)
 }
 
-/// The report a stage wrote when it crashed in native code ([`shared_types::crash`]), from its
+/// The report a stage wrote when it crashed in native code ([`stage_runtime::crash`]), from its
 /// `fatal signal` line to the end, if the log ends with one.
 pub fn crash_report(log: &Path) -> Option<String> {
     crash_report_in(&log_tail(log))
@@ -294,7 +315,7 @@ fn crash_report_in(lines: &[String]) -> Option<String> {
     let end = crash_summary(lines)?;
     let start = lines[..end]
         .iter()
-        .rposition(|l| l.contains(shared_types::crash::HEADER_MARK))?;
+        .rposition(|l| l.contains(stage_runtime::crash::HEADER_MARK))?;
     Some(lines[start..].join("\n"))
 }
 
@@ -415,7 +436,7 @@ impl LinkProcess {
                 self.restart_at = Some(Instant::now() + Duration::from_secs(1));
                 events.push(StageEvent::LinkDied {
                     status: status.to_string(),
-                    last_error: last_error_line(&self.log),
+                    last_error: last_log_line(&self.log),
                 });
             }
         }
@@ -453,6 +474,7 @@ impl Pipeline {
                 StageProcess {
                     stage: s,
                     log: run_dir.join(format!("{}.log", program.name)),
+                    report: run_dir.join(format!("{}.failure.jsonl", program.name)),
                     program,
                     child: None,
                     started: None,
@@ -507,12 +529,17 @@ impl Pipeline {
     }
 
     fn spawn(&mut self, stage: Stage) -> anyhow::Result<u32> {
-        let args = stage_args(stage, &self.config, &self.state);
+        let settings = stage_settings(stage, &self.config, &self.state);
         let p = &mut self.stages[stage as usize];
+        let handed_over = self.run_dir.join(format!("{}.config.json", p.program.name));
+        settings.hand_over(&handed_over)?;
+        // a report left by an earlier run of the stage is not this run's
+        let _ = std::fs::remove_file(&p.report);
         let mut command = Command::new(&p.program.path);
         command
-            .args(&args)
-            .env(shared_types::transport::DOMAIN_ENV, &self.domain)
+            .args(settings.args(&handed_over))
+            .env(stage_runtime::report::REPORT_ENV, &p.report)
+            .env(transport::DOMAIN_ENV, &self.domain)
             .env(SUPERVISOR_PID_ENV, std::process::id().to_string())
             .env(
                 "RUST_LOG",
@@ -573,7 +600,7 @@ impl Pipeline {
                     }
                     p.failures += 1;
                     let lines = log_tail(&p.log);
-                    let last_error = last_error_in(&lines);
+                    let last_error = last_error(&p.report, &lines);
                     events.push(StageEvent::Died {
                         stage,
                         program: p.program.name.clone(),
@@ -719,40 +746,138 @@ fn terminate(child: &mut Child, grace: Duration) {
 mod tests {
     use super::*;
 
-    #[test]
-    fn negative_numbers_reach_the_stages_as_values_and_variants_by_name() {
+    /// A configuration that sets every stage setting the supervisor hands over away from its
+    /// default, so that a setting dropped on the way shows.
+    fn unusual_config() -> (TeleopConfig, RunState) {
         let mut c = TeleopConfig::default();
-        c.arm.latency_s = 0.5;
         c.camera.rate_hz = Some(15.0);
+        c.camera.looping = true;
+        c.camera.mirrored = true;
+        c.camera.file = Some("/data/take.mcap".into());
+        c.camera.performance = shared_types::config::Performance::FollowWizard;
+        c.pose.threads = 2;
+        c.pose.hand_size_c = 1.25;
+        c.pose.model = shared_types::config::ModelKind::Lite;
+        c.correspondence.config = Some("/etc/corr.toml".into());
+        c.arm.latency_s = 0.5;
+        c.arm.render = true;
+        c.arm.render_size = [160, 120];
+        c.arm.render_rate_hz = 6.0;
+        c.arm.start_ee_m = Some([0.3, -0.1, 0.05]);
+        c.task = Some(crate::config::TaskRun {
+            task: task_scenes::Task::PegInHole,
+            constant_alpha: Some(0.7),
+            seed: 11,
+            time_limit_s: 90.0,
+        });
         let state = RunState {
             pose_variant: PoseVariant::Mono,
-            ..Default::default()
+            calibration: Some("/runs/cal.json".into()),
+            calibration_out: "/runs/out.json".into(),
+            arm_restore: None,
         };
-        let pose = stage_args(Stage::Pose, &c, &state);
-        assert!(pose.contains(&"--variant=mono".to_owned()), "{pose:?}");
-        let cam = stage_args(Stage::Camera, &c, &state);
-        assert!(
-            cam.contains(&"--rate=15".to_owned()) && cam.contains(&"--source=synthetic".to_owned()),
-            "{cam:?}"
-        );
-        let arm = stage_args(Stage::Arm, &c, &state);
-        assert!(arm.contains(&"--latency=0.5".to_owned()), "{arm:?}");
+        (c, state)
+    }
+
+    /// Reads a hand-over back as the stage does, and checks it is the settings whole.
+    fn round_trip(settings: &StageSettings, dir: &Path) {
+        use stage_config::handover::read;
+        let file = dir.join("stage.json");
+        settings.hand_over(&file).unwrap();
+        let back = match settings {
+            StageSettings::Camera(_) => StageSettings::Camera(read(&file).unwrap()),
+            StageSettings::Realsense(_) => StageSettings::Realsense(read(&file).unwrap()),
+            StageSettings::Pose(_) => StageSettings::Pose(read(&file).unwrap()),
+            StageSettings::Correspondence(_) => StageSettings::Correspondence(read(&file).unwrap()),
+            StageSettings::Arm(_) => StageSettings::Arm(read(&file).unwrap()),
+        };
+        assert_eq!(&back, settings);
+        let args = settings.args(&file);
+        assert_eq!(args[args.len() - 2], "--stage-config");
     }
 
     #[test]
-    fn a_crash_report_at_the_end_of_a_log_is_its_last_error_and_an_old_one_is_not() {
+    fn every_stage_gets_its_whole_configuration_through_the_hand_over() {
+        let dir = std::env::temp_dir().join(format!("teleop-handover-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let (c, state) = unusual_config();
+        for stage in Stage::ALL {
+            round_trip(&stage_settings(stage, &c, &state), &dir);
+        }
+        let StageSettings::Camera(camera) = stage_settings(Stage::Camera, &c, &state) else {
+            panic!("camera-node runs the camera");
+        };
+        assert_eq!(
+            (
+                camera.rate_hz,
+                camera.task,
+                camera.constant_alpha,
+                camera.operator_seed
+            ),
+            (Some(15.0), Some(task_scenes::Task::PegInHole), Some(0.7), 11)
+        );
+        let StageSettings::Pose(pose) = stage_settings(Stage::Pose, &c, &state) else {
+            panic!("pose-node runs the pose stage");
+        };
+        assert_eq!((pose.variant, pose.threads), (PoseVariant::Mono, 2));
+        let StageSettings::Arm(arm) = stage_settings(Stage::Arm, &c, &state) else {
+            panic!("arm-bridge runs the arm");
+        };
+        assert_eq!(
+            (
+                arm.task,
+                arm.latency_s,
+                arm.render_size,
+                arm.start_ee_m.map(|p| p.x)
+            ),
+            (Some(task_scenes::Task::PegInHole), 0.5, (160, 120), Some(0.3))
+        );
+        // the live RealSense, a real xArm, and a restart from a saved arm state
+        let mut c = c;
+        c.camera.source = CameraSource::Realsense;
+        c.camera.serial = Some("123456".into());
+        round_trip(&stage_settings(Stage::Camera, &c, &state), &dir);
+        let restored = RunState {
+            arm_restore: Some("/runs/arm.json".into()),
+            ..state.clone()
+        };
+        let StageSettings::Arm(arm) = stage_settings(Stage::Arm, &c, &restored) else {
+            panic!("arm-bridge runs the arm");
+        };
+        assert!(arm.restore.is_some() && arm.start_ee_m.is_none(), "{arm:?}");
+        c.arm.backend = ArmBackendKind::Xarm;
+        c.arm.xarm_host = Some("192.0.2.7".into());
+        round_trip(&stage_settings(Stage::Arm, &c, &state), &dir);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_stage_s_reported_failure_is_its_last_error_and_a_crash_report_in_its_log_only_its_latest() {
+        use stage_runtime::report::{FailureKind, StageFailure};
         let dir = std::env::temp_dir().join(format!("teleop-crash-log-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let log = dir.join("arm-bridge.log");
-        let report = "arm-bridge: fatal signal SIGSEGV (invalid memory access) in thread 'render': address 0x8, instruction 0x1\n\
-            backtrace:\n   0: mj_step\n\
-            arm-bridge: crashed with SIGSEGV in thread 'render' at libmujoco.so(mj_step+0x10); the backtrace is above\n";
+        let failures = dir.join("arm-bridge.failure.jsonl");
+        let summary = "arm-bridge: crashed with SIGSEGV in thread 'render' at libmujoco.so(mj_step+0x10); the backtrace is above";
+        let report = format!(
+            "arm-bridge: fatal signal SIGSEGV (invalid memory access) in thread 'render': address 0x8, instruction 0x1\n\
+            backtrace:\n   0: mj_step\n{summary}\n"
+        );
+        let write_failure = |kind, message: &str| {
+            let f = StageFailure {
+                program: "arm-bridge".into(),
+                kind,
+                message: message.into(),
+            };
+            std::fs::write(&failures, serde_json::to_string(&f).unwrap() + "\n").unwrap();
+        };
         std::fs::write(
             &log,
             format!("WARN arm-bridge: cannot reach the arm\n{report}WARN late line\n"),
         )
         .unwrap();
-        assert!(last_error_line(&log).contains("crashed with SIGSEGV in thread 'render'"));
+        write_failure(FailureKind::Crash, summary);
+        assert_eq!(last_error(&failures, &log_tail(&log)), summary);
         let r = crash_report(&log).unwrap();
         assert!(
             r.starts_with("arm-bridge: fatal signal SIGSEGV") && r.contains("0: mj_step"),
@@ -762,11 +887,21 @@ mod tests {
         let later: String = (0..20).map(|i| format!("INFO step {i}\n")).collect();
         std::fs::write(
             &log,
-            format!("{report}{later}ERROR arm-bridge: error: the arm refused\n"),
+            format!("{report}{later}arm-bridge: the arm refused: connection reset\n"),
         )
         .unwrap();
-        assert_eq!(last_error_line(&log), "ERROR arm-bridge: error: the arm refused");
+        write_failure(FailureKind::Error, "the arm refused: connection reset");
+        assert_eq!(
+            last_error(&failures, &log_tail(&log)),
+            "the arm refused: connection reset"
+        );
         assert_eq!(crash_report(&log), None);
+        // a process that reports nothing (killed with SIGKILL): the last line of its log
+        std::fs::remove_file(&failures).unwrap();
+        assert_eq!(
+            last_error(&failures, &log_tail(&log)),
+            "arm-bridge: the arm refused: connection reset"
+        );
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

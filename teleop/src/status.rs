@@ -5,8 +5,8 @@
 
 use crate::monitor::{percentiles, Counts, Monitor};
 use crate::stages::{Health, Pipeline};
+use metrics::stats::Percentiles;
 use serde::Serialize;
-use shared_types::stats::Percentiles;
 use shared_types::Stage;
 use std::collections::BTreeMap;
 

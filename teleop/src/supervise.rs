@@ -16,11 +16,11 @@ use crate::wizard_client::WizardClient;
 use shared_types::calibration::WizardPhase;
 use shared_types::config::PoseVariant;
 use shared_types::control::{RequestKind, SupervisorRequest};
-use shared_types::transport::{StreamSubscriber, TeleopNode};
 use shared_types::Stage;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
+use transport::{StreamSubscriber, TeleopNode};
 
 /// How to run.
 #[derive(Debug, Clone, Default)]
@@ -82,11 +82,11 @@ impl Supervisor {
         let console = console.and_then(
             |addr| match Console::start(addr, &config.supervisor.domain, 10.0) {
                 Ok(c) => {
-                    eprintln!("teleop: console on http://{}", c.addr());
+                    tracing::info!("console on http://{}", c.addr());
                     Some(c)
                 }
                 Err(e) => {
-                    eprintln!("teleop: {e}; running without it");
+                    tracing::warn!("{e}; running without it");
                     None
                 }
             },
@@ -153,19 +153,17 @@ impl Supervisor {
                     if let Ok(stage) = req.stage() {
                         let pid = self.pipeline.restart(stage)?;
                         let program = &self.pipeline.process(stage).program.name;
-                        eprintln!("teleop: {program} restarted on request, pid {pid}");
+                        tracing::info!("{program} restarted on request, pid {pid}");
                     }
                 }
                 Ok(RequestKind::Shutdown) => out.stop = true,
                 Ok(RequestKind::HandOver) => {
                     self.pipeline.hold_down(Stage::Correspondence, HANDED_OVER);
-                    eprintln!("teleop: the arm is handed over to an external program (the correspondence is stopped; `teleop take-back` resumes)");
+                    tracing::info!("the arm is handed over to an external program (the correspondence is stopped; `teleop take-back` resumes)");
                 }
                 Ok(RequestKind::TakeBack) => {
                     let pid = self.pipeline.restart(Stage::Correspondence)?;
-                    eprintln!(
-                        "teleop: the operator takes the arm back: correspondence-node started, pid {pid}"
-                    );
+                    tracing::info!("the operator takes the arm back: correspondence-node started, pid {pid}");
                 }
                 Err(_) => {}
             }
@@ -202,8 +200,8 @@ impl Supervisor {
                 ConsoleCommand::Swap(v) => self.swap(v)?,
                 ConsoleCommand::Restart(stage) => {
                     let pid = self.pipeline.restart(stage)?;
-                    eprintln!(
-                        "teleop: {} restarted from the console, pid {pid}",
+                    tracing::info!(
+                        "{} restarted from the console, pid {pid}",
                         self.pipeline.process(stage).program.name
                     );
                 }
@@ -218,8 +216,8 @@ impl Supervisor {
     /// Replaces the pose node with `variant`.
     pub fn swap(&mut self, variant: PoseVariant) -> anyhow::Result<()> {
         let pid = self.pipeline.swap_pose(variant)?;
-        eprintln!(
-            "teleop: pose node swapped to the {} variant, pid {pid}",
+        tracing::info!(
+            "pose node swapped to the {} variant, pid {pid}",
             shared_types::config::value_name(&variant)
         );
         Ok(())
@@ -256,20 +254,18 @@ pub fn print_event(ev: &StageEvent) {
             last_error,
             ..
         } => {
-            eprintln!(
-                "teleop: {program} died ({status}); the arm holds meanwhile; its last log line: {last_error}"
-            )
+            tracing::warn!("{program} died ({status}); the arm holds meanwhile: {last_error}")
         }
-        StageEvent::Restarted { program, pid, .. } => eprintln!("teleop: {program} restarted, pid {pid}"),
-        StageEvent::LinkDied { status, last_error } => eprintln!(
-            "teleop: the link's tunnel exited ({status}); starting it again in 1 s; its last log line: {last_error}"
+        StageEvent::Restarted { program, pid, .. } => tracing::info!("{program} restarted, pid {pid}"),
+        StageEvent::LinkDied { status, last_error } => tracing::warn!(
+            "the link's tunnel exited ({status}); starting it again in 1 s; its last log line: {last_error}"
         ),
         StageEvent::GaveUp {
             program,
             failures,
             last_error,
             ..
-        } => eprintln!("teleop: {program} failed {failures} times in a row and is left down: {last_error}"),
+        } => tracing::error!("{program} failed {failures} times in a row and is left down: {last_error}"),
     }
 }
 
@@ -287,21 +283,21 @@ pub fn run(config: &TeleopConfig, opts: &RunOptions) -> anyhow::Result<()> {
         .as_deref()
         .map(|p| std::fs::File::create(p).map(std::io::BufWriter::new))
         .transpose()?;
-    eprintln!(
-        "teleop: pipeline started (domain {}); stage logs in {}",
+    tracing::info!(
+        "pipeline started (domain {}); stage logs in {}",
         config.supervisor.domain,
         dir.display()
     );
     for s in Stage::ALL {
         let p = sup.pipeline.process(s);
         match p.pid() {
-            Some(pid) => eprintln!("teleop:   {:<20} pid {pid}", p.program.name),
-            None => eprintln!("teleop:   {:<20} on the other machine", p.program.name),
+            Some(pid) => tracing::info!("  {:<20} pid {pid}", p.program.name),
+            None => tracing::info!("  {:<20} on the other machine", p.program.name),
         }
     }
     if let Some(l) = &sup.pipeline.link {
-        eprintln!(
-            "teleop:   {:<20} pid {} (link.role = {}; log {})",
+        tracing::info!(
+            "  {:<20} pid {} (link.role = {}; log {})",
             "link tunnel",
             l.pid().unwrap_or(0),
             shared_types::config::value_name(&config.link.role),
@@ -309,8 +305,8 @@ pub fn run(config: &TeleopConfig, opts: &RunOptions) -> anyhow::Result<()> {
         );
     }
     if config.correspondence.calibration.is_none() && config.link.role != crate::config::Role::Robot {
-        eprintln!(
-            "teleop: no operator-frame calibration: the arm holds. Calibrate with `teleop calibrate` \
+        tracing::warn!(
+            "no operator-frame calibration: the arm holds. Calibrate with `teleop calibrate` \
              (RGBD_TELEOP_DOMAIN={}) while the pipeline runs, or in the console; then it is used at once.",
             config.supervisor.domain
         );
@@ -322,14 +318,14 @@ pub fn run(config: &TeleopConfig, opts: &RunOptions) -> anyhow::Result<()> {
             r.poll()?;
         }
         if let Some(status) = &out.status {
-            eprintln!("{}", status.line());
+            tracing::info!(target: "teleop::status", "{}", status.line());
             if let Some(f) = &mut jsonl {
                 writeln!(f, "{}", serde_json::to_string(status)?)?;
                 f.flush()?;
             }
         }
         if out.stop {
-            eprintln!("teleop: stopping");
+            tracing::info!("stopping");
             break;
         }
         if opts.seconds.is_some_and(|s| sup.uptime_s() >= s) {
@@ -339,8 +335,8 @@ pub fn run(config: &TeleopConfig, opts: &RunOptions) -> anyhow::Result<()> {
     sup.pipeline.shutdown();
     if let Some(r) = recorder {
         let (path, n) = r.finish()?;
-        eprintln!("teleop: recorded {n} messages to {}", path.display());
+        tracing::info!("recorded {n} messages to {}", path.display());
     }
-    eprintln!("teleop: all stages stopped");
+    tracing::info!("all stages stopped");
     Ok(())
 }

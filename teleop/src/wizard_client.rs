@@ -2,7 +2,7 @@
 //! console and `teleop calibrate` send the same requests a person's buttons would.
 
 use shared_types::calibration::{CalibrationRequest, WizardAction};
-use shared_types::transport::{StreamPublisher, TeleopNode, TransportError};
+use transport::{StreamPublisher, TeleopNode, TransportError};
 
 /// Sends wizard requests, each with a fresh id.
 pub struct WizardClient {
@@ -16,7 +16,7 @@ impl WizardClient {
         Ok(Self {
             publisher: StreamPublisher::new(node)?,
             // ids differ between clients and runs: the wizard ignores a repeated id only
-            next_id: (shared_types::time::monotonic_ns() << 8) | u64::from(std::process::id() & 0xff),
+            next_id: (stage_runtime::time::monotonic_ns() << 8) | u64::from(std::process::id() & 0xff),
         })
     }
 

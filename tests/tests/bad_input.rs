@@ -100,7 +100,7 @@ fn a_configuration_that_cannot_work_is_refused_before_any_stage_starts() {
 
 #[test]
 fn a_corrupt_hand_model_is_refused_against_the_set_up_checksums() {
-    let real = shared_types::paths::home();
+    let real = stage_runtime::paths::home();
     let home = scratch("corrupt_model_home");
     for entry in ["onnxruntime-1.31.1", "data", "assets"] {
         std::os::unix::fs::symlink(real.join(entry), home.join(entry)).unwrap();
@@ -200,7 +200,7 @@ fn the_stages_refuse_bad_flags_and_files_with_what_is_wrong() {
         "beyond the arm's reach",
     );
     // intrinsics that cannot describe the image
-    let photo = shared_types::paths::data_dir().join("photos/handSrc.jpg");
+    let photo = stage_runtime::paths::data_dir().join("photos/handSrc.jpg");
     let photo = photo.to_str().unwrap();
     refused(
         "pose-node",

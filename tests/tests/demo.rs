@@ -118,7 +118,7 @@ fn the_demo_moves_the_cube_and_its_recording_replays_to_the_same_hands() {
     let _ = std::fs::remove_file(&sheet);
 
     // A third-party reader: every topic is there.
-    let python = shared_types::paths::home().join("venv-tools/bin/python");
+    let python = stage_runtime::paths::home().join("venv-tools/bin/python");
     let script = r#"
 import sys, json
 from mcap.reader import make_reader
@@ -249,7 +249,7 @@ print(json.dumps(counts))
             "observation.images.tripod"
         ])
     );
-    let doctor = Command::new(shared_types::paths::home().join("venv-tools/bin/lerobot-doctor"))
+    let doctor = Command::new(stage_runtime::paths::home().join("venv-tools/bin/lerobot-doctor"))
         .args(["check"])
         .arg(&dataset)
         .args(["--ci", "--fail-on", "warn"])

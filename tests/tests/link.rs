@@ -7,15 +7,15 @@
 //! tunnel is killed: the arm on the robot side must hold, and follow again once the supervisor
 //! has started the tunnel again.
 
+use metrics::stats::Percentiles;
 use shared_types::arm::{ArmStates, ArmStatus};
 use shared_types::command::ArmCommands;
-use shared_types::stats::Percentiles;
-use shared_types::transport::{services, FrameSubscriber, StreamSubscriber, TeleopNode};
 use shared_types::Stage;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use system_tests::{kill, pid_in, scratch, Teleop};
+use transport::{services, FrameSubscriber, StreamSubscriber, TeleopNode};
 
 /// What one domain's probe saw, each with the probe's CLOCK_MONOTONIC ns when it arrived.
 #[derive(Default)]
@@ -50,7 +50,7 @@ impl Probe {
         let (ready_tx, ready) = std::sync::mpsc::channel();
         let name = domain.clone();
         let thread = std::thread::spawn(move || {
-            let open = || -> Result<_, shared_types::transport::TransportError> {
+            let open = || -> Result<_, transport::TransportError> {
                 let node = TeleopNode::in_domain("test-link-probe", &domain)?;
                 let commands = StreamSubscriber::<ArmCommands>::with_buffer(&node, services::MAX_BUFFER)?;
                 let states = StreamSubscriber::<ArmStates>::with_buffer(&node, services::MAX_BUFFER)?;
@@ -68,7 +68,7 @@ impl Probe {
                     return;
                 }
             };
-            let now = shared_types::time::monotonic_ns;
+            let now = stage_runtime::time::monotonic_ns;
             while !st.load(Ordering::Relaxed) {
                 while let Ok(Some(c)) = commands.next() {
                     let t = now();
@@ -245,9 +245,9 @@ fn operator_and_robot_in_two_domains_over_the_zenoh_tunnel() {
     }
     let link_up_s = start.elapsed().as_secs_f64();
     std::thread::sleep(Duration::from_secs(1));
-    let t0 = shared_types::time::monotonic_ns();
+    let t0 = stage_runtime::time::monotonic_ns();
     std::thread::sleep(Duration::from_secs(12));
-    let t1 = shared_types::time::monotonic_ns();
+    let t1 = stage_runtime::time::monotonic_ns();
     std::thread::sleep(Duration::from_millis(500)); // what was in flight at t1
     let (commands, states, frames) = {
         let r = robot_probe.seen.lock().unwrap();
@@ -313,7 +313,7 @@ fn operator_and_robot_in_two_domains_over_the_zenoh_tunnel() {
 
     // The operator's tunnel dies: the robot's arm holds (its commands go stale), and follows
     // again once the supervisor has started the tunnel again.
-    let killed = shared_types::time::monotonic_ns();
+    let killed = stage_runtime::time::monotonic_ns();
     kill(tunnel_pid, rustix::process::Signal::KILL);
     assert!(
         operator

@@ -16,7 +16,7 @@ use std::time::Duration;
 use system_tests::Teleop;
 
 fn python() -> std::path::PathBuf {
-    let p = shared_types::paths::home().join("venv-python/bin/python");
+    let p = stage_runtime::paths::home().join("venv-python/bin/python");
     assert!(p.is_file(), "{} missing: run scripts/setup.sh", p.display());
     p
 }

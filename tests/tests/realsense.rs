@@ -8,27 +8,27 @@ use camera_node::realsense_bag::RealSenseBag;
 use camera_node::source::FrameSource;
 use iceoryx2::prelude::ZeroCopySend;
 use shared_types::frame::{FrameHeader, FLAG_HAS_DEPTH, FLAG_MIRRORED, FLAG_POSE_KNOWN};
-use shared_types::transport::{services, FrameSubscriber, TeleopNode};
 use shared_types::{Stage, MESSAGE_VERSION};
 use std::mem::{align_of, offset_of, size_of};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
+use transport::{services, FrameSubscriber, TeleopNode};
 
 fn realsense_python() -> std::path::PathBuf {
-    let p = shared_types::paths::home().join("venv-realsense/bin/python");
+    let p = stage_runtime::paths::home().join("venv-realsense/bin/python");
     assert!(p.is_file(), "{} missing: run scripts/setup.sh", p.display());
     p
 }
 
 fn test_bag() -> std::path::PathBuf {
-    let p = shared_types::paths::home().join("data/recordings/librealsense_software_device.bag");
+    let p = stage_runtime::paths::home().join("data/recordings/librealsense_software_device.bag");
     assert!(p.is_file(), "{} missing: run scripts/setup.sh", p.display());
     p
 }
 
 #[test]
 fn the_python_frame_header_matches_the_rust_one_field_by_field() {
-    let script = shared_types::paths::repo_scripts_dir().join("../realsense/frame_layout.py");
+    let script = stage_runtime::paths::repo_scripts_dir().join("../realsense/frame_layout.py");
     let out = Command::new(realsense_python()).arg(&script).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let py: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
@@ -76,8 +76,8 @@ fn the_python_frame_header_matches_the_rust_one_field_by_field() {
     assert_eq!(c["MAX_PUBLISHERS"], services::MAX_PUBLISHERS);
     assert_eq!(c["MAX_FRAME_BUFFER"], services::MAX_FRAME_BUFFER);
     assert_eq!(c["MAX_BORROWED_FRAMES"], services::MAX_BORROWED_FRAMES);
-    assert_eq!(c["DOMAIN_ENV"], shared_types::transport::DOMAIN_ENV);
-    assert_eq!(c["PAYLOAD_WORD"], shared_types::transport::PAYLOAD_WORD);
+    assert_eq!(c["DOMAIN_ENV"], transport::DOMAIN_ENV);
+    assert_eq!(c["PAYLOAD_WORD"], transport::PAYLOAD_WORD);
 }
 
 #[test]
@@ -105,7 +105,7 @@ fn the_bag_played_through_librealsense_arrives_pixel_identical_to_camera_nodes_r
     let domain = "test_realsense_bag";
     let node = TeleopNode::in_domain("realsense-test", domain).unwrap();
     let frames = FrameSubscriber::on(&node, services::FRAMES, services::MAX_FRAME_BUFFER).unwrap();
-    let mut child = Command::new(shared_types::paths::repo_scripts_dir().join("realsense-camera"))
+    let mut child = Command::new(stage_runtime::paths::repo_scripts_dir().join("realsense-camera"))
         .arg("--bag")
         .arg(&bag_path)
         .env("RGBD_TELEOP_DOMAIN", domain)

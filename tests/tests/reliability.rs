@@ -7,11 +7,11 @@
 
 use rustix::process::Signal;
 use shared_types::arm::ArmStates;
-use shared_types::transport::{StreamSubscriber, TeleopNode};
 use shared_types::Stage;
 use std::path::Path;
 use std::time::{Duration, Instant};
 use system_tests::{alive, kill, pid_in, scratch, Teleop};
+use transport::{StreamSubscriber, TeleopNode};
 
 /// Follows the arm's applied-command counter across arm restarts (a new arm counts from 0), on
 /// a thread of its own so that every state is seen when it is published.
@@ -41,7 +41,7 @@ impl Applied {
                     last = Some(now);
                     h.lock()
                         .unwrap()
-                        .push((shared_types::time::monotonic_ns(), total));
+                        .push((stage_runtime::time::monotonic_ns(), total));
                 }
             }
         });
@@ -160,20 +160,20 @@ fn every_stage_restarts_without_a_jump_and_nothing_survives_the_supervisor() {
         *pid = run.pid(program);
     }
     // A full pass of the task before anything is killed: the arm's normal motion.
-    let start = shared_types::time::monotonic_ns();
+    let start = stage_runtime::time::monotonic_ns();
     assert!(
         applied.recovered_after(start, Duration::from_secs(20)).is_some(),
         "the pipeline runs: {:?}",
         run.seen
     );
     std::thread::sleep(Duration::from_secs(14));
-    let first_kill_ns = shared_types::time::monotonic_ns();
+    let first_kill_ns = stage_runtime::time::monotonic_ns();
     for (i, stage) in Stage::ALL.iter().enumerate() {
         let (program, pid) = pids[i];
         let from = run.seen.len();
         run.drain();
         kill(pid, Signal::KILL);
-        let killed = shared_types::time::monotonic_ns();
+        let killed = stage_runtime::time::monotonic_ns();
         let line = run
             .wait_for_after(from, &format!("{program} restarted"), Duration::from_secs(5))
             .unwrap_or_else(|| panic!("{program} was not restarted: {:?}", &run.seen[from..]));
@@ -262,7 +262,7 @@ fn every_stage_restarts_without_a_jump_and_nothing_survives_the_supervisor() {
         "--seconds",
         "6",
     ]);
-    let restarted = shared_types::time::monotonic_ns();
+    let restarted = stage_runtime::time::monotonic_ns();
     assert!(
         applied
             .recovered_after(restarted, Duration::from_secs(8))

@@ -3,9 +3,9 @@
 
 use shared_types::arm::ArmStates;
 use shared_types::command::{ArmCommands, CommandMode};
-use shared_types::transport::{StreamSubscriber, TeleopNode};
 use std::process::Command;
 use std::time::{Duration, Instant};
+use transport::{StreamSubscriber, TeleopNode};
 
 struct Supervisor(system_tests::Teleop);
 
@@ -86,7 +86,7 @@ fn a_killed_pose_node_is_restarted_within_2_s_while_the_arm_holds() {
                 assert_eq!(c.arms[0].mode, CommandMode::Hold as u8);
                 holds += 1;
             } else if c.header.stamps.get(shared_types::Stage::Pose)
-                > shared_types::time::monotonic_ns() - 5_000_000_000
+                > stage_runtime::time::monotonic_ns() - 5_000_000_000
                 && gap_start.elapsed() > Duration::from_millis(300)
             {
                 first_new = Some(c);

@@ -3,8 +3,8 @@
 //! is what the supervisor reads from the simulation's object poses in the arm state, never
 //! what the operator believes.
 
-use shared_types::task::{Task, CARRY, DRAWER, ZONE_HALF_M};
 use std::process::Command;
+use task_scenes::{Task, CARRY, DRAWER, ZONE_HALF_M};
 
 fn demo(task: &str, domain: &str) -> serde_json::Value {
     let dir = std::env::temp_dir();
@@ -93,7 +93,7 @@ fn the_operator_inserts_the_peg_two_centimetres_with_fine_alpha() {
     let depth = task["progress"]["insertion_m"].as_f64().unwrap();
     assert!(depth >= 0.02, "the peg is {depth:.4} m deep");
     let d = task["progress"]["distance_m"][0].as_f64().unwrap();
-    assert!(d <= shared_types::task::HOLE.inner_half_m, "{d}");
+    assert!(d <= task_scenes::HOLE.inner_half_m, "{d}");
     let a = alphas(&s);
     assert!(
         a.iter().any(|v| (v - 0.02).abs() < 1e-6) && a.iter().any(|v| (v - 0.3).abs() < 1e-6),

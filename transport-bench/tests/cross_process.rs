@@ -87,7 +87,7 @@ fn a_subscriber_process_verifies_a_thousand_frames_and_a_replacement_gets_fresh_
     publisher.wait().expect("reap publisher");
 
     // The killed processes' resources are removed by the next node that starts.
-    let cleaner = shared_types::transport::TeleopNode::in_domain("cleaner", &domain).expect("node");
+    let cleaner = transport::TeleopNode::in_domain("cleaner", &domain).expect("node");
     drop(cleaner);
     let leftovers: Vec<_> = std::fs::read_dir("/dev/shm")
         .unwrap()

@@ -109,13 +109,8 @@ fn id(model: &MjModel, kind: MjtObjBase, kind_name: &'static str, name: &str) ->
 impl Sim {
     /// Builds and loads a scene, arms at a ready pose.
     pub fn new(kind: SceneKind) -> Result<Self, SimError> {
-        let (xml, placements) = scene::build(kind)?;
-        let load = || {
-            MjModel::from_xml_string(&xml)
-                .map(Box::new)
-                .map_err(|e| SimError::Load(format!("{e}")))
-        };
-        let model = load()?;
+        let (model, placements) = scene::build(kind)?;
+        let model = Box::new(model);
         let mut arms = Vec::new();
         for p in placements {
             let n = &p.prefix;
@@ -177,8 +172,8 @@ impl Sim {
             .iter()
             .filter_map(|name| model.name_to_id(MjtObjBase::mjOBJ_JOINT, name))
             .collect();
+        let scratch = MjData::new(Box::new((*model).clone()));
         let mut data = MjData::new(model);
-        let scratch = MjData::new(load()?);
         for arm in &arms {
             for (j, q) in READY.iter().enumerate() {
                 data.qpos_mut()[arm.qpos[j]] = *q;
@@ -300,11 +295,12 @@ impl Sim {
         let yaw = base_rotation(&self.arms[0]).inverse();
         (0..self.objects.len())
             .filter_map(|i| self.object_world(i))
-            .map(|(p, [w, x, y, z])| {
-                let q = yaw * UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z));
+            .map(|(p, wxyz)| {
+                // MuJoCo keeps a free joint's quaternion normalised
+                let q = yaw * shared_types::geometry::rotation(wxyz).unwrap_or_default();
                 ObjectPose {
                     pos_m: (yaw * (p - base)).into(),
-                    quat_wxyz: [q.w, q.i, q.j, q.k],
+                    quat_wxyz: shared_types::geometry::wxyz(&q),
                 }
             })
             .collect()
@@ -367,9 +363,9 @@ impl Sim {
                 let p = yaw * Vector3::from(o.pos_m) + base;
                 let q = match *joint {
                     ObjectJoint::Free { .. } => {
-                        let [w, x, y, z] = o.quat_wxyz;
-                        let q = yaw * UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z));
-                        [p.x, p.y, p.z, q.w, q.i, q.j, q.k]
+                        let q = yaw * shared_types::geometry::rotation(o.quat_wxyz).unwrap_or_default();
+                        let [w, x, y, z] = shared_types::geometry::wxyz(&q);
+                        [p.x, p.y, p.z, w, x, y, z]
                     }
                     ObjectJoint::Slide { origin, axis, .. } => {
                         [(p - origin).dot(&axis), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]

@@ -10,10 +10,10 @@ use mujoco_rs::prelude::*;
 use mujoco_rs::renderer::MjRenderer;
 use mujoco_rs::wrappers::mj_visualization::MjvCamera;
 use shared_types::frame::{FrameFormat, Intrinsics};
-use shared_types::time::{monotonic_ns, thread_cpu_ns};
-use shared_types::transport::{services, FramePublisher, TeleopNode};
+use stage_runtime::time::{monotonic_ns, thread_cpu_ns};
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
 use std::time::{Duration, Instant};
+use transport::{services, FramePublisher, TeleopNode};
 
 /// What to render.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -204,7 +204,7 @@ pub fn limit_rasteriser_threads() {
 }
 
 /// Triangles per mesh in the rendered scene by default (gym-xarm's have up to 40 000).
-pub const RENDER_MAX_FACES: usize = 1500;
+pub use stage_config::RENDER_MAX_FACES;
 
 fn render_loop(
     kind: SceneKind,
@@ -220,8 +220,7 @@ fn render_loop(
         0 => super::scene::MeshDetail::Full,
         max_faces => super::scene::MeshDetail::Coarse { max_faces },
     };
-    let (xml, _) = super::scene::build_with(kind, detail).map_err(|e| format!("the scene: {e}"))?;
-    let model = MjModel::from_xml_string(&xml).map_err(|e| format!("the scene: {e}"))?;
+    let (model, _) = super::scene::build_with(kind, detail).map_err(|e| format!("the scene: {e}"))?;
     tracing::debug!(triangles = model.ffi().nmeshface, "rendered scene");
     let mut ids = Vec::new();
     for c in cameras {

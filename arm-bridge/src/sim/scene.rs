@@ -1,11 +1,15 @@
-//! Builds the MuJoCo scenes from gym-xarm's xArm7 model (installed by scripts/setup.sh): the arm
-//! without its mocap weld, with torque motors on its seven joints (driven by our joint
-//! controller) and its gripper's own motors; a table with graspable cubes; for two arms, a large
-//! container between them. Contact physics alone decides whether an object is held.
+//! Builds the MuJoCo scenes from gym-xarm's xArm7 model (installed by scripts/setup.sh) with
+//! MuJoCo's own model editing (mjSpec; the vendor's files are read as they are, never edited as
+//! text): the arm without its mocap weld, with torque motors on its seven joints (driven by our
+//! joint controller) and its gripper's own motors, attached once per arm under a name prefix; a
+//! table with the task's objects; for two arms, a large container between them. Contact physics
+//! alone decides whether an object is held.
 
 use super::decimate;
-use shared_types::task::{Shape, Task, ARM1_BASE_M, CARRY, DRAWER, TABLE_TOP_Z_M, ZONE_HALF_M};
+use mujoco_rs::prelude::*;
+use mujoco_rs::wrappers::mj_editing::{Attach, SpecItem};
 use std::path::{Path, PathBuf};
+use task_scenes::{Shape, Task, ARM1_BASE_M, CARRY, DRAWER, TABLE_TOP_Z_M, ZONE_HALF_M};
 
 /// Where an arm stands, and its name prefix in the model.
 #[derive(Debug, Clone)]
@@ -54,9 +58,9 @@ impl SceneKind {
 pub enum SceneError {
     /// The gym-xarm assets are missing.
     #[error(transparent)]
-    Missing(#[from] shared_types::paths::MissingInstall),
+    Missing(#[from] stage_runtime::paths::MissingInstall),
     /// An asset file is not what it should be.
-    #[error("{path} is not gym-xarm's {what}: {reason}; delete {dir} and run scripts/setup.sh", dir = shared_types::paths::home().join("assets").display())]
+    #[error("{path} is not gym-xarm's {what}: {reason}; delete {dir} and run scripts/setup.sh", dir = stage_runtime::paths::home().join("assets").display())]
     Asset {
         /// The file.
         path: String,
@@ -70,7 +74,7 @@ pub enum SceneError {
 /// The free joints of the scene's objects, in the order the arm state reports them.
 pub fn object_joints(kind: SceneKind) -> Vec<String> {
     match kind {
-        SceneKind::Single => vec!["cube_joint".to_owned()],
+        SceneKind::Single => object_joints(SceneKind::Task(Task::Lift)),
         SceneKind::Dual => object_joints(SceneKind::Task(Task::DualArm)),
         SceneKind::Task(t) => t.objects().iter().map(|o| format!("{}_joint", o.name)).collect(),
     }
@@ -349,57 +353,51 @@ fn task_objects(task: Task) -> String {
 pub const JOINT_TORQUE_NM: [f64; 7] = [50.0, 50.0, 32.0, 32.0, 32.0, 20.0, 20.0];
 
 fn assets_dir() -> PathBuf {
-    shared_types::paths::home().join("assets/gym-xarm")
+    stage_runtime::paths::home().join("assets/gym-xarm")
 }
 
-/// The text between the first `open` and the last `close` (sections may nest).
-fn between<'a>(text: &'a str, open: &str, close: &str) -> Option<&'a str> {
-    let a = text.find(open)? + open.len();
-    let b = text.rfind(close)?;
-    (b >= a).then(|| &text[a..b])
+/// The camera on the wrist, in link7: on the gripper's side, looking along the fingers at the
+/// grasp point (a camera looks along its -z; link7's +z points out of the gripper).
+pub const WRIST_CAMERA: WristCamera = WristCamera {
+    name: "wrist",
+    body: "link7",
+    pos_m: [0.075, 0.0, 0.02],
+    xyaxes: [-1.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+    fovy_deg: 80.0,
+};
+
+/// A camera fixed to a body of the arm.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WristCamera {
+    /// Its name in the model (prefixed like the arm's other names).
+    pub name: &'static str,
+    /// The body it is fixed to.
+    pub body: &'static str,
+    /// Its position in that body's frame, metres.
+    pub pos_m: [f64; 3],
+    /// Its x and y axes in that body's frame (MJCF's `xyaxes`).
+    pub xyaxes: [f64; 6],
+    /// Vertical field of view, degrees.
+    pub fovy_deg: f64,
 }
 
-/// The arm's body tree from xarm.xml (from `<body name="link0"` to the end of that body).
-fn arm_body(xarm: &str) -> Option<&str> {
-    let start = xarm.find("<body name=\"link0\"")?;
-    let end = xarm.rfind("</body>")? + "</body>".len();
-    Some(&xarm[start..end])
-}
+/// The root body of gym-xarm's arm (its base link); everything below it is the arm.
+const ARM_ROOT: &str = "link0";
 
-/// The camera on the wrist, as MJCF inside link7.
-pub const WRIST_CAMERA: &str = r#"<camera name="wrist" pos="0.075 0 0.02" xyaxes="-1 0 0 0 1 0" fovy="80"/>"#;
-
-/// Materials of the floor and table as the cameras see them (physics ignores them).
-const VIEW_MATERIALS: &str = r#"<texture name="view_floor" type="2d" builtin="checker" rgb1="0.33 0.35 0.38" rgb2="0.25 0.27 0.30" width="256" height="256"/>
+/// Materials of the floor and table as the cameras see them (physics ignores them), and a sky:
+/// gym-xarm's skybox is black and its table pure white, and the rendered views need a sky to
+/// tell the arm from and a table that a wrist camera looking down does not saturate on.
+const VIEW_ASSETS: &str = r#"<texture type="skybox" builtin="gradient" rgb1="0.50 0.55 0.62" rgb2="0.10 0.11 0.13" width="32" height="32"/>
+<texture name="view_floor" type="2d" builtin="checker" rgb1="0.33 0.35 0.38" rgb2="0.25 0.27 0.30" width="256" height="256"/>
 <material name="view_floor_mat" texture="view_floor" texrepeat="10 10" specular="0" reflectance="0"/>
 <material name="view_table_mat" specular="0.1" shininess="0.1" reflectance="0" rgba="0.62 0.52 0.41 1"/>"#;
 
-/// `body` with [`WRIST_CAMERA`] inside link7.
-fn with_wrist_camera(body: &str) -> Option<String> {
-    let start = body.find("<body name=\"link7\"")?;
-    let end = start + body[start..].find('>')? + 1;
-    Some(format!("{}\n{WRIST_CAMERA}{}", &body[..end], &body[end..]))
-}
-
-/// Prefixes the names and name references of one arm so two arms can share a model.
-fn prefixed(body: &str, prefix: &str) -> String {
-    if prefix.is_empty() {
-        return body.to_owned();
-    }
-    let mut out = body.to_owned();
-    for attr in ["name", "joint", "joint1", "joint2", "body1", "body2", "site"] {
-        out = out.replace(&format!(" {attr}=\""), &format!(" {attr}=\"{prefix}"));
-    }
-    out
-}
-
-fn read(path: &Path, what: &'static str) -> Result<String, SceneError> {
-    let path = shared_types::paths::require(path, what)?;
-    std::fs::read_to_string(&path).map_err(|e| SceneError::Asset {
+fn spec_error<'a>(what: &'static str, path: &'a Path) -> impl FnOnce(MjEditError) -> SceneError + 'a {
+    move |e| SceneError::Asset {
         path: path.display().to_string(),
         what,
         reason: e.to_string(),
-    })
+    }
 }
 
 /// How detailed the meshes of a scene are.
@@ -417,87 +415,74 @@ pub enum MeshDetail {
 /// The smallest cell the coarse meshes are clustered on, metres.
 const COARSE_MIN_CELL_M: f32 = 0.003;
 
-/// `assets` with every `<mesh name=".." file=".."/>` replaced by its coarse copy, inline.
-fn coarse_meshes(assets: &str, mesh_dir: &Path, max_faces: usize) -> Result<String, SceneError> {
-    let attr = |el: &str, name: &str| {
-        let key = format!("{name}=\"");
-        let a = el.find(&key)? + key.len();
-        Some(el[a..a + el[a..].find('"')?].to_owned())
-    };
-    let mut out = String::with_capacity(assets.len());
-    let mut rest = assets;
-    while let Some(start) = rest.find("<mesh ") {
-        let Some(len) = rest[start..].find("/>") else {
-            break;
-        };
-        let el = &rest[start..start + len + 2];
-        out.push_str(&rest[..start]);
-        match (attr(el, "name"), attr(el, "file")) {
-            (Some(name), Some(file)) if !el.contains("scale=") => {
-                let path = mesh_dir.join(&file);
-                let bytes = std::fs::read(&path).map_err(|e| SceneError::Asset {
-                    path: path.display().to_string(),
-                    what: "mesh",
-                    reason: e.to_string(),
-                })?;
-                let triangles = decimate::parse_binary_stl(&bytes).map_err(|e| SceneError::Asset {
-                    path: path.display().to_string(),
-                    what: "mesh",
-                    reason: e.to_string(),
-                })?;
-                let mesh = decimate::decimate(&triangles, max_faces, COARSE_MIN_CELL_M);
-                out.push_str(&mesh.to_mjcf(&name));
-            }
-            _ => out.push_str(el),
-        }
-        rest = &rest[start + len + 2..];
-    }
-    out.push_str(rest);
-    Ok(out)
-}
-
-/// The MJCF of a scene, as one string (meshes referenced by absolute path).
-pub fn build(kind: SceneKind) -> Result<(String, Vec<ArmPlacement>), SceneError> {
-    build_with(kind, MeshDetail::Full)
-}
-
-/// The MJCF of a scene with meshes of `detail`.
-pub fn build_with(kind: SceneKind, detail: MeshDetail) -> Result<(String, Vec<ArmPlacement>), SceneError> {
+/// gym-xarm's arm as a model of its own, loaded with MuJoCo's own `<include>` of the vendor's
+/// files (unchanged on disk) and edited through MuJoCo's model-editing API: the mocap weld that
+/// gym-xarm drives the arm with goes (our joint controller drives it), the base link moves to
+/// the origin (the frame it is attached in places it), the wrist camera is added, and for
+/// [`MeshDetail::Coarse`] each mesh is replaced by its clustered copy.
+fn arm_spec(detail: MeshDetail) -> Result<MjSpec, SceneError> {
     let dir = assets_dir();
-    let shared_path = dir.join("shared.xml");
-    let xarm_path = dir.join("xarm.xml");
-    let shared = read(&shared_path, "shared.xml")?;
-    let xarm = read(&xarm_path, "xarm.xml")?;
-    let asset_err = |path: &Path, what: &'static str| SceneError::Asset {
-        path: path.display().to_string(),
-        what,
-        reason: "an expected section is missing".into(),
-    };
-    let assets =
-        between(&shared, "<asset>", "</asset>").ok_or_else(|| asset_err(&shared_path, "shared.xml"))?;
-    let defaults =
-        between(&shared, "<default>", "</default>").ok_or_else(|| asset_err(&shared_path, "shared.xml"))?;
-    let body = arm_body(&xarm).ok_or_else(|| asset_err(&xarm_path, "xarm.xml"))?;
+    let shared = stage_runtime::paths::require(&dir.join("shared.xml"), "shared.xml")?;
+    let xarm = stage_runtime::paths::require(&dir.join("xarm.xml"), "xarm.xml")?;
     let mesh_dir = dir.join("mesh");
-    let assets = match detail {
-        MeshDetail::Full => assets.to_owned(),
-        MeshDetail::Coarse { max_faces } => coarse_meshes(assets, &mesh_dir, max_faces)?,
-    };
-    // gym-xarm's skybox is black and its table pure white: the rendered views need a sky to
-    // tell the arm from, and a table that a wrist camera looking down does not saturate on.
-    let assets = format!(
-        "{}\n{VIEW_MATERIALS}",
-        assets.replacen(
-            r#"builtin="gradient" rgb1="0.0 0.0 0.0" rgb2="0.0 0.0 0.0""#,
-            r#"builtin="gradient" rgb1="0.50 0.55 0.62" rgb2="0.10 0.11 0.13""#,
-            1
-        )
+    let wrapper = format!(
+        r#"<mujoco model="xarm7">
+  <compiler angle="radian" meshdir="{mesh}"/>
+  <include file="{shared}"/>
+  <worldbody><include file="{xarm}"/></worldbody>
+</mujoco>"#,
+        mesh = mesh_dir.display(),
+        shared = shared.display(),
+        xarm = xarm.display(),
     );
-    // The wrist camera: on the gripper's side, looking along the fingers at the grasp point
-    // (a camera looks along its -z; link7's +z points out of the gripper).
-    let body = with_wrist_camera(body).ok_or_else(|| asset_err(&xarm_path, "xarm.xml"))?;
-    let body = body.as_str();
-    let placements = match kind {
+    let mut spec = MjSpec::from_xml_string(&wrapper).map_err(spec_error("xarm.xml", &xarm))?;
+    // gym-xarm welds link7 to a mocap body; its only equality constraint.
+    while let Some(weld) = spec.equality_iter_mut().next() {
+        // SAFETY: the handle is a live equality of `spec`, deleted once, and dropped with the
+        // iterator that gave it before anything else touches the spec.
+        unsafe { weld.delete() }.map_err(spec_error("shared.xml", &shared))?;
+    }
+    let missing = |what: &str| SceneError::Asset {
+        path: xarm.display().to_string(),
+        what: "xarm.xml",
+        reason: format!("it has no body {what}"),
+    };
+    *spec
+        .body_mut(ARM_ROOT)
+        .ok_or_else(|| missing(ARM_ROOT))?
+        .pos_mut() = [0.0; 3];
+    let cam = WRIST_CAMERA;
+    let camera = spec
+        .body_mut(cam.body)
+        .ok_or_else(|| missing(cam.body))?
+        .add_camera();
+    camera.set_name(cam.name).map_err(spec_error("xarm.xml", &xarm))?;
+    *camera.pos_mut() = cam.pos_m;
+    camera.alt_mut().set_xy_axis(&cam.xyaxes);
+    camera.set_fovy(cam.fovy_deg);
+    if let MeshDetail::Coarse { max_faces } = detail {
+        for mesh in spec.mesh_iter_mut() {
+            let path = mesh_dir.join(mesh.file());
+            let stl_error = |reason: String| SceneError::Asset {
+                path: path.display().to_string(),
+                what: "mesh",
+                reason,
+            };
+            let bytes = std::fs::read(&path).map_err(|e| stl_error(e.to_string()))?;
+            let triangles = decimate::parse_binary_stl(&bytes).map_err(|e| stl_error(e.to_string()))?;
+            let coarse = decimate::decimate(&triangles, max_faces, COARSE_MIN_CELL_M);
+            mesh.set_uservert(coarse.vertices.as_flattened());
+            let faces: Vec<i32> = coarse.faces.as_flattened().iter().map(|&i| i as i32).collect();
+            mesh.set_userface(&faces);
+            mesh.set_file("");
+        }
+    }
+    Ok(spec)
+}
+
+/// Where each arm of a scene stands.
+fn placements(kind: SceneKind) -> Vec<ArmPlacement> {
+    match kind {
         SceneKind::Single | SceneKind::Task(_) => vec![ArmPlacement {
             prefix: String::new(),
             base: BASE_M,
@@ -515,58 +500,51 @@ pub fn build_with(kind: SceneKind, detail: MeshDetail) -> Result<(String, Vec<Ar
                 yaw_deg: 0.0,
             },
         ],
-    };
-    let mut arms = String::new();
-    let mut equality = String::new();
-    let mut actuators = String::new();
-    for p in &placements {
-        let b = prefixed(body, &p.prefix);
-        // Put the base where this arm stands.
-        let b = b.replacen(
-            "pos=\"1.09 0.28 0.655\"",
-            &format!(
-                "pos=\"{} {} {}\" euler=\"0 0 {}\"",
-                p.base[0],
-                p.base[1],
-                p.base[2],
-                p.yaw_deg.to_radians()
-            ),
-            1,
-        );
-        arms.push_str(&b);
-        arms.push('\n');
-        let n = &p.prefix;
-        equality.push_str(&format!(
-            r#"<connect body2="{n}left_finger" body1="{n}left_inner_knuckle" anchor="0.0 0.035 0.042" solimp="0.9 0.95 0.001 0.5 2" solref="0.0002 1.0"/>
+    }
+}
+
+/// What an arm needs beside its body tree, in the scene: the gripper's linkage closed by
+/// connect constraints (as gym-xarm's own scenes do), its two fingers coupled, torque motors on
+/// the seven joints (driven by our joint controller) and the gripper's own motors. Every name
+/// is the arm's, with its prefix.
+fn arm_drives(p: &ArmPlacement) -> (String, String) {
+    let n = &p.prefix;
+    let equality = format!(
+        r#"<connect body2="{n}left_finger" body1="{n}left_inner_knuckle" anchor="0.0 0.035 0.042" solimp="0.9 0.95 0.001 0.5 2" solref="0.0002 1.0"/>
 <connect body2="{n}right_finger" body1="{n}right_inner_knuckle" anchor="0.0 -0.035 0.042" solimp="0.9 0.95 0.001 0.5 2" solref="0.0002 1.0"/>
 <joint joint1="{n}left_inner_knuckle_joint" joint2="{n}right_inner_knuckle_joint"/>
 "#
-        ));
-        for (j, torque) in JOINT_TORQUE_NM.iter().enumerate() {
-            let t = torque * 4.0; // the model's armature (1 kg m^2 per joint) needs more than the real arm
-            actuators.push_str(&format!("<motor name=\"{n}motor{}\" joint=\"{n}joint{}\" ctrllimited=\"true\" ctrlrange=\"-{t} {t}\" gear=\"1\"/>\n", j + 1, j + 1));
-        }
-        actuators.push_str(&format!(
-            "<motor name=\"{n}gripper_left\" ctrllimited=\"true\" ctrlrange=\"-1.0 1.0\" joint=\"{n}left_inner_knuckle_joint\" gear=\"200.0\"/>\n\
-             <motor name=\"{n}gripper_right\" ctrllimited=\"true\" ctrlrange=\"-1.0 1.0\" joint=\"{n}right_inner_knuckle_joint\" gear=\"200.0\"/>\n"
-        ));
+    );
+    let mut actuators = String::new();
+    for (j, torque) in JOINT_TORQUE_NM.iter().enumerate() {
+        let t = torque * 4.0; // the model's armature (1 kg m^2 per joint) needs more than the real arm
+        actuators.push_str(&format!("<motor name=\"{n}motor{}\" joint=\"{n}joint{}\" ctrllimited=\"true\" ctrlrange=\"-{t} {t}\" gear=\"1\"/>\n", j + 1, j + 1));
     }
+    actuators.push_str(&format!(
+        "<motor name=\"{n}gripper_left\" ctrllimited=\"true\" ctrlrange=\"-1.0 1.0\" joint=\"{n}left_inner_knuckle_joint\" gear=\"200.0\"/>\n\
+         <motor name=\"{n}gripper_right\" ctrllimited=\"true\" ctrlrange=\"-1.0 1.0\" joint=\"{n}right_inner_knuckle_joint\" gear=\"200.0\"/>\n"
+    ));
+    (equality, actuators)
+}
+
+/// The scene around the arms, as our own MJCF: simulation and view settings, the floor, the
+/// light, the tripod camera, the task's objects and fixtures, and each arm's constraints and
+/// motors (which name the arm's parts; they resolve once the arms are attached).
+fn world_mjcf(kind: SceneKind, placements: &[ArmPlacement]) -> String {
     let objects = match kind {
-        SceneKind::Single => r#"
-    <body pos="1.5 0.075 0.3425" name="table0">
-      <geom name="tablegeom0" size="0.3 0.6 0.2" type="box" material="view_table_mat" friction="1 1 1"/>
-    </body>
-    <body name="cube" pos="1.405 0.3 0.5675">
-      <freejoint name="cube_joint"/>
-      <geom name="cube" size="0.025 0.025 0.025" type="box" material="block_mat" mass="0.05" condim="4" friction="1.5 0.05 0.001"/>
-    </body>"#
-            .to_owned(),
+        SceneKind::Single => task_objects(Task::Lift),
         SceneKind::Dual => task_objects(Task::DualArm),
         SceneKind::Task(task) => task_objects(task),
     };
-    let xml = format!(
+    let (mut equality, mut actuators) = (String::new(), String::new());
+    for p in placements {
+        let (e, a) = arm_drives(p);
+        equality.push_str(&e);
+        actuators.push_str(&a);
+    }
+    format!(
         r#"<mujoco model="rgbd-teleop {kind:?}">
-  <compiler angle="radian" coordinate="local" meshdir="{mesh}"/>
+  <compiler angle="radian"/>
   <option timestep="0.002" integrator="implicitfast" cone="elliptic" impratio="10"/>
   <size nconmax="2000" njmax="1000"/>
   <visual>
@@ -575,19 +553,48 @@ pub fn build_with(kind: SceneKind, detail: MeshDetail) -> Result<(String, Vec<Ar
     <quality shadowsize="0" offsamples="0"/>
     <headlight ambient="0.25 0.25 0.25" diffuse="0.35 0.35 0.35" specular="0.1 0.1 0.1"/>
   </visual>
-  <asset>{assets}</asset>
-  <default>{defaults}</default>
+  <asset>{VIEW_ASSETS}</asset>
+  <!-- the tasks were tuned with gym-xarm's joint defaults applying to every joint of the scene -->
+  <default><joint armature="1" damping="0.1" limited="true"/></default>
   <worldbody>
     <geom name="floor" pos="1.2 0 0" size="5 5 1" type="plane" condim="3" material="view_floor_mat"/>
     <light directional="true" pos="0 0 3" dir="0.2 0.2 -0.9" diffuse="0.6 0.6 0.6"/>
     <camera name="tripod" pos="2.4 0.28 1.3" xyaxes="0 1 0 -0.5 0 0.86" fovy="55"/>
     {objects}
-    {arms}
   </worldbody>
   <equality>{equality}</equality>
   <actuator>{actuators}</actuator>
-</mujoco>"#,
-        mesh = mesh_dir.display()
-    );
-    Ok((xml, placements))
+</mujoco>"#
+    )
+}
+
+/// The compiled scene and where its arms stand.
+pub fn build(kind: SceneKind) -> Result<(MjModel, Vec<ArmPlacement>), SceneError> {
+    build_with(kind, MeshDetail::Full)
+}
+
+/// The compiled scene with meshes of `detail`: the world ([`world_mjcf`]) with one copy of
+/// gym-xarm's arm ([`arm_spec`]) attached in a frame at each placement, its names prefixed,
+/// through MuJoCo's own attach (mjs_attach).
+pub fn build_with(kind: SceneKind, detail: MeshDetail) -> Result<(MjModel, Vec<ArmPlacement>), SceneError> {
+    let placements = placements(kind);
+    let world = world_mjcf(kind, &placements);
+    let scene_path = Path::new("<scene>");
+    let mut scene = MjSpec::from_xml_string(&world).map_err(spec_error("scene", scene_path))?;
+    for p in &placements {
+        let mut arm = arm_spec(detail)?;
+        let root = arm.body_mut(ARM_ROOT).ok_or_else(|| SceneError::Asset {
+            path: assets_dir().join("xarm.xml").display().to_string(),
+            what: "xarm.xml",
+            reason: format!("it has no body {ARM_ROOT}"),
+        })?;
+        let frame = scene.world_body_mut().add_frame();
+        *frame.pos_mut() = p.base;
+        frame.alt_mut().set_euler(&[0.0, 0.0, p.yaw_deg.to_radians()]);
+        frame
+            .attach_by_deep_copy(root, &p.prefix, "")
+            .map_err(spec_error("scene", scene_path))?;
+    }
+    let model = scene.compile().map_err(spec_error("scene", scene_path))?;
+    Ok((model, placements))
 }

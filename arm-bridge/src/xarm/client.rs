@@ -14,8 +14,8 @@ use super::protocol::{
 use super::server::port;
 use crate::backend::{ArmBackend, BackendError, BackendState};
 use crate::gate::{Setpoint, Target};
+use metrics::stats::Percentiles;
 use shared_types::arm::MAX_JOINTS;
-use shared_types::stats::Percentiles;
 use std::io::{Read, Write};
 use std::net::{SocketAddr, TcpStream, ToSocketAddrs};
 use std::sync::{Arc, Mutex};
@@ -430,7 +430,7 @@ impl ArmBackend for XArm {
         let reply = self.call(request::servo_cartesian(&pose, 200.0, 2000.0))?;
         self.servo_sent += 1;
         if let Some(c) = self.pending_capture_ns.take() {
-            let now = shared_types::time::monotonic_ns();
+            let now = stage_runtime::time::monotonic_ns();
             self.latencies_ms.push(now.saturating_sub(c) as f64 / 1e6);
         }
         if reply.state & (state_bits::ERROR | state_bits::WARNING) != 0 {

@@ -31,7 +31,7 @@ pub fn key(inputs: &[&Path]) -> u64 {
 
 /// Where the sprites of `key` are cached.
 pub fn path(key: u64) -> PathBuf {
-    shared_types::paths::home()
+    stage_runtime::paths::home()
         .join("cache")
         .join(format!("synthetic-sprites-{key:016x}.bin"))
 }

@@ -27,8 +27,8 @@ use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use shared_types::arm::ArmStates;
 use shared_types::operator::Phase;
-use shared_types::task::{Task, TaskObject, ARM1_BASE_M, CARRY, DRAWER, INSERTION_DEPTH_M, TABLE_TOP_Z_M};
 use std::collections::VecDeque;
+use task_scenes::{Task, TaskObject, ARM1_BASE_M, CARRY, DRAWER, INSERTION_DEPTH_M, TABLE_TOP_Z_M};
 
 /// How the correspondence scales motion, as the operator knows it (it chose the settings).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -1080,7 +1080,7 @@ mod tests {
         let task = Task::DualArm;
         let alpha = 1.5;
         let s0 = v(task.start_ee_m().expect("a start"));
-        let mut ee = [s0, v(shared_types::task::mirror_for_arm1(s0.into()))];
+        let mut ee = [s0, v(task_scenes::mirror_for_arm1(s0.into()))];
         let mut container = v(task.objects()[0].start_m());
         let mut op = ClosedLoop::new(
             task,

@@ -48,11 +48,11 @@ fn load_hand(
     reference: &serde_json::Value,
 ) -> Result<Sprite, SourceError> {
     use opencv::core::{Mat, MatTraitConst, MatTraitConstManual};
-    let path = shared_types::paths::require(
-        shared_types::paths::data_dir().join("photos").join(name),
+    let path = stage_runtime::paths::require(
+        stage_runtime::paths::data_dir().join("photos").join(name),
         "hand photo",
     )?;
-    let ref_path = shared_types::paths::data_dir().join("reference/mediapipe_hands.json");
+    let ref_path = stage_runtime::paths::data_dir().join("reference/mediapipe_hands.json");
     let key = if mirror {
         format!("{name} flipped")
     } else {
@@ -101,8 +101,8 @@ fn load_hand(
 
 /// Loads MediaPipe's reference landmarks for the photos (installed by scripts/setup.sh).
 pub fn reference() -> Result<(std::path::PathBuf, serde_json::Value), SourceError> {
-    let ref_path = shared_types::paths::require(
-        shared_types::paths::data_dir().join("reference/mediapipe_hands.json"),
+    let ref_path = stage_runtime::paths::require(
+        stage_runtime::paths::data_dir().join("reference/mediapipe_hands.json"),
         "MediaPipe reference landmarks",
     )?;
     let text = std::fs::read_to_string(&ref_path).map_err(|e| SourceError::Open {
@@ -168,8 +168,8 @@ pub struct Sprites {
 
 /// The room behind the operator: the background photo at the frame's size, RGB8 rows.
 pub fn background() -> Result<Vec<u8>, SourceError> {
-    let path = shared_types::paths::require(
-        shared_types::paths::data_dir().join("photos/astra_color.jpg"),
+    let path = stage_runtime::paths::require(
+        stage_runtime::paths::data_dir().join("photos/astra_color.jpg"),
         "background photo",
     )?;
     let bg = opencv::imgcodecs::imread(path.to_str().unwrap_or_default(), opencv::imgcodecs::IMREAD_COLOR)?;
@@ -207,7 +207,7 @@ impl SyntheticSource {
         task: Option<TaskSpec>,
     ) -> Result<Self, SourceError> {
         let (ref_path, reference) = reference()?;
-        let photos = shared_types::paths::data_dir().join("photos");
+        let photos = stage_runtime::paths::data_dir().join("photos");
         let key = cache::key(&[
             &photos.join("handDst.jpg"),
             &photos.join("handSrc.jpg"),

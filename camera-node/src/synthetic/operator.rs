@@ -9,7 +9,7 @@ use super::script::{Pose, Script, Timeline};
 use shared_types::arm::ArmStates;
 use shared_types::calibration::{Axis, CalibrationStatus, WizardPhase};
 use shared_types::operator::Phase;
-use shared_types::task::Task;
+use task_scenes::Task;
 
 pub use shared_types::config::Performance;
 

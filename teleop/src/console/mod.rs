@@ -53,7 +53,7 @@ pub struct Shared {
 impl Shared {
     /// Whether anybody looks at the views (an open page, or a view fetched in the last 5 s).
     pub fn watched(&self) -> bool {
-        let recent = shared_types::time::monotonic_ns()
+        let recent = stage_runtime::time::monotonic_ns()
             .saturating_sub(self.last_view_request_ns.load(Ordering::Relaxed))
             < 5_000_000_000;
         self.clients.load(Ordering::Relaxed) > 0 || recent
@@ -132,7 +132,7 @@ impl Console {
     pub fn watch(&self) {
         self.shared
             .last_view_request_ns
-            .store(shared_types::time::monotonic_ns(), Ordering::Relaxed);
+            .store(stage_runtime::time::monotonic_ns(), Ordering::Relaxed);
     }
 
     /// The buttons pressed since the last call.

@@ -78,7 +78,7 @@ async fn view(State(s): State<Arc<Shared>>, Path(name): Path<String>) -> Respons
             .into_response();
     };
     s.last_view_request_ns
-        .store(shared_types::time::monotonic_ns(), Ordering::Relaxed);
+        .store(stage_runtime::time::monotonic_ns(), Ordering::Relaxed);
     let mut rx = s.views[i].subscribe();
     // the views are drawn only while someone looks: wait a moment for the first one
     let now = rx.borrow().clone();

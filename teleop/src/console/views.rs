@@ -7,15 +7,15 @@
 
 use super::draw::{jpeg, Canvas};
 use super::Shared;
-use nalgebra::{UnitQuaternion, Vector3};
+use nalgebra::Vector3;
 use shared_types::calibration::{Axis, CalibrationStatus, WizardPhase};
 use shared_types::frame::FrameView;
 use shared_types::hands::{HandPose, HandPoses};
-use shared_types::transport::{services, FrameSubscriber, StreamSubscriber, TeleopNode};
 use shared_types::FrameId;
 use std::sync::atomic::Ordering;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
+use transport::{services, FrameSubscriber, StreamSubscriber, TeleopNode};
 
 /// The views, in the order of [`Shared::views`].
 pub const VIEWS: [&str; 3] = ["operator", "wrist", "tripod"];
@@ -62,7 +62,9 @@ fn draw_axis(c: &mut Canvas, view: &FrameView, axis: Axis, recording: bool) {
         return;
     };
     let _ = p;
-    let rot = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[0], q[1], q[2], q[3]));
+    let Some(rot) = shared_types::geometry::rotation(q) else {
+        return;
+    };
     let d_base = Vector3::from_fn(|i, _| if i == axis as usize { 1.0 } else { 0.0 });
     let d = rot.inverse() * d_base;
     let k = view.header.intrinsics;
@@ -133,7 +135,7 @@ pub fn run(domain: String, shared: Arc<Shared>, rate_hz: f64) {
             return;
         }
     };
-    let subscribe = || -> Result<_, shared_types::transport::TransportError> {
+    let subscribe = || -> Result<_, transport::TransportError> {
         Ok((
             [
                 FrameSubscriber::on(&node, services::FRAMES, 1)?,

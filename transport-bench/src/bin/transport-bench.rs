@@ -10,18 +10,16 @@
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use iceoryx2::prelude::*;
+use metrics::stats::Percentiles;
 use shared_types::frame::{FrameFormat, Intrinsics};
 use shared_types::hands::HandPoses;
-use shared_types::stats::Percentiles;
-use shared_types::time::monotonic_ns;
-use shared_types::transport::{
-    FramePublisher, FrameSubscriber, StreamPublisher, StreamSubscriber, TeleopNode,
-};
 use shared_types::Stage;
+use stage_runtime::time::monotonic_ns;
 use std::io::{BufRead, BufReader, Read, Write};
 use std::os::unix::net::{UnixListener, UnixStream};
 use std::process::{Child, Command, Stdio};
 use std::time::Duration;
+use transport::{FramePublisher, FrameSubscriber, StreamPublisher, StreamSubscriber, TeleopNode};
 use transport_bench::{check_pattern, fill_frame, fill_pattern};
 
 #[derive(Parser)]

@@ -6,8 +6,8 @@
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use shared_types::frame::{FrameFormat, Intrinsics};
-use shared_types::transport::{FramePublisher, FrameSubscriber, TeleopNode};
 use std::time::{Duration, Instant};
+use transport::{FramePublisher, FrameSubscriber, TeleopNode};
 use transport_bench::{check_pattern, fill_frame};
 
 #[derive(Parser)]
@@ -65,7 +65,7 @@ fn publish(frames: u64, rate: f64) -> Result<()> {
     while frames == 0 || sent < frames {
         let seq = publisher.sequence() + 1;
         publisher.publish(
-            shared_types::time::monotonic_ns(),
+            stage_runtime::time::monotonic_ns(),
             Intrinsics::d435_like(640, 480),
             0.001,
             |c, d| fill_frame(seq, c, d),

@@ -4,17 +4,17 @@
 //! ([`services::ROBOT_WRIST_FRAMES`], [`services::ROBOT_TRIPOD_FRAMES`]).
 
 use super::{services, Ipc, TeleopNode, TransportError};
-use crate::frame::{
-    FrameFormat, FrameHeader, FrameView, Intrinsics, FLAG_HAS_DEPTH, FLAG_MIRRORED, FLAG_POSE_KNOWN,
-};
-use crate::message::{Stage, StageStamps, MESSAGE_VERSION};
-use crate::time::monotonic_ns;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::sample::Sample;
 use iceoryx2::sample_mut::SampleMut;
+use shared_types::frame::{
+    FrameFormat, FrameHeader, FrameView, Intrinsics, FLAG_HAS_DEPTH, FLAG_MIRRORED, FLAG_POSE_KNOWN,
+};
+use shared_types::message::{Stage, StageStamps, MESSAGE_VERSION};
+use stage_runtime::time::monotonic_ns;
 use std::cell::Cell;
 use std::time::Duration;
 
@@ -56,7 +56,7 @@ fn open_service(
     .map_err(|e| TransportError::service_open(service, e))
 }
 
-/// A new camera session id: random, never 0 (see [`crate::FrameId`]).
+/// A new camera session id: random, never 0 (see [`shared_types::FrameId`]).
 pub fn new_epoch() -> u64 {
     let mut bytes = [0u8; 8];
     if rustix::rand::getrandom(&mut bytes, rustix::rand::GetRandomFlags::empty()).is_err() {
@@ -280,7 +280,7 @@ impl FrameSample {
     }
 
     /// Checks the header against the payload and returns the images.
-    pub fn view(&self) -> Result<FrameView<'_>, crate::frame::FrameError> {
+    pub fn view(&self) -> Result<FrameView<'_>, shared_types::frame::FrameError> {
         FrameView::parse(self.sample.user_header(), self.payload())
     }
 

@@ -1,17 +1,17 @@
 //! Typed streams of small fixed-size messages (hand poses, commands, arm state).
 
 use super::{services, Ipc, TeleopNode, TransportError};
-use crate::arm::ArmStates;
-use crate::calibration::{CalibrationRequest, CalibrationStatus};
-use crate::command::ArmCommands;
-use crate::hands::HandPoses;
-use crate::message::{MessageError, MessageHeader};
-use crate::operator::OperatorStatus;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
+use shared_types::arm::ArmStates;
+use shared_types::calibration::{CalibrationRequest, CalibrationStatus};
+use shared_types::command::ArmCommands;
+use shared_types::hands::HandPoses;
+use shared_types::message::{MessageError, MessageHeader};
+use shared_types::operator::OperatorStatus;
 use std::cell::{Cell, RefCell};
 use std::fmt::Debug;
 use std::time::Duration;
@@ -47,7 +47,7 @@ macro_rules! impl_stream {
 impl_stream!(HandPoses, services::HANDS);
 impl_stream!(ArmCommands, services::COMMANDS);
 impl_stream!(ArmStates, services::ARM_STATE);
-impl_stream!(crate::control::SupervisorRequest, services::SUPERVISOR);
+impl_stream!(shared_types::control::SupervisorRequest, services::SUPERVISOR);
 impl_stream!(CalibrationRequest, services::CALIBRATION_REQUESTS);
 impl_stream!(CalibrationStatus, services::CALIBRATION_STATUS);
 impl_stream!(OperatorStatus, services::OPERATOR);

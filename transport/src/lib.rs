@@ -10,7 +10,7 @@
 //!
 //! ```no_run
 //! use shared_types::hands::HandPoses;
-//! use shared_types::transport::{StreamPublisher, StreamSubscriber, TeleopNode};
+//! use transport::{StreamPublisher, StreamSubscriber, TeleopNode};
 //! use std::time::Duration;
 //!
 //! let node = TeleopNode::new("example").unwrap();

@@ -18,7 +18,8 @@ fn crash_child() {
     if std::env::var_os(CHILD).is_none() {
         return;
     }
-    shared_types::crash::install("crash-test");
+    stage_runtime::report::open_from_env();
+    stage_runtime::crash::install("crash-test");
     let sent = std::env::var(CHILD).unwrap() == "sent";
     std::thread::Builder::new()
         .name("faulting".into())
@@ -37,11 +38,19 @@ fn crash_child() {
         .unwrap();
 }
 
+/// The failure report file of a child run `how`.
+fn report_file(how: &str) -> std::path::PathBuf {
+    std::env::temp_dir().join(format!("crash-test-{how}-{}.jsonl", std::process::id()))
+}
+
 /// Runs the child; its exit status, stderr and pid.
 fn crash(how: &str) -> (std::process::ExitStatus, String, u32) {
+    let report = report_file(how);
+    let _ = std::fs::remove_file(&report);
     let child = Command::new(std::env::current_exe().unwrap())
         .args(["--exact", "crash_child", "--nocapture", "--test-threads=1"])
         .env(CHILD, how)
+        .env(stage_runtime::report::REPORT_ENV, &report)
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
         .spawn()
@@ -96,5 +105,14 @@ fn a_segfault_is_reported_with_its_thread_and_backtrace_and_still_kills_with_sig
         last.starts_with("crash-test: crashed with SIGSEGV in thread 'faulting' at crash-")
             && last.ends_with("; the backtrace is above"),
         "{last}"
+    );
+    // and the supervisor gets the same summary as data
+    let report = report_file("fault");
+    let failure = stage_runtime::report::read_last(&report).expect("a crash report line");
+    let _ = std::fs::remove_file(&report);
+    assert_eq!(failure.kind, stage_runtime::report::FailureKind::Crash);
+    assert_eq!(
+        (failure.program.as_str(), failure.message.trim_end()),
+        ("crash-test", last)
     );
 }

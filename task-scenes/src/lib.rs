@@ -6,14 +6,15 @@
 //! Positions are in arm 0's base frame (x forward, y left, z up), metres; the table top is at
 //! [`TABLE_TOP_Z_M`].
 
-use crate::arm::ObjectPose;
 use serde::{Deserialize, Serialize};
+use shared_types::arm::ObjectPose;
 
 /// The table top in arm 0's base frame, metres (gym-xarm's table, the arm on its edge).
 pub const TABLE_TOP_Z_M: f64 = -0.1125;
 
 /// A simulated task.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum Task {
     /// One cube lifted off the table (the original scripted demo; open-loop script).
@@ -166,6 +167,20 @@ pub const PEG_RADIUS_M: f64 = 0.010;
 
 /// How deep the peg must be in the hole for the task to count as done, metres.
 pub const INSERTION_DEPTH_M: f64 = 0.020;
+
+/// The lift demo's one cube: 5 cm, on the table in front of the arm, gym-xarm's block colour
+/// (its `block_mat`). It has no target: the demo only shows it moved.
+const LIFT: [TaskObject; 1] = [TaskObject {
+    name: "cube",
+    shape: Shape::Box {
+        half_m: [0.025, 0.025, 0.025],
+    },
+    mass_kg: 0.05,
+    rgba: [0.373, 0.678, 0.627, 1.0],
+    start_xy_m: [0.315, 0.02],
+    target_xy_m: [0.315, 0.02],
+    target_surface_z_m: TABLE_TOP_Z_M,
+}];
 
 const PICK_AND_PLACE: [TaskObject; 3] = [
     TaskObject {
@@ -449,7 +464,7 @@ impl Task {
     /// Its free objects, in the order the arm state reports them.
     pub fn objects(self) -> &'static [TaskObject] {
         match self {
-            Task::Lift => &[],
+            Task::Lift => &LIFT,
             Task::PickAndPlace => &PICK_AND_PLACE,
             Task::PegInHole => &PEG,
             Task::DualArm => &CONTAINER,

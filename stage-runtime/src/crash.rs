@@ -268,7 +268,31 @@ fn report(sig: c_int, info: *mut libc::siginfo_t, context: *mut c_void) {
     let _ = write!(line, "{program}: crashed with {name} in thread '{thread}' at ");
     locate(&mut line, pc);
     let _ = writeln!(line, "; the backtrace is above");
+    if crate::report::is_open() {
+        report_summary(program, &line.buf[..line.len]);
+    }
     line.flush();
+}
+
+/// Writes the summary line to the supervisor's report file as a [`crate::report::StageFailure`]
+/// of kind crash: JSON built byte by byte with `write(2)`, no allocation.
+fn report_summary(program: &str, summary: &[u8]) {
+    let raw = crate::report::write_raw;
+    let escaped = |bytes: &[u8]| {
+        for b in bytes {
+            match b {
+                b'"' => raw(b"\\\""),
+                b'\\' => raw(b"\\\\"),
+                0..=0x1f => {}
+                _ => raw(std::slice::from_ref(b)),
+            }
+        }
+    };
+    raw(b"{\"program\":\"");
+    escaped(program.as_bytes());
+    raw(b"\",\"kind\":\"crash\",\"message\":\"");
+    escaped(summary);
+    raw(b"\"}\n");
 }
 
 /// Resolves and prints the frames' functions and source lines in a forked copy of the

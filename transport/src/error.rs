@@ -79,7 +79,7 @@ pub enum TransportError {
         /// Service name.
         service: String,
         /// Why the message is invalid.
-        source: crate::message::MessageError,
+        source: shared_types::message::MessageError,
     },
     /// A wait set could not be created or attached, or its wait failed.
     #[error("the event loop (iceoryx2 WaitSet) failed")]

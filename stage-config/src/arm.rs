@@ -1,0 +1,78 @@
+//! arm-bridge's settings for a stream: which arm, which scene, how it starts and renders.
+
+use clap::Args;
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+use shared_types::config::ArmBackendKind;
+use std::path::PathBuf;
+use task_scenes::Task;
+
+/// The triangles per mesh, at most, of the rendered copy of the scene by default (gym-xarm's
+/// meshes have up to 40 000).
+pub const RENDER_MAX_FACES: usize = 1500;
+
+/// Which arm arm-bridge drives and how.
+#[derive(Debug, Clone, PartialEq, Args, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ArmConfig {
+    /// Which arm: the MuJoCo simulation, or a UFACTORY xArm over its controller's TCP
+    /// protocol (servo mode; the same command gate as the simulation).
+    #[arg(long, value_enum, default_value = "sim")]
+    pub backend: ArmBackendKind,
+    /// xArm: the controller's address (its IP in UFACTORY Studio).
+    #[arg(long, required_if_eq("backend", "xarm"))]
+    pub host: Option<String>,
+    /// xArm: added to the vendor's ports (502, 30001-30003); 0 for a real arm.
+    #[arg(long, default_value_t = 0)]
+    pub port_offset: u16,
+    /// Two arms and a large container (the paper's two-arm task; simulation only): the
+    /// scene of `--task dual-arm`.
+    #[arg(long, conflicts_with = "task")]
+    pub dual: bool,
+    /// The scene of a task: its objects, target zones and fixtures (simulation only; the
+    /// default is the one-cube lift scene).
+    #[arg(long, value_enum)]
+    pub task: Option<Task>,
+    /// Model a vendor controller's latency: seconds to reach a new pose (the paper's
+    /// controller took 2-3 s); 0 = responsive.
+    #[arg(long = "latency", default_value_t = 0.0, allow_hyphen_values = true)]
+    pub latency_s: f64,
+    /// Continue from this arm state (JSON of the last published state, as the supervisor
+    /// saves it on a restart): joints, gripper, objects.
+    #[arg(long)]
+    pub restore: Option<PathBuf>,
+    /// Start with arm 0's end effector at x,y,z (base frame, metres; gripper down) instead
+    /// of the ready pose: where the task begins. With two arms, arm 1 starts at its mirror
+    /// image across the line midway between them (x, -y, z in its own base frame).
+    #[arg(long = "start-ee", allow_hyphen_values = true, value_parser = parse_point, conflicts_with = "restore")]
+    pub start_ee_m: Option<Vector3<f64>>,
+    /// Render the wrist and tripod cameras and publish them
+    /// (rgbd-teleop/robot/{wrist,tripod}/frames).
+    #[arg(long)]
+    pub render: bool,
+    /// Size of the rendered images, WxH.
+    #[arg(long, default_value = "320x240", value_parser = stage_runtime::cli::parse_size)]
+    pub render_size: (u32, u32),
+    /// Frames per second of each rendered camera.
+    #[arg(long = "render-rate", default_value_t = 12.0, allow_hyphen_values = true)]
+    pub render_rate_hz: f64,
+    /// Triangles per mesh, at most, in the rendered copy of the scene (0: gym-xarm's full
+    /// meshes, ~40 ms a frame on the CPU).
+    #[arg(long, default_value_t = RENDER_MAX_FACES)]
+    pub render_mesh_faces: usize,
+}
+
+crate::defaults_from_clap!(ArmConfig);
+
+/// Parses a point given as `x,y,z` (metres).
+pub fn parse_point(s: &str) -> Result<Vector3<f64>, String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|p| p.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|e| e.to_string())?;
+    match v[..] {
+        [x, y, z] if v.iter().all(|c| c.is_finite()) => Ok(Vector3::new(x, y, z)),
+        _ => Err(format!("expected x,y,z (3 finite numbers, metres), got {s:?}")),
+    }
+}

@@ -1,0 +1,67 @@
+//! pose-node's estimator settings (shared by `run`, `infer` and `bench`).
+
+use clap::Args;
+use serde::{Deserialize, Serialize};
+use shared_types::config::{InferenceBackend, ModelKind, PoseVariant, Precision};
+use std::path::PathBuf;
+
+/// How pose-node finds hands and measures the wrist.
+#[derive(Debug, Clone, PartialEq, Args, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PoseConfig {
+    /// Wrist depth from the depth image, or from the hand's apparent size (RGB only).
+    #[arg(long, value_enum, default_value_t = PoseVariant::Depth)]
+    pub variant: PoseVariant,
+    /// MediaPipe model pair: full (more accurate) or lite (faster).
+    #[arg(long, value_enum, default_value_t = ModelKind::Full)]
+    pub model: ModelKind,
+    /// Monocular variant: the operator's hand-size constant C (1 = the model's average hand;
+    /// calibrate it with `pose-node calibrate-mono`).
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    pub hand_size_c: f64,
+    /// Hands to look for.
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(1..=2))]
+    pub max_hands: u8,
+    /// Folder with the ONNX models (default: where scripts/setup.sh put them).
+    #[arg(long)]
+    pub models: Option<PathBuf>,
+    /// Inference threads per model. 1 (the default) leaves the other cores to the other
+    /// stages; on a 2-core machine 2 threads make the palm detector ~20% faster when idle.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=16))]
+    pub threads: u8,
+    /// Inference library: ort (ONNX Runtime, the default) or openvino (needs a pose-node built
+    /// with `--features openvino`).
+    #[arg(long, value_enum, default_value_t = InferenceBackend::Ort)]
+    pub backend: InferenceBackend,
+    /// Arithmetic: f32 (the default) or bf16 (OpenVINO on CPUs with AVX512-BF16/AMX: faster,
+    /// keypoints less exact; `pose-node bench` measures both).
+    #[arg(long, value_enum, default_value_t = Precision::F32)]
+    pub precision: Precision,
+}
+
+crate::defaults_from_clap!(PoseConfig);
+
+/// A pose configuration out of its range (the flags' own ranges, checked again for a
+/// handed-over file, which clap never sees).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PoseConfigError {
+    /// `threads` is not 1..=16.
+    #[error("threads = {0}: give 1 to 16 inference threads per model")]
+    Threads(u8),
+    /// `max_hands` is not 1 or 2.
+    #[error("max_hands = {0}: look for 1 or 2 hands")]
+    MaxHands(u8),
+}
+
+impl PoseConfig {
+    /// Checks the ranges the flags enforce.
+    pub fn validate(&self) -> Result<(), PoseConfigError> {
+        if !(1..=16).contains(&self.threads) {
+            return Err(PoseConfigError::Threads(self.threads));
+        }
+        if !(1..=2).contains(&self.max_hands) {
+            return Err(PoseConfigError::MaxHands(self.max_hands));
+        }
+        Ok(())
+    }
+}
