@@ -153,7 +153,7 @@ fn run_sim(arm: ArmConfig, seconds: Option<f64>) -> Result<()> {
         latency_s: latency,
         ..Default::default()
     };
-    let mut bridge = demos::sim_bridge(kind, config, GateConfig::default())?;
+    let mut bridge = demos::sim_bridge(kind, config, crate::robot::XARM7.gate_config())?;
 
     if let Some(path) = arm.restore {
         let text =

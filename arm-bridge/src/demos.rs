@@ -13,21 +13,20 @@ use shared_types::arm::ArmStatus;
 use shared_types::command::{ArmCommand, CommandMode};
 use task_scenes::{Progress, Task, ARM1_BASE_M, CARRY, DRAWER, INSERTION_DEPTH_M, TABLE_TOP_Z_M};
 
-/// The gripper pointing down (the default orientation of targets).
+/// The xArm7's gripper pointing down (the default orientation of targets).
 pub fn down() -> UnitQuaternion<f64> {
-    UnitQuaternion::from_euler_angles(std::f64::consts::PI, 0.0, 0.0)
+    crate::robot::XARM7.gripper_down()
 }
 
 /// A tracking command for `p` in the base frame.
 pub fn track(p: Vector3<f64>, r: UnitQuaternion<f64>, gripper: f64) -> ArmCommand {
-    let q = r.into_inner();
-    ArmCommand {
+    let mut command = ArmCommand {
         mode: CommandMode::Track as u8,
-        target_pos_m: p.into(),
-        target_quat_wxyz: [q.w, q.i, q.j, q.k],
         gripper: gripper as f32,
         ..ArmCommand::HOLD
-    }
+    };
+    command.set_target(&nalgebra::Isometry3::from_parts(p.into(), r));
+    command
 }
 
 /// What `goto` reports.

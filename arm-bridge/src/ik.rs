@@ -79,3 +79,56 @@ pub fn solve(
         best
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kinematics::Jacobian;
+
+    /// A planar arm of three revolute joints about z (links 0.3, 0.25, 0.1 m) in arrays sized
+    /// for [`DOF`]: the joints past its third do not exist (limits [0, 0], zero columns).
+    struct Planar3;
+
+    const LINKS: [f64; 3] = [0.3, 0.25, 0.1];
+
+    impl Kinematics for Planar3 {
+        fn joint_limits(&self) -> [[f64; 2]; DOF] {
+            std::array::from_fn(|j| if j < 3 { [-2.5, 2.5] } else { [0.0, 0.0] })
+        }
+
+        fn forward(&mut self, q: &[f64; DOF]) -> (Vector3<f64>, UnitQuaternion<f64>, Jacobian) {
+            let mut angle = 0.0;
+            let mut joints = [Vector3::zeros(); 3];
+            let mut p = Vector3::zeros();
+            for j in 0..3 {
+                joints[j] = p;
+                angle += q[j];
+                p += LINKS[j] * Vector3::new(angle.cos(), angle.sin(), 0.0);
+            }
+            let mut jac = Jacobian::zeros();
+            for j in 0..3 {
+                // a revolute joint about z at joints[j]: v = z x (p - joint), w = z
+                let r = p - joints[j];
+                jac[(0, j)] = -r.y;
+                jac[(1, j)] = r.x;
+                jac[(5, j)] = 1.0;
+            }
+            (p, UnitQuaternion::from_axis_angle(&Vector3::z_axis(), angle), jac)
+        }
+    }
+
+    #[test]
+    fn an_arm_with_fewer_joints_than_the_arrays_hold_is_solved_and_its_missing_joints_stay_still() {
+        let mut arm = Planar3;
+        let truth = {
+            let mut q = [0.0; DOF];
+            q[..3].copy_from_slice(&[0.4, -0.9, 0.6]);
+            q
+        };
+        let (p, r, _) = arm.forward(&truth);
+        let sol = solve(&mut arm, &[0.0; DOF], &p, &r, 200);
+        assert!(sol.position_error_m < 1e-3, "{sol:?}");
+        assert!(sol.rotation_error_rad < 1e-2, "{sol:?}");
+        assert!(sol.q[3..].iter().all(|&v| v == 0.0), "{sol:?}");
+    }
+}

@@ -4,10 +4,12 @@
 
 use nalgebra::{SMatrix, UnitQuaternion, Vector3};
 
-/// Arm joints (the xArm7 and the arms of its class).
-pub const DOF: usize = 7;
+/// Arm joints, at most ([`crate::robot::MAX_DOF`]): joint arrays hold this many, and an arm
+/// with fewer leaves the rest at 0 with zero Jacobian columns and limits [0, 0], which inverse
+/// kinematics and the controller then never move.
+pub const DOF: usize = crate::robot::MAX_DOF;
 
-/// The end effector's 6 x 7 Jacobian in the base frame, linear rows first.
+/// The end effector's 6 x [`DOF`] Jacobian in the base frame, linear rows first.
 pub type Jacobian = SMatrix<f64, 6, DOF>;
 
 /// Forward kinematics of one arm.

@@ -18,5 +18,6 @@ pub mod ik;
 pub mod joint_controller;
 pub mod kinematics;
 pub mod node;
+pub mod robot;
 pub mod sim;
 pub mod xarm;

@@ -13,7 +13,7 @@ pub const RENDER_MAX_FACES: usize = 1500;
 
 /// Which arm arm-bridge drives and how.
 #[derive(Debug, Clone, PartialEq, Args, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct ArmConfig {
     /// Which arm: the MuJoCo simulation, or a UFACTORY xArm over its controller's TCP
     /// protocol (servo mode; the same command gate as the simulation).

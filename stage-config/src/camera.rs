@@ -8,7 +8,7 @@ use task_scenes::Task;
 
 /// What camera-node publishes and how.
 #[derive(Debug, Clone, PartialEq, Args, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct CameraConfig {
     /// Where frames come from.
     #[arg(long, value_enum, default_value_t = CameraSource::Synthetic)]

@@ -16,7 +16,7 @@ pub enum OperatorFrameKind {
 
 /// Which calibration the correspondence starts from, where the wizard's goes, and its settings.
 #[derive(Debug, Clone, PartialEq, Args, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct CorrespondenceConfig {
     /// Operator-frame calibration (CAL.json). Without one the arm holds until the wizard
     /// makes one.

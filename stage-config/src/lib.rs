@@ -4,7 +4,9 @@
 //! set of clap flags (the stage flattens it into its `run` command, so people keep typing
 //! `--rate 15`) and a serde value (the supervisor writes it whole to a JSON file and starts the
 //! stage with `--stage-config FILE`). No flag strings are built by hand anywhere, so a setting
-//! cannot be dropped or misspelt between the two, and an unknown key in a hand-over is an error.
+//! cannot be dropped or misspelt between the two. In a hand-over an unknown key is an error and
+//! a key left out takes the flag's default (so a file written by hand may name only what it
+//! changes).
 //!
 //! # Examples
 //!

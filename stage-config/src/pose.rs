@@ -7,7 +7,7 @@ use std::path::PathBuf;
 
 /// How pose-node finds hands and measures the wrist.
 #[derive(Debug, Clone, PartialEq, Args, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct PoseConfig {
     /// Wrist depth from the depth image, or from the hand's apparent size (RGB only).
     #[arg(long, value_enum, default_value_t = PoseVariant::Depth)]

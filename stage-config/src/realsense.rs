@@ -7,7 +7,7 @@ use std::path::PathBuf;
 
 /// Which RealSense (or .bag played through librealsense) and at what rate.
 #[derive(Debug, Clone, PartialEq, Args, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct RealsenseConfig {
     /// The device's serial number (default: the first RealSense found).
     #[arg(long)]

@@ -49,8 +49,10 @@ impl LogFormat {
 pub fn run_main<E: Display>(name: &str, default_filter: &str, run: impl FnOnce() -> Result<(), E>) {
     let filter =
         tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| default_filter.into());
+    use std::io::IsTerminal;
     let logs = tracing_subscriber::fmt()
         .with_env_filter(filter)
+        .with_ansi(std::io::stderr().is_terminal())
         .with_writer(std::io::stderr);
     match LogFormat::from_env() {
         LogFormat::Text => logs.init(),

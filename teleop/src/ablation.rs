@@ -102,6 +102,13 @@ fn condition(
         clutches: Vec::new(),
     };
     for trial in 0..trials {
+        // SIGINT/SIGTERM stops the whole ablation, not the trial it came in
+        anyhow::ensure!(
+            !transport::termination_requested(),
+            "stopped by a signal before {} trial {}",
+            constant_alpha.map_or("dynamic scaling".to_owned(), |a| format!("constant alpha {a}")),
+            trial + 1
+        );
         let seed = 7 + u64::from(trial);
         let config = TeleopConfig {
             task: Some(TaskRun {
@@ -126,6 +133,12 @@ fn condition(
             trial + 1
         );
         let summary: DemoSummary = crate::demo::run(config, &record, true, None, None, false)?;
+        anyhow::ensure!(
+            !transport::termination_requested(),
+            "stopped by a signal during trial {} (its recording: {})",
+            trial + 1,
+            record.display()
+        );
         let outcome = summary
             .task
             .ok_or_else(|| anyhow::anyhow!("the demo ran no task"))?;

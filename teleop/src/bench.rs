@@ -167,7 +167,7 @@ fn run_one(
     // hand ends the start-up.
     let mut startup_s = None;
     while started.elapsed() < Duration::from_secs(5) || startup_s.is_none() {
-        sup.step(Duration::from_millis(10))?;
+        anyhow::ensure!(!sup.step(Duration::from_millis(10))?.stop, "interrupted");
         let tracking = sup
             .monitor
             .last_state

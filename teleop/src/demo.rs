@@ -283,7 +283,9 @@ pub fn run(
     // let the last commands reach the arm and the recorder
     let t = Instant::now();
     while t.elapsed() < Duration::from_millis(700) {
-        sup.step(Duration::from_millis(20))?;
+        if sup.step(Duration::from_millis(20))?.stop {
+            break; // stopped by a signal: no waiting
+        }
         recorder.poll()?;
         run.arm(&sup.monitor);
     }

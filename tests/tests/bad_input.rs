@@ -372,3 +372,58 @@ fn the_export_refuses_what_makes_no_dataset() {
         "no command drove the arm",
     );
 }
+
+#[test]
+fn a_handed_over_stage_configuration_with_a_typo_or_a_bad_value_is_refused_by_the_stage() {
+    let dir = scratch("bad_handover");
+    let file = |name: &str, json: &str| {
+        let path = dir.join(name);
+        std::fs::write(&path, json).unwrap();
+        path.to_str().unwrap().to_owned()
+    };
+    // every stage reads its configuration with unknown keys refused, naming the key and file
+    let typo = file("pose.json", r#"{"variant":"depth","modle":"full"}"#);
+    refused(
+        "pose-node",
+        &["run", "--stage-config", &typo],
+        &[],
+        "unknown field `modle`",
+    );
+    refused("pose-node", &["run", "--stage-config", &typo], &[], "pose.json");
+    let typo = file("arm.json", r#"{"backend":"sim","latncy_s":0.5}"#);
+    refused(
+        "arm-bridge",
+        &["run", "--stage-config", &typo],
+        &[],
+        "unknown field `latncy_s`",
+    );
+    let typo = file("camera.json", r#"{"source":"synthetic","rate":15}"#);
+    refused(
+        "camera-node",
+        &["--stage-config", &typo],
+        &[],
+        "unknown field `rate`",
+    );
+    let typo = file("corr.json", r#"{"dual_arms":true}"#);
+    refused(
+        "correspondence-node",
+        &["run", "--stage-config", &typo],
+        &[],
+        "unknown field `dual_arms`",
+    );
+    // the ranges the flags enforce hold for a file too
+    let threads = file("threads.json", r#"{"variant":"depth","threads":40}"#);
+    refused(
+        "pose-node",
+        &["run", "--stage-config", &threads],
+        &[],
+        "threads = 40",
+    );
+    let missing = dir.join("none.json");
+    refused(
+        "arm-bridge",
+        &["run", "--stage-config", missing.to_str().unwrap()],
+        &[],
+        "cannot read the stage configuration",
+    );
+}

@@ -3,7 +3,20 @@
 
 use super::{Ipc, TransportError};
 use iceoryx2::config::Config;
+use iceoryx2::node::NodeWaitFailure;
 use iceoryx2::prelude::*;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Set once a node of this process saw SIGINT or SIGTERM. iceoryx2 hands the signal to one
+/// wait and forgets it; a program that runs several pipelines one after another (the ablation's
+/// trials) must stop them all, so it is kept here.
+static TERMINATION_REQUESTED: AtomicBool = AtomicBool::new(false);
+
+/// Whether this process was asked to stop (SIGINT or SIGTERM, as a node's wait saw it): from
+/// then on every [`TeleopNode::sleep`] returns false at once.
+pub fn termination_requested() -> bool {
+    TERMINATION_REQUESTED.load(Ordering::SeqCst)
+}
 
 /// Environment variable naming a transport domain: processes only see streams of their own
 /// domain (tests and parallel benchmarks use it to stay apart). Default: `rgbd_teleop`.
@@ -138,7 +151,14 @@ impl TeleopNode {
     /// Sleeps for `duration` (a loop's pacing) and says whether to go on: `false` once SIGINT or
     /// SIGTERM has arrived.
     pub fn sleep(&self, duration: std::time::Duration) -> bool {
-        self.node.wait(duration).is_ok()
+        match self.node.wait(duration) {
+            Ok(()) => !termination_requested(),
+            Err(NodeWaitFailure::TerminationRequest) => {
+                TERMINATION_REQUESTED.store(true, Ordering::SeqCst);
+                false
+            }
+            Err(_) => false,
+        }
     }
 
     /// The underlying iceoryx2 node.

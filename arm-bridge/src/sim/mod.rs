@@ -1,4 +1,4 @@
-//! The simulated arm: the MuJoCo xArm7 scene ([`scene`], [`model`]) and one vendor-like joint
+//! The simulated arm: the MuJoCo scene of a robot's arms ([`scene`], [`model`]) and one vendor-like joint
 //! controller per arm ([`crate::joint_controller`]), behind [`ArmBackend`]. [`SimArm::step`] is
 //! one control period, read top to bottom: each arm's controller turns its setpoint into joint
 //! commands (interpolation, inverse kinematics, speed and acceleration limits), then the physics
@@ -13,7 +13,8 @@ use crate::backend::{ArmBackend, BackendError, BackendState};
 use crate::gate::{Setpoint, Target};
 use crate::joint_controller::{ControllerConfig, JointController, Motion};
 use crate::kinematics::DOF;
-use model::{ArmKinematics, Sim, SimError, GRIPPER_CLOSED_RAD};
+use crate::robot::Robot;
+use model::{ArmKinematics, Sim, SimError};
 use scene::SceneKind;
 use shared_types::arm::{ArmStates, ObjectPose, MAX_JOINTS};
 
@@ -29,9 +30,18 @@ pub struct SimArm {
 }
 
 impl SimArm {
-    /// Loads `kind` with controllers holding the ready pose.
+    /// Loads `kind` with xArm7s ([`crate::robot::XARM7`]), controllers holding the ready pose.
     pub fn new(kind: SceneKind, config: ControllerConfig) -> Result<Self, SimError> {
-        let sim = Sim::new(kind)?;
+        Self::with_robot(&crate::robot::XARM7, kind, config)
+    }
+
+    /// Loads `kind` with `robot`'s arms, controllers holding its ready pose.
+    pub fn with_robot(
+        robot: &'static Robot,
+        kind: SceneKind,
+        config: ControllerConfig,
+    ) -> Result<Self, SimError> {
+        let sim = Sim::new(robot, kind)?;
         let controllers = (0..sim.arms.len())
             .map(|a| {
                 let (position, rotation) = sim.ee_pose(a);
@@ -65,16 +75,22 @@ impl SimArm {
             position: placement.base,
             yaw: placement.yaw_deg.to_radians(),
         };
-        let cameras = render::cameras(&placement.prefix);
+        let cameras = render::cameras(self.sim.robot, &placement.prefix);
         render::limit_rasteriser_threads();
-        self.renderer = Some(render::Renderer::spawn(self.sim.kind, cameras, base, config));
+        self.renderer = Some(render::Renderer::spawn(
+            self.sim.robot,
+            self.sim.kind,
+            cameras,
+            base,
+            config,
+        ));
     }
 
     /// Puts arm `arm`'s end effector at `position` (base frame, gripper down) before anything
     /// runs: inverse kinematics from the ready pose, then the controller holds there. Returns
     /// how far from `position` the arm could be put, metres.
     pub fn start_at(&mut self, arm: usize, position: nalgebra::Vector3<f64>) -> f64 {
-        let down = crate::demos::down();
+        let down = self.sim.robot.gripper_down();
         let q0 = self.sim.q(arm);
         let sol = crate::ik::solve(
             &mut ArmKinematics {
@@ -86,17 +102,8 @@ impl SimArm {
             &down,
             200,
         );
-        let joints: Vec<[f64; DOF + 1]> = (0..self.sim.arms.len())
-            .map(|a| {
-                let q = if a == arm { sol.q } else { self.sim.q(a) };
-                std::array::from_fn(|j| {
-                    if j < DOF {
-                        q[j]
-                    } else {
-                        self.sim.gripper(a) * GRIPPER_CLOSED_RAD
-                    }
-                })
-            })
+        let joints: Vec<[f64; DOF]> = (0..self.sim.arms.len())
+            .map(|a| if a == arm { sol.q } else { self.sim.q(a) })
             .collect();
         let objects = self.sim.objects();
         let gripper: Vec<f64> = (0..self.sim.arms.len()).map(|a| self.sim.gripper(a)).collect();
@@ -117,18 +124,11 @@ impl SimArm {
     /// Continues from a previous run's last published state: joints, gripper, objects; the
     /// controllers hold there and the grippers keep their state.
     pub fn restore(&mut self, state: &ArmStates) {
-        let joints: Vec<[f64; DOF + 1]> = state
+        let n = self.sim.robot.dof();
+        let joints: Vec<[f64; DOF]> = state
             .active()
             .iter()
-            .map(|a| {
-                std::array::from_fn(|j| {
-                    if j < DOF {
-                        a.joint_pos_rad[j]
-                    } else {
-                        a.joint_pos_rad[DOF.min(MAX_JOINTS - 1)]
-                    }
-                })
-            })
+            .map(|a| std::array::from_fn(|j| if j < n { a.joint_pos_rad[j] } else { 0.0 }))
             .collect();
         let gripper: Vec<f64> = state.active().iter().map(|a| f64::from(a.gripper)).collect();
         self.sim.restore(&joints, state.objects(), &gripper);
@@ -192,14 +192,16 @@ impl ArmBackend for SimArm {
 
     fn state(&self, arm: usize) -> BackendState {
         let (position, rotation) = self.sim.ee_pose(arm);
+        // the arm's joints, then the gripper's drive joint
+        let n = self.sim.robot.dof();
         let mut joints = [0.0; MAX_JOINTS];
-        joints[..DOF].copy_from_slice(&self.sim.q(arm));
-        joints[DOF] = self.sim.gripper(arm) * GRIPPER_CLOSED_RAD;
+        joints[..n].copy_from_slice(&self.sim.q(arm)[..n]);
+        joints[n] = self.sim.gripper(arm) * self.sim.robot.gripper.closed_rad;
         let c = &self.controllers[arm];
         BackendState {
             ee: Target { position, rotation },
             joints,
-            joint_count: DOF + 1,
+            joint_count: n + 1,
             gripper: self.sim.gripper(arm),
             unreachable: c.motion() == Motion::Unreachable,
             tracking_error_m: c.tracking_error_m(),

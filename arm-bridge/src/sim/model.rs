@@ -1,9 +1,10 @@
-//! The MuJoCo simulation of one or two xArm7s, and what the controller needs from it: joint
+//! The MuJoCo simulation of one or two arms of a robot ([`Robot`]), and what the controller needs from it: joint
 //! states, the grasp site's pose and Jacobian ([`ArmKinematics`]), gravity and Coriolis
 //! torques, motor torques, the task's objects.
 
 use super::scene::{self, ArmPlacement, SceneKind};
 use crate::kinematics::{Jacobian, Kinematics, DOF};
+use crate::robot::Robot;
 use mujoco_rs::prelude::*;
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use shared_types::arm::ObjectPose;
@@ -14,9 +15,6 @@ pub const SETTLE_STEPS: usize = 100;
 /// The longest a restored gripper takes to close onto the objects held where they were,
 /// simulated seconds (it closes fully in about 0.5 s).
 pub const GRIP_RESTORE_S: f64 = 1.0;
-
-/// The gripper's drive joint when closed, radians (0 = open).
-pub const GRIPPER_CLOSED_RAD: f64 = 0.85;
 
 /// The simulation could not be started.
 #[derive(Debug, thiserror::Error)]
@@ -42,6 +40,9 @@ pub enum SimError {
 pub struct ArmIndex {
     /// Where the arm stands.
     pub placement: ArmPlacement,
+    /// Its number of arm joints (the arrays below hold [`DOF`] entries; those past it are
+    /// unused, their limits [0, 0]).
+    pub joints: usize,
     /// qpos address of each joint.
     pub qpos: [usize; DOF],
     /// dof address of each joint.
@@ -52,9 +53,9 @@ pub struct ArmIndex {
     pub motor: [usize; DOF],
     /// Torque limit of each motor.
     pub torque: [f64; DOF],
-    /// The two gripper motors.
-    pub gripper: [usize; 2],
-    /// qpos address of the gripper's drive joint (0 open .. [`GRIPPER_CLOSED_RAD`] closed).
+    /// The gripper's motors.
+    pub gripper: Vec<usize>,
+    /// qpos address of the gripper's drive joint (0 open .. the robot's `closed_rad` closed).
     pub gripper_qpos: usize,
     /// The grasp site (between the fingers).
     pub site: usize,
@@ -72,6 +73,8 @@ pub struct Sim {
     pub objects: Vec<ObjectJoint>,
     /// The scene (a renderer loads its own, coarser copy of it).
     pub kind: SceneKind,
+    /// The arms' robot.
+    pub robot: &'static Robot,
 }
 
 /// How a task's object moves.
@@ -107,9 +110,16 @@ fn id(model: &MjModel, kind: MjtObjBase, kind_name: &'static str, name: &str) ->
 }
 
 impl Sim {
-    /// Builds and loads a scene, arms at a ready pose.
-    pub fn new(kind: SceneKind) -> Result<Self, SimError> {
-        let (model, placements) = scene::build(kind)?;
+    /// Builds and loads a scene of `robot`'s arms, arms at its ready pose.
+    pub fn new(robot: &'static Robot, kind: SceneKind) -> Result<Self, SimError> {
+        if robot.dof() > DOF {
+            return Err(SimError::Load(format!(
+                "{} has {} joints; the arm state carries at most {DOF}",
+                robot.name,
+                robot.dof()
+            )));
+        }
+        let (model, placements) = scene::build(robot, kind)?;
         let model = Box::new(model);
         let mut arms = Vec::new();
         for p in placements {
@@ -118,12 +128,13 @@ impl Sim {
             let mut dof = [0; DOF];
             let mut range = [[0.0; 2]; DOF];
             let mut motor = [0; DOF];
-            for j in 0..DOF {
+            let mut torque = [0.0; DOF];
+            for (j, joint) in robot.joints.iter().enumerate() {
                 let jid = id(
                     &model,
                     MjtObjBase::mjOBJ_JOINT,
                     "joint",
-                    &format!("{n}joint{}", j + 1),
+                    &format!("{n}{}", joint.name),
                 )?;
                 qpos[j] = model.jnt_qposadr()[jid] as usize;
                 dof[j] = model.jnt_dofadr()[jid] as usize;
@@ -132,37 +143,43 @@ impl Sim {
                     &model,
                     MjtObjBase::mjOBJ_ACTUATOR,
                     "motor",
-                    &format!("{n}motor{}", j + 1),
+                    &format!("{n}{}", joint.motor),
                 )?;
+                torque[j] = joint.torque_nm;
             }
-            let gripper = [
-                id(
-                    &model,
-                    MjtObjBase::mjOBJ_ACTUATOR,
-                    "motor",
-                    &format!("{n}gripper_left"),
-                )?,
-                id(
-                    &model,
-                    MjtObjBase::mjOBJ_ACTUATOR,
-                    "motor",
-                    &format!("{n}gripper_right"),
-                )?,
-            ];
+            let gripper = robot
+                .gripper
+                .motors
+                .iter()
+                .map(|m| {
+                    id(
+                        &model,
+                        MjtObjBase::mjOBJ_ACTUATOR,
+                        "motor",
+                        &format!("{n}{}", m.name),
+                    )
+                })
+                .collect::<Result<Vec<_>, _>>()?;
             let drive = id(
                 &model,
                 MjtObjBase::mjOBJ_JOINT,
                 "joint",
-                &format!("{n}drive_joint"),
+                &format!("{n}{}", robot.gripper.drive_joint),
             )?;
-            let site = id(&model, MjtObjBase::mjOBJ_SITE, "site", &format!("{n}grasp"))?;
+            let site = id(
+                &model,
+                MjtObjBase::mjOBJ_SITE,
+                "site",
+                &format!("{n}{}", robot.ee_site),
+            )?;
             arms.push(ArmIndex {
                 placement: p,
+                joints: robot.dof(),
                 qpos,
                 dof,
                 range,
                 motor,
-                torque: scene::JOINT_TORQUE_NM.map(|t| t * 4.0),
+                torque,
                 gripper,
                 gripper_qpos: model.jnt_qposadr()[drive] as usize,
                 site,
@@ -175,7 +192,7 @@ impl Sim {
         let scratch = MjData::new(Box::new((*model).clone()));
         let mut data = MjData::new(model);
         for arm in &arms {
-            for (j, q) in READY.iter().enumerate() {
+            for (j, q) in robot.ready_rad.iter().enumerate() {
                 data.qpos_mut()[arm.qpos[j]] = *q;
             }
         }
@@ -208,6 +225,7 @@ impl Sim {
             arms,
             objects,
             kind,
+            robot,
         })
     }
 
@@ -224,13 +242,25 @@ impl Sim {
     /// One arm's joint positions.
     pub fn q(&self, arm: usize) -> [f64; DOF] {
         let a = &self.arms[arm];
-        std::array::from_fn(|j| self.data.qpos()[a.qpos[j]])
+        std::array::from_fn(|j| {
+            if j < a.joints {
+                self.data.qpos()[a.qpos[j]]
+            } else {
+                0.0
+            }
+        })
     }
 
     /// One arm's joint velocities.
     pub fn qd(&self, arm: usize) -> [f64; DOF] {
         let a = &self.arms[arm];
-        std::array::from_fn(|j| self.data.qvel()[a.dof[j]])
+        std::array::from_fn(|j| {
+            if j < a.joints {
+                self.data.qvel()[a.dof[j]]
+            } else {
+                0.0
+            }
+        })
     }
 
     /// The grasp site's pose in the arm's base frame.
@@ -240,7 +270,7 @@ impl Sim {
 
     /// Gripper opening, 0 open .. 1 closed.
     pub fn gripper(&self, arm: usize) -> f64 {
-        (self.data.qpos()[self.arms[arm].gripper_qpos] / GRIPPER_CLOSED_RAD).clamp(0.0, 1.0)
+        (self.data.qpos()[self.arms[arm].gripper_qpos] / self.robot.gripper.closed_rad).clamp(0.0, 1.0)
     }
 
     /// Applies joint torques (clamped to the motors' limits) and the gripper command (its
@@ -250,14 +280,15 @@ impl Sim {
         const GRIPPER_GAIN: f64 = 10.0;
         let measured: Vec<f64> = (0..self.arms.len()).map(|a| self.gripper(a)).collect();
         for (a, arm) in self.arms.iter().enumerate() {
-            for (j, torque) in torques[a].iter().enumerate() {
+            for (j, torque) in torques[a].iter().enumerate().take(arm.joints) {
                 let t = torque.clamp(-arm.torque[j], arm.torque[j]);
                 self.data.ctrl_mut()[arm.motor[j]] = if t.is_finite() { t } else { 0.0 };
             }
             let g = (GRIPPER_GAIN * (gripper[a] - measured[a])).clamp(-1.0, 1.0);
             let g = if g.is_finite() { g } else { 0.0 };
-            self.data.ctrl_mut()[arm.gripper[0]] = g;
-            self.data.ctrl_mut()[arm.gripper[1]] = g;
+            for &motor in &arm.gripper {
+                self.data.ctrl_mut()[motor] = g;
+            }
         }
         self.data.step();
     }
@@ -265,7 +296,13 @@ impl Sim {
     /// Gravity, Coriolis and centrifugal torques on an arm's joints (to compensate).
     pub fn bias(&self, arm: usize) -> [f64; DOF] {
         let a = &self.arms[arm];
-        std::array::from_fn(|j| self.data.qfrc_bias()[a.dof[j]])
+        std::array::from_fn(|j| {
+            if j < a.joints {
+                self.data.qfrc_bias()[a.dof[j]]
+            } else {
+                0.0
+            }
+        })
     }
 
     /// The cube's position in the world (single-arm scene).
@@ -315,7 +352,7 @@ impl Sim {
     /// the gripper closes onto them (for at most [`GRIP_RESTORE_S`], until it stops), then
     /// they are let go and everything settles for [`SETTLE_STEPS`] physics steps. The arms are
     /// held at their joints throughout, velocities zero.
-    pub fn restore(&mut self, joints: &[[f64; DOF + 1]], objects: &[ObjectPose], gripper: &[f64]) {
+    pub fn restore(&mut self, joints: &[[f64; DOF]], objects: &[ObjectPose], gripper: &[f64]) {
         // the steps below set the scene up: they take no time of the run's
         let t0 = self.data.time();
         let held: Vec<[f64; DOF]> = self
@@ -394,10 +431,11 @@ impl Sim {
         }
     }
 
-    /// Puts each arm's 7 joints at `held`, at rest.
+    /// Puts each arm's joints at `held`, at rest.
     fn hold_arms(&mut self, held: &[[f64; DOF]]) {
         for (arm, q) in self.arms.iter().zip(held) {
-            for ((qpos, dof), qj) in arm.qpos.iter().zip(&arm.dof).zip(q) {
+            let n = arm.joints;
+            for ((qpos, dof), qj) in arm.qpos[..n].iter().zip(&arm.dof[..n]).zip(q) {
                 self.data.qpos_mut()[*qpos] = *qj;
                 self.data.qvel_mut()[*dof] = 0.0;
             }
@@ -417,7 +455,7 @@ impl Sim {
             let v = self.data.qpos()[i];
             self.scratch.qpos_mut()[i] = v;
         }
-        for (adr, qj) in a.qpos.iter().zip(q) {
+        for (adr, qj) in a.qpos[..a.joints].iter().zip(q) {
             self.scratch.qpos_mut()[*adr] = *qj;
         }
         self.scratch.forward_kinematics();
@@ -427,7 +465,7 @@ impl Sim {
         let nv = jp.len() / 3;
         let base_r = base_rotation(&a).inverse();
         let mut jac = Jacobian::zeros();
-        for j in 0..DOF {
+        for j in 0..a.joints {
             let col = a.dof[j];
             let lin = base_r * Vector3::new(jp[col], jp[nv + col], jp[2 * nv + col]);
             let ang = base_r * Vector3::new(jr[col], jr[nv + col], jr[2 * nv + col]);
@@ -458,9 +496,6 @@ impl Kinematics for ArmKinematics<'_> {
         self.sim.kinematics(self.arm, q)
     }
 }
-
-/// A ready pose: elbow up, gripper pointing down, in front of the arm.
-pub const READY: [f64; DOF] = [0.0, -0.2, 0.0, 0.9, 0.0, 1.1, 0.0];
 
 fn base_rotation(a: &ArmIndex) -> UnitQuaternion<f64> {
     UnitQuaternion::from_axis_angle(&Vector3::z_axis(), a.placement.yaw_deg.to_radians())

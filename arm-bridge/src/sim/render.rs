@@ -6,6 +6,7 @@
 //! delays a control period.
 
 use super::scene::SceneKind;
+use crate::robot::Robot;
 use mujoco_rs::prelude::*;
 use mujoco_rs::renderer::MjRenderer;
 use mujoco_rs::wrappers::mj_visualization::MjvCamera;
@@ -67,10 +68,10 @@ pub struct RobotCamera {
 }
 
 /// The cameras of a scene: arm 0's wrist camera and the tripod.
-pub fn cameras(arm0_prefix: &str) -> Vec<RobotCamera> {
+pub fn cameras(robot: &Robot, arm0_prefix: &str) -> Vec<RobotCamera> {
     vec![
         RobotCamera {
-            name: format!("{arm0_prefix}wrist"),
+            name: format!("{arm0_prefix}{}", robot.wrist_camera.name),
             service: services::ROBOT_WRIST_FRAMES,
         },
         RobotCamera {
@@ -99,7 +100,13 @@ pub struct Renderer {
 
 impl Renderer {
     /// Starts the render thread for the scene `kind`, arm 0's base at `base`.
-    pub fn spawn(kind: SceneKind, cameras: Vec<RobotCamera>, base: BaseFrame, config: RenderConfig) -> Self {
+    pub fn spawn(
+        robot: &'static Robot,
+        kind: SceneKind,
+        cameras: Vec<RobotCamera>,
+        base: BaseFrame,
+        config: RenderConfig,
+    ) -> Self {
         let (tx, rx) = sync_channel::<Snapshot>(1);
         let rendered = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
         let cpu_ns = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
@@ -107,7 +114,7 @@ impl Renderer {
         let thread = std::thread::Builder::new()
             .name("render".into())
             .spawn(move || {
-                if let Err(e) = render_loop(kind, &cameras, base, config, rx, &count, &cpu) {
+                if let Err(e) = render_loop(robot, kind, &cameras, base, config, rx, &count, &cpu) {
                     tracing::error!(error = %e, "robot cameras off: rendering failed (Mesa's EGL installed? scripts/setup.sh installs it)");
                 }
             })
@@ -206,7 +213,9 @@ pub fn limit_rasteriser_threads() {
 /// Triangles per mesh in the rendered scene by default (gym-xarm's have up to 40 000).
 pub use stage_config::RENDER_MAX_FACES;
 
+#[allow(clippy::too_many_arguments)]
 fn render_loop(
+    robot: &Robot,
     kind: SceneKind,
     cameras: &[RobotCamera],
     base: BaseFrame,
@@ -220,7 +229,7 @@ fn render_loop(
         0 => super::scene::MeshDetail::Full,
         max_faces => super::scene::MeshDetail::Coarse { max_faces },
     };
-    let (model, _) = super::scene::build_with(kind, detail).map_err(|e| format!("the scene: {e}"))?;
+    let (model, _) = super::scene::build_with(robot, kind, detail).map_err(|e| format!("the scene: {e}"))?;
     tracing::debug!(triangles = model.ffi().nmeshface, "rendered scene");
     let mut ids = Vec::new();
     for c in cameras {

@@ -6,9 +6,10 @@
 //! alone decides whether an object is held.
 
 use super::decimate;
+use crate::robot::Robot;
 use mujoco_rs::prelude::*;
 use mujoco_rs::wrappers::mj_editing::{Attach, SpecItem};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use task_scenes::{Shape, Task, ARM1_BASE_M, CARRY, DRAWER, TABLE_TOP_Z_M, ZONE_HALF_M};
 
 /// Where an arm stands, and its name prefix in the model.
@@ -349,41 +350,6 @@ fn task_objects(task: Task) -> String {
     out
 }
 
-/// Peak torques of the xArm7's joints, N m (its datasheet's figures, rounded).
-pub const JOINT_TORQUE_NM: [f64; 7] = [50.0, 50.0, 32.0, 32.0, 32.0, 20.0, 20.0];
-
-fn assets_dir() -> PathBuf {
-    stage_runtime::paths::home().join("assets/gym-xarm")
-}
-
-/// The camera on the wrist, in link7: on the gripper's side, looking along the fingers at the
-/// grasp point (a camera looks along its -z; link7's +z points out of the gripper).
-pub const WRIST_CAMERA: WristCamera = WristCamera {
-    name: "wrist",
-    body: "link7",
-    pos_m: [0.075, 0.0, 0.02],
-    xyaxes: [-1.0, 0.0, 0.0, 0.0, 1.0, 0.0],
-    fovy_deg: 80.0,
-};
-
-/// A camera fixed to a body of the arm.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct WristCamera {
-    /// Its name in the model (prefixed like the arm's other names).
-    pub name: &'static str,
-    /// The body it is fixed to.
-    pub body: &'static str,
-    /// Its position in that body's frame, metres.
-    pub pos_m: [f64; 3],
-    /// Its x and y axes in that body's frame (MJCF's `xyaxes`).
-    pub xyaxes: [f64; 6],
-    /// Vertical field of view, degrees.
-    pub fovy_deg: f64,
-}
-
-/// The root body of gym-xarm's arm (its base link); everything below it is the arm.
-const ARM_ROOT: &str = "link0";
-
 /// Materials of the floor and table as the cameras see them (physics ignores them), and a sky:
 /// gym-xarm's skybox is black and its table pure white, and the rendered views need a sky to
 /// tell the arm from and a table that a wrist camera looking down does not saturate on.
@@ -415,48 +381,60 @@ pub enum MeshDetail {
 /// The smallest cell the coarse meshes are clustered on, metres.
 const COARSE_MIN_CELL_M: f32 = 0.003;
 
-/// gym-xarm's arm as a model of its own, loaded with MuJoCo's own `<include>` of the vendor's
-/// files (unchanged on disk) and edited through MuJoCo's model-editing API: the mocap weld that
-/// gym-xarm drives the arm with goes (our joint controller drives it), the base link moves to
-/// the origin (the frame it is attached in places it), the wrist camera is added, and for
-/// [`MeshDetail::Coarse`] each mesh is replaced by its clustered copy.
-fn arm_spec(detail: MeshDetail) -> Result<MjSpec, SceneError> {
-    let dir = assets_dir();
-    let shared = stage_runtime::paths::require(&dir.join("shared.xml"), "shared.xml")?;
-    let xarm = stage_runtime::paths::require(&dir.join("xarm.xml"), "xarm.xml")?;
-    let mesh_dir = dir.join("mesh");
-    let wrapper = format!(
-        r#"<mujoco model="xarm7">
-  <compiler angle="radian" meshdir="{mesh}"/>
-  <include file="{shared}"/>
-  <worldbody><include file="{xarm}"/></worldbody>
-</mujoco>"#,
-        mesh = mesh_dir.display(),
-        shared = shared.display(),
-        xarm = xarm.display(),
-    );
-    let mut spec = MjSpec::from_xml_string(&wrapper).map_err(spec_error("xarm.xml", &xarm))?;
-    // gym-xarm welds link7 to a mocap body; its only equality constraint.
-    while let Some(weld) = spec.equality_iter_mut().next() {
-        // SAFETY: the handle is a live equality of `spec`, deleted once, and dropped with the
-        // iterator that gave it before anything else touches the spec.
-        unsafe { weld.delete() }.map_err(spec_error("shared.xml", &shared))?;
-    }
-    let missing = |what: &str| SceneError::Asset {
-        path: xarm.display().to_string(),
-        what: "xarm.xml",
-        reason: format!("it has no body {what}"),
+/// A robot's arm as a model of its own, loaded with MuJoCo's own `<include>` of the vendor's
+/// files (unchanged on disk) and edited through MuJoCo's model-editing API: the vendor's
+/// equality constraints go when asked (gym-xarm's mocap weld: our joint controller drives the
+/// arm), the root body moves to the origin (the frame it is attached in places it), the wrist
+/// camera is added, and for [`MeshDetail::Coarse`] each mesh is replaced by its clustered copy.
+fn arm_spec(robot: &Robot, detail: MeshDetail) -> Result<MjSpec, SceneError> {
+    let files = &robot.model;
+    let dir = stage_runtime::paths::home().join(files.dir);
+    let includes = |names: &[&str]| -> Result<String, SceneError> {
+        let mut out = String::new();
+        for name in names {
+            let path = stage_runtime::paths::require(dir.join(name), "a robot model file")?;
+            out.push_str(&format!("<include file=\"{}\"/>", path.display()));
+        }
+        Ok(out)
     };
+    let (top, world) = (includes(files.top)?, includes(files.world)?);
+    let mesh_dir = dir.join(files.mesh_dir);
+    let wrapper = format!(
+        r#"<mujoco model="{name}">
+  <compiler angle="radian" meshdir="{mesh}"/>
+  {top}
+  <worldbody>{world}</worldbody>
+</mujoco>"#,
+        name = robot.name,
+        mesh = mesh_dir.display(),
+    );
+    let model_path = dir.join(files.world.first().copied().unwrap_or_default());
+    let model_error = |reason: String| SceneError::Asset {
+        path: model_path.display().to_string(),
+        what: "robot model",
+        reason,
+    };
+    let mut spec = MjSpec::from_xml_string(&wrapper).map_err(|e| model_error(e.to_string()))?;
+    if files.drop_equalities {
+        while let Some(equality) = spec.equality_iter_mut().next() {
+            // SAFETY: the handle is a live equality of `spec`, deleted once, and dropped with
+            // the iterator that gave it before anything else touches the spec.
+            unsafe { equality.delete() }.map_err(|e| model_error(e.to_string()))?;
+        }
+    }
+    let missing = |body: &str| model_error(format!("it has no body {body}"));
     *spec
-        .body_mut(ARM_ROOT)
-        .ok_or_else(|| missing(ARM_ROOT))?
+        .body_mut(files.root_body)
+        .ok_or_else(|| missing(files.root_body))?
         .pos_mut() = [0.0; 3];
-    let cam = WRIST_CAMERA;
+    let cam = robot.wrist_camera;
     let camera = spec
         .body_mut(cam.body)
         .ok_or_else(|| missing(cam.body))?
         .add_camera();
-    camera.set_name(cam.name).map_err(spec_error("xarm.xml", &xarm))?;
+    camera
+        .set_name(cam.name)
+        .map_err(|e| model_error(e.to_string()))?;
     *camera.pos_mut() = cam.pos_m;
     camera.alt_mut().set_xy_axis(&cam.xyaxes);
     camera.set_fovy(cam.fovy_deg);
@@ -503,34 +481,45 @@ fn placements(kind: SceneKind) -> Vec<ArmPlacement> {
     }
 }
 
-/// What an arm needs beside its body tree, in the scene: the gripper's linkage closed by
-/// connect constraints (as gym-xarm's own scenes do), its two fingers coupled, torque motors on
-/// the seven joints (driven by our joint controller) and the gripper's own motors. Every name
-/// is the arm's, with its prefix.
-fn arm_drives(p: &ArmPlacement) -> (String, String) {
+/// What an arm needs beside its body tree, in the scene: its gripper's linkage closed and
+/// coupled, a torque motor on each arm joint (driven by our joint controller) and the gripper's
+/// own motors. Every name is the arm's, with its prefix.
+fn arm_drives(robot: &Robot, p: &ArmPlacement) -> (String, String) {
     let n = &p.prefix;
-    let equality = format!(
-        r#"<connect body2="{n}left_finger" body1="{n}left_inner_knuckle" anchor="0.0 0.035 0.042" solimp="0.9 0.95 0.001 0.5 2" solref="0.0002 1.0"/>
-<connect body2="{n}right_finger" body1="{n}right_inner_knuckle" anchor="0.0 -0.035 0.042" solimp="0.9 0.95 0.001 0.5 2" solref="0.0002 1.0"/>
-<joint joint1="{n}left_inner_knuckle_joint" joint2="{n}right_inner_knuckle_joint"/>
-"#
-    );
-    let mut actuators = String::new();
-    for (j, torque) in JOINT_TORQUE_NM.iter().enumerate() {
-        let t = torque * 4.0; // the model's armature (1 kg m^2 per joint) needs more than the real arm
-        actuators.push_str(&format!("<motor name=\"{n}motor{}\" joint=\"{n}joint{}\" ctrllimited=\"true\" ctrlrange=\"-{t} {t}\" gear=\"1\"/>\n", j + 1, j + 1));
+    let g = &robot.gripper;
+    let mut equality = String::new();
+    for c in g.connects {
+        equality.push_str(&format!(
+            "<connect body2=\"{n}{}\" body1=\"{n}{}\" anchor=\"{}\" solimp=\"0.9 0.95 0.001 0.5 2\" solref=\"0.0002 1.0\"/>\n",
+            c.body2,
+            c.body1,
+            fmt3(c.anchor_m),
+        ));
     }
-    actuators.push_str(&format!(
-        "<motor name=\"{n}gripper_left\" ctrllimited=\"true\" ctrlrange=\"-1.0 1.0\" joint=\"{n}left_inner_knuckle_joint\" gear=\"200.0\"/>\n\
-         <motor name=\"{n}gripper_right\" ctrllimited=\"true\" ctrlrange=\"-1.0 1.0\" joint=\"{n}right_inner_knuckle_joint\" gear=\"200.0\"/>\n"
-    ));
+    for (j1, j2) in g.coupled {
+        equality.push_str(&format!("<joint joint1=\"{n}{j1}\" joint2=\"{n}{j2}\"/>\n"));
+    }
+    let mut actuators = String::new();
+    for j in robot.joints {
+        let t = j.torque_nm;
+        actuators.push_str(&format!(
+            "<motor name=\"{n}{}\" joint=\"{n}{}\" ctrllimited=\"true\" ctrlrange=\"-{t} {t}\" gear=\"1\"/>\n",
+            j.motor, j.name
+        ));
+    }
+    for m in g.motors {
+        actuators.push_str(&format!(
+            "<motor name=\"{n}{}\" ctrllimited=\"true\" ctrlrange=\"-1.0 1.0\" joint=\"{n}{}\" gear=\"{:.1}\"/>\n",
+            m.name, m.joint, m.gear
+        ));
+    }
     (equality, actuators)
 }
 
 /// The scene around the arms, as our own MJCF: simulation and view settings, the floor, the
 /// light, the tripod camera, the task's objects and fixtures, and each arm's constraints and
 /// motors (which name the arm's parts; they resolve once the arms are attached).
-fn world_mjcf(kind: SceneKind, placements: &[ArmPlacement]) -> String {
+fn world_mjcf(robot: &Robot, kind: SceneKind, placements: &[ArmPlacement]) -> String {
     let objects = match kind {
         SceneKind::Single => task_objects(Task::Lift),
         SceneKind::Dual => task_objects(Task::DualArm),
@@ -538,7 +527,7 @@ fn world_mjcf(kind: SceneKind, placements: &[ArmPlacement]) -> String {
     };
     let (mut equality, mut actuators) = (String::new(), String::new());
     for p in placements {
-        let (e, a) = arm_drives(p);
+        let (e, a) = arm_drives(robot, p);
         equality.push_str(&e);
         actuators.push_str(&a);
     }
@@ -568,25 +557,30 @@ fn world_mjcf(kind: SceneKind, placements: &[ArmPlacement]) -> String {
     )
 }
 
-/// The compiled scene and where its arms stand.
-pub fn build(kind: SceneKind) -> Result<(MjModel, Vec<ArmPlacement>), SceneError> {
-    build_with(kind, MeshDetail::Full)
+/// The compiled scene of `robot` and where its arms stand.
+pub fn build(robot: &Robot, kind: SceneKind) -> Result<(MjModel, Vec<ArmPlacement>), SceneError> {
+    build_with(robot, kind, MeshDetail::Full)
 }
 
-/// The compiled scene with meshes of `detail`: the world ([`world_mjcf`]) with one copy of
-/// gym-xarm's arm ([`arm_spec`]) attached in a frame at each placement, its names prefixed,
+/// The compiled scene with meshes of `detail`: the world ([`world_mjcf`]) with one copy of the
+/// robot's arm ([`arm_spec`]) attached in a frame at each placement, its names prefixed,
 /// through MuJoCo's own attach (mjs_attach).
-pub fn build_with(kind: SceneKind, detail: MeshDetail) -> Result<(MjModel, Vec<ArmPlacement>), SceneError> {
+pub fn build_with(
+    robot: &Robot,
+    kind: SceneKind,
+    detail: MeshDetail,
+) -> Result<(MjModel, Vec<ArmPlacement>), SceneError> {
     let placements = placements(kind);
-    let world = world_mjcf(kind, &placements);
+    let world = world_mjcf(robot, kind, &placements);
     let scene_path = Path::new("<scene>");
     let mut scene = MjSpec::from_xml_string(&world).map_err(spec_error("scene", scene_path))?;
     for p in &placements {
-        let mut arm = arm_spec(detail)?;
-        let root = arm.body_mut(ARM_ROOT).ok_or_else(|| SceneError::Asset {
-            path: assets_dir().join("xarm.xml").display().to_string(),
-            what: "xarm.xml",
-            reason: format!("it has no body {ARM_ROOT}"),
+        let mut arm = arm_spec(robot, detail)?;
+        let root_name = robot.model.root_body;
+        let root = arm.body_mut(root_name).ok_or_else(|| SceneError::Asset {
+            path: robot.model.dir.to_owned(),
+            what: "robot model",
+            reason: format!("it has no body {root_name}"),
         })?;
         let frame = scene.world_body_mut().add_frame();
         *frame.pos_mut() = p.base;

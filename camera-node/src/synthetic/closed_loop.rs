@@ -25,6 +25,7 @@ use super::script::{Pose, LEFT_HIGH, LEFT_LOW};
 use nalgebra::{Matrix3, Vector3};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
+use rand_distr::StandardNormal;
 use shared_types::arm::ArmStates;
 use shared_types::operator::Phase;
 use std::collections::VecDeque;
@@ -83,6 +84,34 @@ pub struct Params {
     pub fine_within_m: f64,
     /// A goal counts as reached after the error stayed below its tolerance this long, seconds.
     pub settle_s: f64,
+    /// A pinch is held this long past `pinch_s` before the operator goes on (the gripper and
+    /// the clutch take a moment to follow), seconds: [gripper, clutch].
+    pub pinch_hold_s: [f64; 2],
+    /// The gripper counts as closed above this opening and open below this one (0..1).
+    pub gripper_closed_above: f64,
+    /// See `gripper_closed_above`.
+    pub gripper_open_below: f64,
+    /// After this long the operator goes on even if the gripper has not followed, seconds.
+    pub gripper_wait_s: f64,
+    /// An object counts as lifted once its centre is this far above where it rests, metres.
+    pub lifted_above_m: f64,
+    /// An object counts as held while the grasp point is within this of the end effector,
+    /// metres; dual arm: a handle while within `handle_slip_m[0]` (container on the table) or
+    /// `handle_slip_m[1]` (lifted: a handle may shift in its gripper and still be held).
+    pub held_within_m: f64,
+    /// See `held_within_m`.
+    pub handle_slip_m: [f64; 2],
+    /// Dual arm: the container counts as lifted once this far above its start, metres.
+    pub container_lifted_m: f64,
+    /// A move makes progress when its error shrinks by at least this, metres (patience counts
+    /// from the last progress).
+    pub progress_m: f64,
+    /// At the edge of its reach the right hand clutches only if the error is larger than this,
+    /// metres (else it waits there).
+    pub clutch_above_m: f64,
+    /// A clutch re-centres the hand this fraction of the reach's half size past its middle,
+    /// opposite the way it was going (room for the next stroke).
+    pub recentre_fraction: f64,
     /// The operator gives up after this many seconds of task.
     pub time_limit_s: f64,
     /// Seed of every random choice.
@@ -107,6 +136,17 @@ impl Default for Params {
             left_move_s: 0.5,
             fine_within_m: 0.012,
             settle_s: 0.3,
+            pinch_hold_s: [0.3, 0.2],
+            gripper_closed_above: 0.8,
+            gripper_open_below: 0.2,
+            gripper_wait_s: 2.0,
+            lifted_above_m: 0.03,
+            held_within_m: 0.04,
+            handle_slip_m: [0.04, 0.07],
+            container_lifted_m: 0.015,
+            progress_m: 0.001,
+            clutch_above_m: 0.002,
+            recentre_fraction: 0.6,
             time_limit_s: 240.0,
             seed: 7,
         }
@@ -371,6 +411,7 @@ impl ClosedLoop {
         Some((self.with_tremor(t), phase))
     }
 
+    /// One step of the plan at `t`: a clutch in progress first, else the current step.
     fn act(&mut self, t: f64, dt: f64) -> Phase {
         let Some(view) = self.view(t).cloned() else {
             return Phase::WaitForPrompt; // nothing seen of the arm yet
@@ -379,148 +420,184 @@ impl ClosedLoop {
             return phase;
         }
         match self.plan[self.step] {
-            Step::Gripper { close, phase } => {
-                let target = if close { 1.0 } else { 0.0 };
-                let rate = dt / self.params.pinch_s;
-                self.pose.right_pinch = approach(self.pose.right_pinch, target, rate);
-                let mut grippers = vec![view.gripper];
-                if self.task.arms() == 2 {
-                    self.pose.left_grip = approach(self.pose.left_grip, target, rate);
-                    grippers.push(view.arm1.map_or(1.0 - target, |a| a.1));
-                }
-                let follows = grippers.iter().all(|&g| if close { g > 0.8 } else { g < 0.2 });
-                let waited = t - self.step_since;
-                if self.pose.right_pinch == target
-                    && (follows || waited > 2.0)
-                    && waited > self.params.pinch_s + 0.3
-                {
-                    self.next(t);
-                }
-                phase
-            }
-            Step::CheckLifted { object, retry } => {
-                let rest = TABLE_TOP_Z_M + self.task.objects()[object].shape.half_height_m();
-                let lifted = view.objects.get(object).is_some_and(|o| o.z > rest + 0.03);
-                if lifted {
-                    self.next(t);
-                } else {
-                    // It slipped or was never held: open, and start that object again.
-                    self.retry(retry, t, true);
-                }
-                Phase::Grasp
-            }
-            Step::Handles { dz, tol_m, phase } => {
-                let Some(arm1) = view.arm1 else { return phase };
-                let Some(handles) = self
-                    .fixed_handles
-                    .or_else(|| Some([view.handle(0)?, view.handle(1)?]))
-                else {
-                    return phase;
-                };
-                self.fixed_handles = Some(handles);
-                let up = Vector3::new(0.0, 0.0, dz);
-                let errors = [handles[0] + up - view.ee, handles[1] + up - arm1.0];
-                if self.reached(errors[0].norm().max(errors[1].norm()), tol_m, t) {
-                    self.next(t);
-                    return phase;
-                }
-                self.servo(Hand::Right, errors[0], t, dt);
-                self.servo(Hand::Left, errors[1], t, dt);
-                phase
-            }
-            Step::Carry { to, tol_m, phase } => {
-                let (Some(arm1), Some(c)) = (view.arm1, view.objects.first()) else {
-                    return phase;
-                };
-                // Off the table a handle may shift in its gripper and still be held: letting
-                // go there would drop the container, so only a larger slip counts as lost.
-                let lifted = c.z > self.task.objects()[0].start_m()[2] + 0.015;
-                let slip_m = if lifted { 0.07 } else { 0.04 };
-                let held = [view.handle(0), view.handle(1)]
-                    .into_iter()
-                    .zip([view.ee, arm1.0])
-                    .all(|(h, ee)| h.is_some_and(|h| (h - ee).norm() < slip_m));
-                if !held {
-                    // It slipped out of a hand: both open, and start again.
-                    self.retry(0, t, true);
-                    return phase;
-                }
-                let error = to - c;
-                if self.reached(error.norm(), tol_m, t) {
-                    self.next(t);
-                    return phase;
-                }
-                let error =
-                    error * (self.params.carry_speed_m_s / (self.params.gain_per_s * error.norm())).min(1.0);
-                // Both hands move alike, and each corrects half of the drift between them (a
-                // person keeps a carried box level and its handles where they were gripped).
-                let spread = arm1.0 + v(ARM1_BASE_M) - view.ee;
-                let drift = spread - *self.carry_spread.get_or_insert(spread);
-                self.servo(Hand::Right, error + drift / 2.0, t, dt);
-                self.servo(Hand::Left, error - drift / 2.0, t, dt);
-                phase
-            }
+            Step::Gripper { close, phase } => self.pinch(close, phase, &view, t, dt),
+            Step::CheckLifted { object, retry } => self.check_lifted(object, retry, &view, t),
+            Step::Handles { dz, tol_m, phase } => self.onto_handles(dz, tol_m, phase, &view, t, dt),
+            Step::Carry { to, tol_m, phase } => self.carry(to, tol_m, phase, &view, t, dt),
             Step::Move {
                 aim,
                 tol_m,
                 precise,
                 phase,
                 patience,
-            } => {
-                if let Some((secs, what)) = patience {
-                    if t - self.best.1.max(self.step_since) > secs && self.clutch.is_none() {
-                        match what {
-                            Impatience::Proceed => self.next(t),
-                            Impatience::Back(n) => self.retry(self.step.saturating_sub(n), t, false),
-                        }
-                        return phase;
-                    }
-                }
-                let aim = *self.fixed_aim.get_or_insert_with(|| resolve(aim, &view));
-                if let Aim::Object(i, _, retry) = aim {
-                    let offset = self.task.objects()[i].grasp_offset_m();
-                    let held = view
-                        .objects
-                        .get(i)
-                        .is_some_and(|o| (o + Vector3::new(0.0, 0.0, offset) - view.ee).norm() < 0.04);
-                    if !held && self.clutch.is_none() {
-                        // Dropped: open the hand, and go and get it again.
-                        self.retry(retry, t, true);
-                        return phase;
-                    }
-                }
-                let error = match aim {
-                    Aim::Ee(p) => p - view.ee,
-                    Aim::AtObject(..) | Aim::EeToZ(_) => Vector3::zeros(), // resolved above
-                    Aim::Object(i, p, _) => view.objects.get(i).map_or(Vector3::zeros(), |o| p - o),
-                };
-                if error.norm() < self.best.0 - 0.001 || self.best.1 < self.step_since {
-                    self.best = (error.norm(), t);
-                }
-                if self.reached(error.norm(), tol_m, t) {
-                    self.next(t);
-                    return phase;
-                }
-                let want = match self.scaling {
-                    Scaling::Constant(_) => Mode::Coarse,
-                    Scaling::Dynamic { .. } if precise && error.norm() < self.params.fine_within_m => {
-                        Mode::Fine
-                    }
-                    Scaling::Dynamic { .. }
-                        if precise
-                            && self.mode == Mode::Fine
-                            && error.norm() < 2.0 * self.params.fine_within_m =>
-                    {
-                        Mode::Fine
-                    }
-                    Scaling::Dynamic { .. } => Mode::Coarse,
-                };
-                if let Some(p) = self.switch_mode(want, t, dt) {
-                    return p;
-                }
-                self.servo(Hand::Right, error, t, dt);
-                phase
+            } => self.move_to(aim, tol_m, precise, phase, patience, &view, t, dt),
+        }
+    }
+
+    /// [`Step::Gripper`]: closes (or opens) the pinch, then waits for the gripper to follow.
+    fn pinch(&mut self, close: bool, phase: Phase, view: &View, t: f64, dt: f64) -> Phase {
+        let p = self.params;
+        let target = if close { 1.0 } else { 0.0 };
+        let rate = dt / p.pinch_s;
+        self.pose.right_pinch = approach(self.pose.right_pinch, target, rate);
+        let mut grippers = vec![view.gripper];
+        if self.task.arms() == 2 {
+            self.pose.left_grip = approach(self.pose.left_grip, target, rate);
+            grippers.push(view.arm1.map_or(1.0 - target, |a| a.1));
+        }
+        let follows = grippers.iter().all(|&g| {
+            if close {
+                g > p.gripper_closed_above
+            } else {
+                g < p.gripper_open_below
             }
+        });
+        let waited = t - self.step_since;
+        if self.pose.right_pinch == target
+            && (follows || waited > p.gripper_wait_s)
+            && waited > p.pinch_s + p.pinch_hold_s[0]
+        {
+            self.next(t);
+        }
+        phase
+    }
+
+    /// [`Step::CheckLifted`]: on if the object came up; if it slipped or was never held, open
+    /// and start that object again.
+    fn check_lifted(&mut self, object: usize, retry: usize, view: &View, t: f64) -> Phase {
+        let rest = TABLE_TOP_Z_M + self.task.objects()[object].shape.half_height_m();
+        let lifted = view
+            .objects
+            .get(object)
+            .is_some_and(|o| o.z > rest + self.params.lifted_above_m);
+        if lifted {
+            self.next(t);
+        } else {
+            self.retry(retry, t, true);
+        }
+        Phase::Grasp
+    }
+
+    /// [`Step::Handles`]: each end effector onto its handle, `dz` above the grasp point.
+    fn onto_handles(&mut self, dz: f64, tol_m: f64, phase: Phase, view: &View, t: f64, dt: f64) -> Phase {
+        let Some(arm1) = view.arm1 else { return phase };
+        let Some(handles) = self
+            .fixed_handles
+            .or_else(|| Some([view.handle(0)?, view.handle(1)?]))
+        else {
+            return phase;
+        };
+        self.fixed_handles = Some(handles);
+        let up = Vector3::new(0.0, 0.0, dz);
+        let errors = [handles[0] + up - view.ee, handles[1] + up - arm1.0];
+        if self.reached(errors[0].norm().max(errors[1].norm()), tol_m, t) {
+            self.next(t);
+            return phase;
+        }
+        self.servo(Hand::Right, errors[0], t, dt);
+        self.servo(Hand::Left, errors[1], t, dt);
+        phase
+    }
+
+    /// [`Step::Carry`]: the container to `to`, both hands alike, each correcting half of the
+    /// drift between the grippers; a handle out of its gripper opens both and starts again.
+    fn carry(&mut self, to: Vector3<f64>, tol_m: f64, phase: Phase, view: &View, t: f64, dt: f64) -> Phase {
+        let p = self.params;
+        let (Some(arm1), Some(c)) = (view.arm1, view.objects.first()) else {
+            return phase;
+        };
+        // Off the table a handle may shift in its gripper and still be held: letting go there
+        // would drop the container, so only a larger slip counts as lost.
+        let lifted = c.z > self.task.objects()[0].start_m()[2] + p.container_lifted_m;
+        let slip_m = p.handle_slip_m[usize::from(lifted)];
+        let held = [view.handle(0), view.handle(1)]
+            .into_iter()
+            .zip([view.ee, arm1.0])
+            .all(|(h, ee)| h.is_some_and(|h| (h - ee).norm() < slip_m));
+        if !held {
+            self.retry(0, t, true);
+            return phase;
+        }
+        let error = to - c;
+        if self.reached(error.norm(), tol_m, t) {
+            self.next(t);
+            return phase;
+        }
+        let error = error * (p.carry_speed_m_s / (p.gain_per_s * error.norm())).min(1.0);
+        // Both hands move alike, and each corrects half of the drift between them (a person
+        // keeps a carried box level and its handles where they were gripped).
+        let spread = arm1.0 + v(ARM1_BASE_M) - view.ee;
+        let drift = spread - *self.carry_spread.get_or_insert(spread);
+        self.servo(Hand::Right, error + drift / 2.0, t, dt);
+        self.servo(Hand::Left, error - drift / 2.0, t, dt);
+        phase
+    }
+
+    /// [`Step::Move`]: the aim within `tol_m`, at fine alpha near a precise goal; gives up as
+    /// `patience` says, and goes back for an object that dropped out of the gripper.
+    #[allow(clippy::too_many_arguments)]
+    fn move_to(
+        &mut self,
+        aim: Aim,
+        tol_m: f64,
+        precise: bool,
+        phase: Phase,
+        patience: Option<(f64, Impatience)>,
+        view: &View,
+        t: f64,
+        dt: f64,
+    ) -> Phase {
+        if let Some((secs, what)) = patience {
+            if t - self.best.1.max(self.step_since) > secs && self.clutch.is_none() {
+                match what {
+                    Impatience::Proceed => self.next(t),
+                    Impatience::Back(n) => self.retry(self.step.saturating_sub(n), t, false),
+                }
+                return phase;
+            }
+        }
+        let aim = *self.fixed_aim.get_or_insert_with(|| resolve(aim, view));
+        if let Aim::Object(i, _, retry) = aim {
+            let offset = self.task.objects()[i].grasp_offset_m();
+            let held = view.objects.get(i).is_some_and(|o| {
+                (o + Vector3::new(0.0, 0.0, offset) - view.ee).norm() < self.params.held_within_m
+            });
+            if !held && self.clutch.is_none() {
+                // Dropped: open the hand, and go and get it again.
+                self.retry(retry, t, true);
+                return phase;
+            }
+        }
+        let error = match aim {
+            Aim::Ee(p) => p - view.ee,
+            Aim::AtObject(..) | Aim::EeToZ(_) => Vector3::zeros(), // resolved above
+            Aim::Object(i, p, _) => view.objects.get(i).map_or(Vector3::zeros(), |o| p - o),
+        };
+        if error.norm() < self.best.0 - self.params.progress_m || self.best.1 < self.step_since {
+            self.best = (error.norm(), t);
+        }
+        if self.reached(error.norm(), tol_m, t) {
+            self.next(t);
+            return phase;
+        }
+        if let Some(p) = self.switch_mode(self.wanted_mode(precise, error.norm()), t, dt) {
+            return p;
+        }
+        self.servo(Hand::Right, error, t, dt);
+        phase
+    }
+
+    /// Coarse or fine alpha for a move `error_m` from its goal: fine near a precise goal (and
+    /// until twice as far, once fine), coarse otherwise or when alpha is constant.
+    fn wanted_mode(&self, precise: bool, error_m: f64) -> Mode {
+        let near = self.params.fine_within_m;
+        match self.scaling {
+            Scaling::Constant(_) => Mode::Coarse,
+            Scaling::Dynamic { .. } if precise && error_m < near => Mode::Fine,
+            Scaling::Dynamic { .. } if precise && self.mode == Mode::Fine && error_m < 2.0 * near => {
+                Mode::Fine
+            }
+            Scaling::Dynamic { .. } => Mode::Coarse,
         }
     }
 
@@ -600,7 +677,7 @@ impl ClosedLoop {
         }
         // Motion error that grows with speed: a wandering relative error.
         let k = dt / p.speed_error_tau_s;
-        let noise = Vector3::from_fn(|_, _| gaussian(&mut self.rng));
+        let noise = Vector3::from_fn(|_, _| self.rng.sample::<f64, _>(StandardNormal));
         let wander = &mut self.wander[hand as usize];
         *wander = *wander * (1.0 - k) + noise * (p.speed_error * (2.0 * k).sqrt());
         let executed = u + *wander * u.norm();
@@ -619,12 +696,12 @@ impl ClosedLoop {
             return;
         }
         match self.scaling {
-            Scaling::Dynamic { .. } if hand == Hand::Right && error.norm() > 0.002 => {
+            Scaling::Dynamic { .. } if hand == Hand::Right && error.norm() > p.clutch_above_m => {
                 // Re-centre on the far side of the middle, so the next stroke has room.
                 let centre = (lo + hi) / 2.0;
                 let half = (hi - lo) / 2.0;
                 let dir = u.normalize();
-                let to = centre - dir.component_mul(&half) * 0.6;
+                let to = centre - dir.component_mul(&half) * p.recentre_fraction;
                 self.clutch = Some(Clutch {
                     since: t,
                     to,
@@ -646,7 +723,7 @@ impl ClosedLoop {
         match c.stage {
             0 => {
                 self.pose.left_pinch = approach(self.pose.left_pinch, 1.0, dt / p.pinch_s);
-                if self.pose.left_pinch == 1.0 && t - c.since > p.pinch_s + 0.2 {
+                if self.pose.left_pinch == 1.0 && t - c.since > p.pinch_s + p.pinch_hold_s[1] {
                     c.stage = 1;
                 }
                 Some(Phase::Clutch)
@@ -662,7 +739,7 @@ impl ClosedLoop {
             }
             _ => {
                 self.pose.left_pinch = approach(self.pose.left_pinch, 0.0, dt / p.pinch_s);
-                if self.pose.left_pinch == 0.0 && t - c.since > p.pinch_s + 0.2 {
+                if self.pose.left_pinch == 0.0 && t - c.since > p.pinch_s + p.pinch_hold_s[1] {
                     self.clutch = None;
                     // What the arm did during the clutch is seen a reaction delay later.
                     self.settled_since = None;
@@ -721,13 +798,6 @@ fn move_towards(from: Vector3<f64>, to: Vector3<f64>, step: f64) -> Vector3<f64>
     } else {
         from + d * (step / d.norm())
     }
-}
-
-/// A standard normal draw (Box-Muller).
-fn gaussian(rng: &mut StdRng) -> f64 {
-    let u1: f64 = rng.random_range(f64::EPSILON..1.0);
-    let u2: f64 = rng.random_range(0.0..1.0);
-    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
 }
 
 /// A move without patience.
