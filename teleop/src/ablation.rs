@@ -110,6 +110,7 @@ fn condition(
             trial + 1
         );
         let seed = 7 + u64::from(trial);
+        // the defaults, in the domain RGBD_TELEOP_DOMAIN names (as every teleop command)
         let config = TeleopConfig {
             task: Some(TaskRun {
                 task,
@@ -117,7 +118,7 @@ fn condition(
                 seed,
                 time_limit_s,
             }),
-            ..TeleopConfig::default()
+            ..TeleopConfig::load(None)?
         };
         let name = match constant_alpha {
             Some(a) => format!("ablation-{}-alpha{a}-seed{seed}", task.name()),
