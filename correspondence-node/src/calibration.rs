@@ -6,40 +6,9 @@
 
 use nalgebra::{Matrix3, Vector3};
 use rand::{Rng, SeedableRng};
-use serde::{Deserialize, Serialize};
 use shared_types::calibration::{check_axes, fingerprint};
 pub use shared_types::calibration::{from_rows, rows, Calibration, CalibrationProblem, LineFit};
-
-/// Limits a stroke must meet.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct StrokeLimits {
-    /// Fewest samples in a stroke.
-    pub min_samples: usize,
-    /// Shortest stroke (extent of its inliers along the line), metres.
-    pub min_length_m: f64,
-    /// Smallest fraction of samples within `inlier_tolerance_m` of the line.
-    pub min_inlier_ratio: f64,
-    /// Distance from the line within which a sample is an inlier, metres.
-    pub inlier_tolerance_m: f64,
-    /// Smallest angle between two fitted axes, degrees.
-    pub min_axis_angle_deg: f64,
-    /// RANSAC iterations per stroke.
-    pub ransac_iterations: usize,
-}
-
-impl Default for StrokeLimits {
-    fn default() -> Self {
-        Self {
-            min_samples: 15,
-            min_length_m: 0.10,
-            min_inlier_ratio: 0.6,
-            inlier_tolerance_m: 0.015,
-            min_axis_angle_deg: 30.0,
-            ransac_iterations: 300,
-        }
-    }
-}
+pub use stage_config::correspondence_settings::StrokeLimits;
 
 /// Why a calibration was refused; each message says what to redo.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

@@ -134,8 +134,17 @@ pub fn run(cli: Cli) -> Result<()> {
                 config,
                 frame,
                 dual_arm,
+                settings,
             } = stage_config::handover::resolve(stage_config.as_deref(), settings)?;
-            let mut config = load_config(config.as_deref())?;
+            let mut config = match settings {
+                Some(settings) => {
+                    settings
+                        .validate()
+                        .context("invalid settings in the handed-over stage configuration")?;
+                    *settings
+                }
+                None => load_config(config.as_deref())?,
+            };
             if let Some(f) = frame {
                 config.frame = frame_kind(f);
             }
@@ -207,8 +216,13 @@ pub fn run(cli: Cli) -> Result<()> {
         } => {
             let (config, calibration) = match stage_config {
                 Some(file) => {
-                    let settings: CorrespondenceConfig = stage_config::handover::read(&file)?;
-                    (settings.config, settings.calibration)
+                    let handed: CorrespondenceConfig = stage_config::handover::read(&file)?;
+                    if let Some(settings) = &handed.settings {
+                        settings
+                            .validate()
+                            .context("invalid settings in the handed-over stage configuration")?;
+                    }
+                    (handed.config, handed.calibration)
                 }
                 None => (config, calibration),
             };

@@ -3,33 +3,8 @@
 //! until slow motion is still, then raise `beta` until fast motion stops lagging.
 
 use nalgebra::{UnitQuaternion, Vector3, Vector4};
-use serde::{Deserialize, Serialize};
+pub use stage_config::correspondence_settings::OneEuroConfig;
 use std::f64::consts::PI;
-
-/// Filter settings.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct OneEuroConfig {
-    /// Off: values pass through.
-    pub enabled: bool,
-    /// Cut-off at rest, Hz.
-    pub min_cutoff_hz: f64,
-    /// Cut-off increase per unit of speed.
-    pub beta: f64,
-    /// Cut-off of the speed estimate, Hz.
-    pub d_cutoff_hz: f64,
-}
-
-impl Default for OneEuroConfig {
-    fn default() -> Self {
-        Self {
-            enabled: true,
-            min_cutoff_hz: 1.0,
-            beta: 0.5,
-            d_cutoff_hz: 1.0,
-        }
-    }
-}
 
 fn smoothing(dt: f64, cutoff: f64) -> f64 {
     let tau = 1.0 / (2.0 * PI * cutoff);

@@ -8,25 +8,7 @@
 use crate::calibration::{calibrate, fit_stroke, Calibration, CalibrationError, StrokeLimits};
 use shared_types::calibration::{Axis, LineFit, StrokeSummary, WizardAction, WizardPhase};
 use shared_types::hands::HandPoses;
-
-/// Countdown and recording lengths (the operator's request may override them).
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct WizardTiming {
-    /// Seconds of countdown before each stroke.
-    pub countdown_s: f64,
-    /// Seconds each stroke is recorded.
-    pub stroke_s: f64,
-}
-
-impl Default for WizardTiming {
-    fn default() -> Self {
-        Self {
-            countdown_s: 3.0,
-            stroke_s: 3.0,
-        }
-    }
-}
+pub use stage_config::correspondence_settings::WizardTiming;
 
 /// What the wizard did on a step that the node must act on.
 #[derive(Debug, Clone, PartialEq)]

@@ -34,6 +34,10 @@ pub struct CorrespondenceConfig {
     /// Drive two arms: the right hand arm 0, the left hand arm 1.
     #[arg(long)]
     pub dual_arm: bool,
+    /// The settings themselves, handed over whole (they replace `config`'s file; no flag: a
+    /// person writes a TOML file and passes `--config`).
+    #[arg(skip)]
+    pub settings: Option<Box<crate::correspondence_settings::Config>>,
 }
 
 crate::defaults_from_clap!(CorrespondenceConfig);

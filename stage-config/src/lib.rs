@@ -26,6 +26,7 @@
 mod arm;
 mod camera;
 mod correspondence;
+pub mod correspondence_settings;
 pub mod handover;
 mod pose;
 mod realsense;

@@ -88,6 +88,10 @@ pub struct CorrespondenceConfig {
     pub config: Option<PathBuf>,
     /// Two arms, one per hand.
     pub dual_arm: bool,
+    /// Settings the supervisor itself chose (a demo's task): handed over whole, in place of
+    /// `config`'s file.
+    #[serde(skip)]
+    pub settings: Option<stage_config::correspondence_settings::Config>,
 }
 
 /// arm-bridge's settings.
@@ -266,24 +270,25 @@ impl TaskRun {
         self.constant_alpha
     }
 
-    /// The correspondence settings of this run (TOML).
-    pub fn correspondence_toml(&self) -> String {
+    /// The correspondence settings of this run.
+    pub fn correspondence_settings(&self) -> stage_config::correspondence_settings::Config {
+        use stage_config::correspondence_settings::Config;
         let (coarse, fine) = self.alphas();
         // Position only: the operator never turns its hand, and the pose node reads the
         // synthetic pinch as a palm turned by 14-24 degrees, which would twist a held object
         // out of the gripper.
-        let mut s =
-            format!("lock_orientation = true\n[scaling]\nalpha_coarse = {coarse}\nalpha_fine = {fine}\n");
-        if let Some(a) = self.constant_alpha {
-            s.push_str(&format!("constant_alpha = {a}\n"));
-        }
+        let mut c = Config {
+            lock_orientation: true,
+            ..Config::default()
+        };
+        c.scaling.alpha_coarse = coarse;
+        c.scaling.alpha_fine = fine;
+        c.scaling.constant_alpha = self.constant_alpha;
         if self.task == task_scenes::Task::DualArm {
-            s.push_str(&format!(
-                "[dual_arm]\nenabled = true\nalpha = {}\n",
-                Self::DUAL_ARM_ALPHA
-            ));
+            c.dual_arm.enabled = true;
+            c.dual_arm.alpha = Self::DUAL_ARM_ALPHA;
         }
-        s
+        c
     }
 }
 

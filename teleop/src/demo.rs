@@ -24,10 +24,11 @@ use transport::StreamSubscriber;
 
 /// correspondence-node settings of the demo task: the operator's motions are scaled up (alpha
 /// 0.6 instead of 0.3) since the scripted strokes are short.
-const DEMO_CORRESPONDENCE: &str = r#"
-[scaling]
-alpha_coarse = 0.6
-"#;
+fn demo_correspondence() -> stage_config::correspondence_settings::Config {
+    let mut c = stage_config::correspondence_settings::Config::default();
+    c.scaling.alpha_coarse = 0.6;
+    c
+}
 
 /// Where the simulated arm starts: just above and beside the cube (which is at (0.315, 0.02,
 /// -0.0875) in the arm's base frame); the correspondence continues from there.
@@ -165,13 +166,9 @@ pub fn run(
     std::fs::create_dir_all(&dir)?;
     if let Some(t) = &task {
         // The task's scaling, which the operator was told: it must be this one.
-        let path = dir.join("correspondence.toml");
-        std::fs::write(&path, t.correspondence_toml())?;
-        config.correspondence.config = Some(path);
+        config.correspondence.settings = Some(t.correspondence_settings());
     } else if config.correspondence.config.is_none() {
-        let path = dir.join("correspondence.toml");
-        std::fs::write(&path, DEMO_CORRESPONDENCE)?;
-        config.correspondence.config = Some(path);
+        config.correspondence.settings = Some(demo_correspondence());
     }
     let mut sup = Supervisor::start(&config, &dir, console)?;
     let hands = StreamSubscriber::<HandPoses>::with_buffer(&sup.node, 64)?;

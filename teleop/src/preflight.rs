@@ -189,6 +189,11 @@ pub fn check(config: &TeleopConfig) -> Result<(), PreflightError> {
             return Err(PreflightError::Correspondence(msg.to_owned()));
         }
     }
+    if let Some(settings) = &config.correspondence.settings {
+        settings
+            .validate()
+            .map_err(|e| PreflightError::Correspondence(e.to_string()))?;
+    }
     if let Some(cal) = &config.correspondence.calibration {
         Calibration::load(cal)?;
     }

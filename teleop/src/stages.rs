@@ -153,6 +153,7 @@ pub fn stage_settings(stage: Stage, c: &TeleopConfig, state: &RunState) -> Stage
             config: c.correspondence.config.clone(),
             frame: None,
             dual_arm: c.correspondence.dual_arm,
+            settings: c.correspondence.settings.clone().map(Box::new),
         }),
         // A real arm keeps its own state: no restore, no start pose, no rendering.
         Stage::Arm if c.arm.backend == ArmBackendKind::Xarm => StageSettings::Arm(stage_config::ArmConfig {
@@ -759,6 +760,12 @@ mod tests {
         c.pose.hand_size_c = 1.25;
         c.pose.model = shared_types::config::ModelKind::Lite;
         c.correspondence.config = Some("/etc/corr.toml".into());
+        let mut corr = stage_config::correspondence_settings::Config {
+            lock_orientation: true,
+            ..Default::default()
+        };
+        corr.scaling.alpha_coarse = 0.45;
+        c.correspondence.settings = Some(corr);
         c.arm.latency_s = 0.5;
         c.arm.render = true;
         c.arm.render_size = [160, 120];
