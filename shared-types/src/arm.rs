@@ -7,8 +7,7 @@ use crate::command::MAX_ARMS;
 use crate::message::Tag;
 use crate::message::{MessageError, MessageHeader};
 use crate::text::Text;
-use iceoryx2_bb_derive_macros::ZeroCopySend;
-use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
+use crate::zero_copy::zero_copy_send;
 use nalgebra::Isometry3;
 use serde::{Deserialize, Serialize};
 
@@ -55,7 +54,7 @@ impl ArmStatus {
 }
 
 /// One arm's state.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[repr(C)]
 pub struct ArmState {
     /// [`ArmStatus`] tag.
@@ -88,6 +87,22 @@ pub struct ArmState {
     pub applied_frame_sequence: u64,
 }
 
+zero_copy_send!(ArmState {
+    status,
+    joint_count,
+    reserved,
+    error_code,
+    warning_code,
+    joint_pos_rad,
+    ee_pos_m,
+    ee_quat_wxyz,
+    gripper,
+    tracking_error_m,
+    clamped_m,
+    reserved2,
+    applied_frame_sequence
+});
+
 impl ArmState {
     /// The decoded status.
     pub fn status(&self) -> Result<ArmStatus, MessageError> {
@@ -108,7 +123,7 @@ impl ArmState {
 }
 
 /// Commands the bridge received, by what it did with them (since it started).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[repr(C)]
 pub struct CommandCounts {
     /// Tracking commands taken as the arm's target.
@@ -119,8 +134,14 @@ pub struct CommandCounts {
     pub rejected: u64,
 }
 
+zero_copy_send!(CommandCounts {
+    applied,
+    held,
+    rejected
+});
+
 /// A task object's pose in arm 0's base frame (simulation only).
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[repr(C)]
 pub struct ObjectPose {
     /// Position, metres.
@@ -128,6 +149,8 @@ pub struct ObjectPose {
     /// Orientation, unit quaternion [w, x, y, z].
     pub quat_wxyz: [f64; 4],
 }
+
+zero_copy_send!(ObjectPose { pos_m, quat_wxyz });
 
 impl ObjectPose {
     /// The object's pose, from nalgebra's.
@@ -145,8 +168,7 @@ impl ObjectPose {
 }
 
 /// The state of every arm.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize)]
-#[type_name("rgbd_teleop::ArmStates::v2")]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[repr(C)]
 pub struct ArmStates {
     /// Header of the command currently applied (its stamps include [`crate::Stage::Arm`]).
@@ -168,6 +190,8 @@ pub struct ArmStates {
     /// Which backend drives the arm ("sim", "xarm").
     pub backend: Text<16>,
 }
+
+zero_copy_send!(ArmStates { header, controller_time_ns, arm_count, object_count, arms, objects, counts, last_rejection, backend } as "rgbd_teleop::ArmStates::v2");
 
 impl ArmStates {
     /// Checks version, counts and tags.

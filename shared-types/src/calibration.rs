@@ -8,8 +8,7 @@
 use crate::message::Tag;
 use crate::message::{MessageError, MessageHeader};
 use crate::text::Text;
-use iceoryx2_bb_derive_macros::ZeroCopySend;
-use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
+use crate::zero_copy::zero_copy_send;
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -369,8 +368,7 @@ impl crate::message::Tag for WizardAction {
 impl WizardAction {}
 
 /// A request to the calibration wizard.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("rgbd_teleop::CalibrationRequest::v1")]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 #[repr(C)]
 pub struct CalibrationRequest {
     /// Header.
@@ -386,6 +384,8 @@ pub struct CalibrationRequest {
     /// Seconds each stroke is recorded (Start; 0 = the wizard's default).
     pub stroke_s: f32,
 }
+
+zero_copy_send!(CalibrationRequest { header, action, reserved, request_id, countdown_s, stroke_s } as "rgbd_teleop::CalibrationRequest::v1");
 
 impl CalibrationRequest {
     /// A request for `action`.
@@ -417,7 +417,7 @@ impl CalibrationRequest {
 }
 
 /// One stroke's fit, as the wizard shows it.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[repr(C)]
 pub struct StrokeSummary {
     /// 1 when the stroke was recorded and fitted.
@@ -441,9 +441,20 @@ pub struct StrokeSummary {
     pub direction_cam: [f32; 3],
 }
 
+zero_copy_send!(StrokeSummary {
+    fitted,
+    accepted,
+    reserved,
+    samples,
+    inlier_ratio,
+    straightness,
+    length_m,
+    angle_to_others_deg,
+    direction_cam
+});
+
 /// The wizard's state, published by correspondence-node several times a second.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("rgbd_teleop::CalibrationStatus::v1")]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 #[repr(C)]
 pub struct CalibrationStatus {
     /// Header (the frame of the last hand pose seen).
@@ -469,6 +480,8 @@ pub struct CalibrationStatus {
     /// Where the calibration in use was saved.
     pub path: Text<200>,
 }
+
+zero_copy_send!(CalibrationStatus { header, phase, axis, reserved, request_id, seconds_left, stroke_s, strokes, calibration_id, message, path } as "rgbd_teleop::CalibrationStatus::v1");
 
 impl CalibrationStatus {
     /// The decoded phase.

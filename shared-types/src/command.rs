@@ -3,8 +3,7 @@
 
 use crate::message::Tag;
 use crate::message::{MessageError, MessageHeader};
-use iceoryx2_bb_derive_macros::ZeroCopySend;
-use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
+use crate::zero_copy::zero_copy_send;
 use nalgebra::Isometry3;
 
 /// Most arms one command message drives (the paper's dual-arm mode).
@@ -55,7 +54,7 @@ impl Tag for FrameKind {
 }
 
 /// The command for one arm.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 #[repr(C)]
 pub struct ArmCommand {
     /// [`CommandMode`] tag.
@@ -79,6 +78,19 @@ pub struct ArmCommand {
     /// Id of the operator-frame calibration that produced the target (0 = none).
     pub calibration_id: u64,
 }
+
+zero_copy_send!(ArmCommand {
+    mode,
+    frame,
+    clutch,
+    tracking,
+    origin_resets,
+    target_pos_m,
+    target_quat_wxyz,
+    gripper,
+    alpha,
+    calibration_id
+});
 
 impl ArmCommand {
     /// A command that holds the arm where it is.
@@ -125,8 +137,7 @@ impl Default for ArmCommand {
 }
 
 /// Commands for every arm, derived from one frame's hand poses.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("rgbd_teleop::ArmCommands::v2")]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 #[repr(C)]
 pub struct ArmCommands {
     /// Frame sequence, capture time and stage stamps (camera, pose, correspondence set).
@@ -138,6 +149,8 @@ pub struct ArmCommands {
     /// Arm 0 is driven by the right hand; arm 1, in dual-arm mode, by the left.
     pub arms: [ArmCommand; MAX_ARMS],
 }
+
+zero_copy_send!(ArmCommands { header, arm_count, reserved, arms } as "rgbd_teleop::ArmCommands::v2");
 
 impl ArmCommands {
     /// Checks version, count and tags.

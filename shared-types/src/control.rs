@@ -3,8 +3,7 @@
 
 use crate::message::Tag;
 use crate::message::{MessageError, MessageHeader, Stage};
-use iceoryx2_bb_derive_macros::ZeroCopySend;
-use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
+use crate::zero_copy::zero_copy_send;
 
 /// What is asked.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -26,8 +25,7 @@ pub enum RequestKind {
 }
 
 /// A request to the supervisor.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("rgbd_teleop::SupervisorRequest::v2")]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 #[repr(C)]
 pub struct SupervisorRequest {
     /// Header (sequence = request number).
@@ -41,6 +39,8 @@ pub struct SupervisorRequest {
     /// Identifies the request (so a request sent several times is handled once).
     pub request_id: u64,
 }
+
+zero_copy_send!(SupervisorRequest { header, kind, stage, reserved, request_id } as "rgbd_teleop::SupervisorRequest::v2");
 
 impl SupervisorRequest {
     /// A request of `kind` (with `stage` for restarts), identified by `request_id`.

@@ -3,8 +3,7 @@
 //! in place in shared memory by the transport crate's `FramePublisher`; nothing here copies pixels.
 
 use crate::message::{FrameId, StageStamps, MESSAGE_VERSION};
-use iceoryx2_bb_derive_macros::ZeroCopySend;
-use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
+use crate::zero_copy::zero_copy_send;
 
 /// Largest frame width the streams carry (1280x720, a RealSense D435's largest colour mode).
 pub const MAX_WIDTH: u32 = 1280;
@@ -16,7 +15,7 @@ pub const MAX_PAYLOAD_BYTES: usize = (MAX_WIDTH * MAX_HEIGHT * 5) as usize;
 /// Pinhole intrinsics of the colour image in pixels: u = fx * x / z + cx, v = fy * y / z + cy,
 /// with u along image columns (to the right) and v along rows (down). Depth is registered to
 /// the colour image (same pixel grid).
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 #[repr(C)]
 pub struct Intrinsics {
     /// Focal length along u (columns), pixels.
@@ -28,6 +27,8 @@ pub struct Intrinsics {
     /// Principal point row, pixels.
     pub cy: f64,
 }
+
+zero_copy_send!(Intrinsics { fx, fy, cx, cy });
 
 impl Intrinsics {
     /// Intrinsics like an Intel RealSense D435 colour stream at the given size (about 69 deg
@@ -168,8 +169,7 @@ pub const FLAG_MIRRORED: u32 = 2;
 pub const FLAG_POSE_KNOWN: u32 = 4;
 
 /// The typed header of a frame sample (an iceoryx2 user header).
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("rgbd_teleop::FrameHeader::v2")]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
 #[repr(C)]
 pub struct FrameHeader {
     /// Must equal [`MESSAGE_VERSION`].
@@ -201,6 +201,8 @@ pub struct FrameHeader {
     /// base frame, [x, y, z (metres), qw, qx, qy, qz].
     pub base_from_camera: [f64; 7],
 }
+
+zero_copy_send!(FrameHeader { version, camera_id, epoch, sequence, capture_time_ns, stamps, width, height, intrinsics, depth_scale_m, flags, reserved, base_from_camera } as "rgbd_teleop::FrameHeader::v2");
 
 impl FrameHeader {
     /// The format this header describes.

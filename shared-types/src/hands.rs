@@ -4,8 +4,7 @@
 
 use crate::message::Tag;
 use crate::message::{MessageError, MessageHeader};
-use iceoryx2_bb_derive_macros::ZeroCopySend;
-use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
+use crate::zero_copy::zero_copy_send;
 
 /// Number of MediaPipe hand keypoints.
 pub const KEYPOINTS: usize = 21;
@@ -136,7 +135,7 @@ impl crate::message::Tag for DepthSource {
 impl DepthSource {}
 
 /// One hand, as pose-node saw it in one frame.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 #[repr(C)]
 pub struct HandPose {
     /// 1 when the hand was found in this frame; every other field is meaningless when 0.
@@ -168,6 +167,22 @@ pub struct HandPose {
     /// (x: wrist to index MCP side, y: palm normal, z: wrist to middle MCP; see pose-node).
     pub wrist_rot_cam: [[f64; 3]; 3],
 }
+
+zero_copy_send!(HandPose {
+    present,
+    mediapipe_label,
+    depth_source,
+    rotation_valid,
+    reserved,
+    handedness_score,
+    presence,
+    detection_score,
+    wrist_confidence,
+    keypoints_px,
+    world_m,
+    wrist_cam_m,
+    wrist_rot_cam
+});
 
 impl HandPose {
     /// An absent hand.
@@ -213,8 +228,7 @@ impl Default for HandPose {
 }
 
 /// Both hands seen in one frame, by physical hand (after un-mirroring).
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("rgbd_teleop::HandPoses::v2")]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 #[repr(C)]
 pub struct HandPoses {
     /// Frame sequence, capture time and stage stamps (camera and pose set).
@@ -228,6 +242,8 @@ pub struct HandPoses {
     /// The operator's right hand.
     pub right: HandPose,
 }
+
+zero_copy_send!(HandPoses { header, image_width, image_height, left, right } as "rgbd_teleop::HandPoses::v2");
 
 impl HandPose {
     /// A pinch: the image distance between keypoints `a` and `b` in hand sizes, when present.

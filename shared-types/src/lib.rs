@@ -38,5 +38,6 @@ pub mod message;
 pub mod operator;
 pub mod sequence;
 pub mod text;
+mod zero_copy;
 
 pub use message::{FrameId, MessageError, MessageHeader, Stage, StageStamps, Tag, MESSAGE_VERSION};

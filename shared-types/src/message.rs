@@ -2,8 +2,7 @@
 //! (the camera's session and sequence number), the frame's capture time, and one publish
 //! stamp per pipeline stage.
 
-use iceoryx2_bb_derive_macros::ZeroCopySend;
-use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
+use crate::zero_copy::zero_copy_send;
 use serde::{Deserialize, Serialize};
 
 /// A field-less enum that a message stores as its `u8` tag: decoded through bytemuck's checked
@@ -89,12 +88,14 @@ impl std::str::FromStr for Stage {
 }
 
 /// Publish time of each stage a message passed, CLOCK_MONOTONIC ns; 0 = did not pass it yet.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[repr(C)]
 pub struct StageStamps {
     /// Indexed by `Stage as usize`.
     pub publish_ns: [u64; 4],
 }
+
+zero_copy_send!(StageStamps { publish_ns });
 
 impl StageStamps {
     /// The stamp of `stage`, 0 when it has not been stamped.
@@ -133,7 +134,7 @@ impl std::fmt::Display for FrameId {
 }
 
 /// The header at the start of every hands, command and arm-state message.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[repr(C)]
 pub struct MessageHeader {
     /// Must equal [`MESSAGE_VERSION`].
@@ -150,6 +151,15 @@ pub struct MessageHeader {
     /// Publish time of each stage this message, or the frame it derives from, passed.
     pub stamps: StageStamps,
 }
+
+zero_copy_send!(MessageHeader {
+    version,
+    reserved,
+    camera_epoch,
+    frame_sequence,
+    capture_time_ns,
+    stamps
+});
 
 impl MessageHeader {
     /// A header for a message derived from frame `frame` captured at `capture_time_ns`.

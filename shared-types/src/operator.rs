@@ -6,8 +6,7 @@
 use crate::calibration::Axis;
 use crate::message::Tag;
 use crate::message::{MessageError, MessageHeader};
-use iceoryx2_bb_derive_macros::ZeroCopySend;
-use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
+use crate::zero_copy::zero_copy_send;
 use serde::Serialize;
 
 /// What the scripted operator is doing.
@@ -141,8 +140,7 @@ impl Phase {
 }
 
 /// One frame of the scripted operator.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("rgbd_teleop::OperatorStatus::v1")]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 #[repr(C)]
 pub struct OperatorStatus {
     /// The frame this describes (its epoch, sequence and capture time).
@@ -168,6 +166,8 @@ pub struct OperatorStatus {
     /// Time since the script (or its current part) started, seconds.
     pub script_time_s: f64,
 }
+
+zero_copy_send!(OperatorStatus { header, phase, axis, right_visible, left_visible, right_pinch, left_pinch, reserved, right_wrist_cam_m, left_wrist_cam_m, script_time_s } as "rgbd_teleop::OperatorStatus::v1");
 
 impl OperatorStatus {
     /// The decoded phase.

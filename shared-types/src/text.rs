@@ -1,15 +1,16 @@
 //! Short human-readable text inside fixed-size messages (a rejection reason, a prompt): UTF-8,
 //! zero-padded, cut at a character boundary when too long.
 
-use iceoryx2_bb_derive_macros::ZeroCopySend;
-use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
+use crate::zero_copy::zero_copy_send;
 
 /// Up to `N` bytes of UTF-8 text, zero-padded.
-#[derive(Clone, Copy, PartialEq, Eq, ZeroCopySend)]
+#[derive(Clone, Copy, PartialEq, Eq)]
 #[repr(C)]
 pub struct Text<const N: usize> {
     bytes: [u8; N],
 }
+
+zero_copy_send!(Text<const N: usize> { bytes });
 
 impl<const N: usize> Text<N> {
     /// The empty text.
