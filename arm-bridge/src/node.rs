@@ -29,7 +29,7 @@ pub fn run<B: ArmBackend>(
     max_s: Option<f64>,
 ) -> Result<(), NodeError> {
     let commands = StreamSubscriber::<ArmCommands>::new(node)?;
-    let states = StreamPublisher::<ArmStates>::new(node)?;
+    let states = StreamPublisher::<ArmStates>::sole(node)?;
     let period = Duration::from_secs_f64(bridge.backend.period());
     let start = Instant::now();
     let mut header = MessageHeader::unframed();

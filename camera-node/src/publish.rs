@@ -68,7 +68,7 @@ impl FeedbackPorts {
 pub fn run(node: &TeleopNode, source: &mut dyn FrameSource, opts: PublishOptions) -> anyhow::Result<u64> {
     let mut publisher = FramePublisher::on(node, opts.service, source.format())?
         .with_mirrored(opts.mirrored || source.mirrored());
-    let operator = StreamPublisher::<OperatorStatus>::new(node)?;
+    let operator = StreamPublisher::<OperatorStatus>::sole(node)?;
     let feedback = if source.wants_feedback() {
         Some(FeedbackPorts {
             wizard: StreamSubscriber::new(node)?,

@@ -71,7 +71,7 @@ pub fn run(
     let poses = StreamSubscriber::<HandPoses>::new(node)?;
     let requests = StreamSubscriber::<CalibrationRequest>::with_buffer(node, 8)?;
     let arm_states = StreamSubscriber::<ArmStates>::new(node)?;
-    let publisher = StreamPublisher::<ArmCommands>::new(node)?;
+    let publisher = StreamPublisher::<ArmCommands>::sole(node)?;
     let status = StreamPublisher::<CalibrationStatus>::new(node)?;
     let stale_after = Duration::from_secs_f64(teleop.config().stale_after_s);
     let start = Instant::now();

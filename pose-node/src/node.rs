@@ -28,7 +28,7 @@ pub enum NodeError {
 /// published. Frames that arrive while one is processed are skipped, never queued.
 pub fn run(node: &TeleopNode, estimator: &mut Estimator, log_every: Duration) -> Result<LoopExit, NodeError> {
     let frames = FrameSubscriber::new(node)?;
-    let publisher = StreamPublisher::<HandPoses>::new(node)?;
+    let publisher = StreamPublisher::<HandPoses>::sole(node)?;
     let variant = estimator.config().variant;
     tracing::info!(
         ?variant,

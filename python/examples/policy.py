@@ -78,8 +78,9 @@ time.sleep(0.5)
 state = arm.wait(1.0)
 after = state.counts.applied
 
-# 3. the operator takes the arm back
+# 3. the operator takes the arm back: this program stops writing the command stream first
 if not args.keep:
+    pub.close()
     request(node, messages.TAKE_BACK)
 print(json.dumps({
     "commands_sent": k,

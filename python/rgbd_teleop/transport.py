@@ -125,6 +125,13 @@ class Publisher:
         sample.send()
         self.notifier.notify()
 
+    def close(self):
+        """Gives the stream up. The pipeline's streams have one writer each: a stage that starts
+        while another process holds its stream refuses to run (and is retried by the supervisor),
+        so a policy closes its command publisher before it hands the arm back."""
+        self.pub.delete()
+        self.notifier.delete()
+
 
 def monotonic_ns():
     """CLOCK_MONOTONIC, the pipeline's clock."""

@@ -31,6 +31,21 @@ pub enum TransportError {
         /// iceoryx2's error.
         source: Source,
     },
+    /// Another live process already writes this stream: each stream has one writer.
+    #[error(
+        "`{service}` already has a writer: process {pid} ({program}). Each stream has one writer \
+         per domain: stop that process first (a second camera, pose node, correspondence or \
+         command script on the same domain), or let a program drive the arm through the \
+         supervisor's hand-over (`teleop hand-over`)"
+    )]
+    StreamTaken {
+        /// Service name.
+        service: String,
+        /// The writer's process id.
+        pid: u32,
+        /// Its program name (from /proc).
+        program: String,
+    },
     /// A publisher, subscriber, notifier or listener could not be created.
     #[error("could not create a {port} on `{service}`")]
     PortCreate {

@@ -86,12 +86,15 @@ impl FramePublisher {
         Self::on(node, services::FRAMES, format)
     }
 
-    /// A publisher for frames of `format` on the frame stream `service`.
+    /// A publisher for frames of `format` on the frame stream `service`; refused while another
+    /// live process publishes on it (one camera per stream).
     pub fn on(node: &TeleopNode, service: &str, format: FrameFormat) -> Result<Self, TransportError> {
         format
             .validate()
             .map_err(|e| TransportError::port("publisher", service, e))?;
         let port_factory = open_service(node, service)?;
+        // one camera per frame stream ([`crate::sole`])
+        super::sole::ensure_sole_writer(&port_factory, service)?;
         let publisher = port_factory
             .publisher_builder()
             .initial_max_slice_len(payload_words(format.payload_bytes()))

@@ -25,6 +25,7 @@ pub mod event_loop;
 mod frames;
 mod node;
 pub mod services;
+mod sole;
 mod streams;
 mod wake;
 

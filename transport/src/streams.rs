@@ -95,6 +95,14 @@ impl<T: Stream> StreamPublisher<T> {
         Ok(Self { publisher, notifier })
     }
 
+    /// [`StreamPublisher::new`] for the stream's one writer (a stage's output: hand poses,
+    /// commands, the arm state, the operator status): refused while another live process
+    /// publishes on it, with that process's pid.
+    pub fn sole(node: &TeleopNode) -> Result<Self, TransportError> {
+        super::sole::ensure_sole_writer(&open_service::<T>(node)?, T::SERVICE)?;
+        Self::new(node)
+    }
+
     /// Sends `message` to every subscriber and wakes them.
     pub fn publish(&self, message: &T) -> Result<(), TransportError> {
         let sample = self

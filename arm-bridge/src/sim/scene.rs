@@ -60,8 +60,8 @@ pub enum SceneError {
     /// The gym-xarm assets are missing.
     #[error(transparent)]
     Missing(#[from] stage_runtime::paths::MissingInstall),
-    /// An asset file is not what it should be.
-    #[error("{path} is not gym-xarm's {what}: {reason}; delete {dir} and run scripts/setup.sh", dir = stage_runtime::paths::home().join("assets").display())]
+    /// A robot model file is not what it should be, or MuJoCo refused the scene built from it.
+    #[error("{path} ({what}) cannot be used: {reason}; if the robot's files are damaged, delete {dir} and run scripts/setup.sh", dir = stage_runtime::paths::home().join("assets").display())]
     Asset {
         /// The file.
         path: String,
@@ -572,7 +572,7 @@ pub fn build_with(
 ) -> Result<(MjModel, Vec<ArmPlacement>), SceneError> {
     let placements = placements(kind);
     let world = world_mjcf(robot, kind, &placements);
-    let scene_path = Path::new("<scene>");
+    let scene_path = Path::new("the assembled scene");
     let mut scene = MjSpec::from_xml_string(&world).map_err(spec_error("scene", scene_path))?;
     for p in &placements {
         let mut arm = arm_spec(robot, detail)?;
