@@ -11,6 +11,12 @@ use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
 use iceoryx2::service::port_factory::PortFactory as _;
 use std::fmt::Debug;
 
+/// Programs that only relay a stream between machines (iceoryx2's Zenoh tunnel, which `teleop
+/// run --role` starts): on the robot computer it writes the commands the operator station's
+/// correspondence published, so it is no second writer. One writer across the two machines is
+/// each machine's own check.
+const RELAYS: [&str; 1] = ["iox2-link-tunnel-zenoh"];
+
 /// Refuses when another live process has a publisher on `service` (the stream `name`).
 pub(crate) fn ensure_sole_writer<P, H>(
     service: &PortFactory<Ipc, P, H>,
@@ -25,8 +31,12 @@ where
     service.dynamic_config().list_publishers(|p| {
         if let Ok(pid) = p.node_id.pid::<Ipc>() {
             let pid = pid.value();
-            // a process that died keeps its entry until its resources are cleaned up
-            if u32::try_from(pid).is_ok_and(|p| p != me) && stage_runtime::process::is_alive(pid) {
+            // a process that died keeps its entry until its resources are cleaned up; a relay
+            // (the link's tunnel) writes what a stage on the other machine published
+            if u32::try_from(pid).is_ok_and(|p| p != me)
+                && stage_runtime::process::is_alive(pid)
+                && !RELAYS.contains(&program_of(pid as u32).as_str())
+            {
                 holder = Some(pid as u32);
                 return CallbackProgression::Stop;
             }
