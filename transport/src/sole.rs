@@ -29,15 +29,15 @@ where
     let me = std::process::id();
     let mut holder = None;
     service.dynamic_config().list_publishers(|p| {
-        if let Ok(pid) = p.node_id.pid::<Ipc>() {
-            let pid = pid.value();
-            // a process that died keeps its entry until its resources are cleaned up; a relay
-            // (the link's tunnel) writes what a stage on the other machine published
-            if u32::try_from(pid).is_ok_and(|p| p != me)
-                && stage_runtime::process::is_alive(pid)
-                && !RELAYS.contains(&program_of(pid as u32).as_str())
-            {
-                holder = Some(pid as u32);
+        let Some(pid) = p.node_id.pid::<Ipc>().ok().map(|pid| pid.value()) else {
+            return CallbackProgression::Continue;
+        };
+        // a process that died keeps its entry until its resources are cleaned up; a relay
+        // (the link's tunnel) writes what a stage on the other machine published
+        if u32::try_from(pid).is_ok_and(|p| p != me) && stage_runtime::process::is_alive(pid) {
+            let program = program_of(pid as u32);
+            if !RELAYS.contains(&program.as_str()) {
+                holder = Some((pid as u32, program));
                 return CallbackProgression::Stop;
             }
         }
@@ -45,10 +45,10 @@ where
     });
     match holder {
         None => Ok(()),
-        Some(pid) => Err(TransportError::StreamTaken {
+        Some((pid, program)) => Err(TransportError::StreamTaken {
             service: name.to_owned(),
             pid,
-            program: program_of(pid),
+            program,
         }),
     }
 }
