@@ -10,5 +10,8 @@ fn main() {
     if !std::path::Path::new(&dir).join("libmujoco.so").exists() {
         println!("cargo:warning=libmujoco.so not found in {dir}: run scripts/setup.sh (it installs MuJoCo and links it there)");
     }
+    // The link's target, not the link: a target directory shared by two checkouts (CI keeps
+    // one under the cache) must not give binaries that look in a checkout since removed.
+    let dir = std::fs::canonicalize(&dir).map_or(dir, |d| d.display().to_string());
     println!("cargo:rustc-link-arg=-Wl,-rpath,{dir}");
 }

@@ -26,6 +26,24 @@ MAX_BUFFER = 64
 STREAMS = {m.HandPoses: HANDS, m.ArmCommands: COMMANDS, m.ArmStates: ARM_STATE, m.SupervisorRequest: SUPERVISOR}
 
 
+def _owner_only(domain):
+    """The domain's node counter owner-only, as the Rust stages make it (transport::owner_only):
+    iceoryx2 creates it world-writable, every other file of the domain owner-only."""
+    try:
+        names = os.listdir("/dev/shm")
+    except OSError:
+        return
+    for name in names:
+        if name.startswith(f"{domain}_") and name.endswith(".global_mgmt"):
+            path = os.path.join("/dev/shm", name)
+            try:
+                st = os.stat(path)
+                if st.st_uid == os.geteuid() and st.st_mode & 0o077:
+                    os.chmod(path, 0o600)
+            except OSError:
+                pass
+
+
 class Node:
     """A node in the pipeline's domain (RGBD_TELEOP_DOMAIN, default rgbd_teleop)."""
 
@@ -38,6 +56,7 @@ class Node:
         config.global_cfg.prefix = iox2.FileName.new(f"{domain}_")
         self.domain = domain
         self.raw = iox2.NodeBuilder.new().config(config).create(iox2.ServiceType.Ipc)
+        _owner_only(domain)
         self.raw.try_cleanup_dead_nodes()
 
     def _service(self, message_type):

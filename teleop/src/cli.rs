@@ -78,10 +78,16 @@ pub enum Command {
         /// Record every stream but the camera images (uncompressed they are ~46 MB/s).
         #[arg(long, requires = "record")]
         no_images: bool,
-        /// Serve the console here (`off`: none). Loopback by default; give 0.0.0.0:7070 to
-        /// reach it from another machine (anyone who can reach it can drive the arm).
+        /// Serve the console here (`off`: none). Loopback by default; beyond loopback (e.g.
+        /// 0.0.0.0:7070) it is served over HTTPS with a self-signed certificate made on first
+        /// use (or [console] tls_cert/tls_key). Either way it needs the token in the URL it
+        /// prints (`teleop console-url` prints it again).
         #[arg(long, default_value = "127.0.0.1:7070", value_parser = parse_console)]
         console: Console,
+        /// Beyond loopback, serve the console over plain HTTP: anyone on the network path can
+        /// then read the token, the operator camera and the state, and drive the arm.
+        #[arg(long)]
+        console_insecure: bool,
         /// Split the pipeline between two machines: `operator` runs the camera, pose and
         /// correspondence (and the console); `robot` runs the arm. The two are joined by
         /// iceoryx2's Zenoh tunnel (overrides link.role).
@@ -95,6 +101,22 @@ pub enum Command {
         /// 0.0.0.0:7447; overrides link.listen).
         #[arg(long)]
         listen: Option<String>,
+    },
+    /// The two-machine link: `teleop link keys` makes its certificates.
+    Link {
+        /// What to do.
+        #[command(subcommand)]
+        command: LinkCommand,
+    },
+    /// Print the URL (with its token) of the console of a running `teleop run` or `teleop
+    /// demo`.
+    ConsoleUrl {
+        /// The look-only URL (views and state, no buttons), for a second screen.
+        #[arg(long)]
+        viewer: bool,
+        /// The pipeline's domain (default: RGBD_TELEOP_DOMAIN, else rgbd_teleop).
+        #[arg(long)]
+        domain: Option<String>,
     },
     /// Ask a running `teleop run` (same domain) to swap the pose node's variant.
     Swap {
@@ -155,10 +177,16 @@ pub enum Command {
         /// Where to write the recording (default: in the run folder).
         #[arg(long)]
         record: Option<PathBuf>,
-        /// Serve the console here (`off`: none). Loopback by default; give 0.0.0.0:7070 to
-        /// reach it from another machine (anyone who can reach it can drive the arm).
+        /// Serve the console here (`off`: none). Loopback by default; beyond loopback (e.g.
+        /// 0.0.0.0:7070) it is served over HTTPS with a self-signed certificate made on first
+        /// use (or [console] tls_cert/tls_key). Either way it needs the token in the URL it
+        /// prints (`teleop console-url` prints it again).
         #[arg(long, default_value = "127.0.0.1:7070", value_parser = parse_console)]
         console: Console,
+        /// Beyond loopback, serve the console over plain HTTP: anyone on the network path can
+        /// then read the token, the operator camera and the state, and drive the arm.
+        #[arg(long)]
+        console_insecure: bool,
         /// Show the run: the operator and tripod views side by side, as a video (.mp4, H.264,
         /// 10 frames a second) or a contact sheet (.png, a pair every 3 s).
         #[arg(long)]
@@ -270,6 +298,26 @@ pub enum ExportFormat {
     },
 }
 
+/// `teleop link ...`.
+#[derive(Subcommand)]
+pub enum LinkCommand {
+    /// Make a lab CA and a certificate for each machine, for the link over TLS with mutual
+    /// authentication. Give each machine `ca.pem` and its own `NAME.pem` and `NAME.key`, and
+    /// set `link.keys` to the folder they are in (the machine's name defaults to its role);
+    /// keep `ca.key` where it was made (it signs more machines).
+    Keys {
+        /// The folder to write (created owner-only).
+        #[arg(long)]
+        out: PathBuf,
+        /// The machines (default: operator and robot, the two roles' default names).
+        #[arg(long = "machine", default_values_t = ["operator".to_owned(), "robot".to_owned()])]
+        machines: Vec<String>,
+        /// Replace a CA already in the folder (every machine then needs its new files).
+        #[arg(long)]
+        force: bool,
+    },
+}
+
 /// Where to serve the console, or nowhere.
 #[derive(Debug, Clone, Copy)]
 pub struct Console(pub Option<std::net::SocketAddr>);
@@ -321,11 +369,13 @@ pub fn run(cli: Cli) -> Result<()> {
             record,
             no_images,
             console,
+            console_insecure,
             role,
             peer,
             listen,
         } => {
             let mut config = TeleopConfig::load(config.as_deref())?;
+            config.console.insecure |= console_insecure;
             if let Some(p) = pose {
                 config.pose.variant = p;
             }
@@ -390,6 +440,7 @@ pub fn run(cli: Cli) -> Result<()> {
             config,
             record,
             console,
+            console_insecure,
             video,
             task,
             json,
@@ -399,6 +450,7 @@ pub fn run(cli: Cli) -> Result<()> {
             no_images,
         } => {
             let mut config = TeleopConfig::load(config.as_deref())?;
+            config.console.insecure |= console_insecure;
             if let Some(task) = task {
                 check_task_numbers(constant_alpha, time_limit)?;
                 anyhow::ensure!(
@@ -458,6 +510,26 @@ pub fn run(cli: Cli) -> Result<()> {
             crate::ablation::write(&result, &json, &plot)?;
             println!("{}", serde_json::to_string_pretty(&result.table())?);
             tracing::info!("{} and {} written", json.display(), plot.display());
+            Ok(())
+        }
+        Command::Link {
+            command: LinkCommand::Keys { out, machines, force },
+        } => {
+            for f in crate::link::make_keys(&out, &machines, force)? {
+                println!("{}", f.display());
+            }
+            tracing::info!(
+                "keys in {}: give each machine ca.pem and its NAME.pem and NAME.key, set link.keys to their folder; keep ca.key here",
+                out.display()
+            );
+            Ok(())
+        }
+        Command::ConsoleUrl { viewer, domain: d } => {
+            let urls = crate::console::running_urls(&domain(d)).map_err(anyhow::Error::msg)?;
+            println!("{}", if viewer { urls.viewer_url } else { urls.url });
+            if let Some(f) = urls.fingerprint {
+                eprintln!("certificate SHA-256 {f}");
+            }
             Ok(())
         }
         Command::Swap {

@@ -197,6 +197,14 @@ pub struct LinkConfig {
     pub robot_cameras: bool,
     /// The tunnel program (default: the set-up's build of iox2-link-tunnel-zenoh).
     pub tunnel: Option<PathBuf>,
+    /// The folder `teleop link keys` wrote (the lab's CA and each machine's certificate): the
+    /// link then runs over TLS, and each side refuses a peer without a certificate of that CA.
+    pub keys: Option<PathBuf>,
+    /// This machine's name in `keys` (default: the role, `operator` or `robot`).
+    pub machine: Option<String>,
+    /// Plain TCP beyond loopback, unauthenticated: whoever reaches the port can command the
+    /// arm and read the frames. Without it, a link beyond loopback needs `keys`.
+    pub insecure: bool,
 }
 
 impl Default for LinkConfig {
@@ -207,8 +215,28 @@ impl Default for LinkConfig {
             listen: None,
             robot_cameras: true,
             tunnel: None,
+            keys: None,
+            machine: None,
+            insecure: false,
         }
     }
+}
+
+/// Who may reach the console (it is served on loopback unless `--console ADDR` says otherwise).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct ConsoleConfig {
+    /// More names the console answers to in `Host` (beyond loopback, the bound address, and for
+    /// 0.0.0.0 the host name and the interfaces' addresses), e.g. "teleop.lab".
+    pub hosts: Vec<String>,
+    /// Beyond loopback: the certificate (PEM) to serve HTTPS with (default: a self-signed one,
+    /// made on first use under the cache; its fingerprint is printed).
+    pub tls_cert: Option<PathBuf>,
+    /// The key (PEM) of `tls_cert`.
+    pub tls_key: Option<PathBuf>,
+    /// Beyond loopback, plain HTTP (`--console-insecure`): anyone on the network path can read
+    /// the token, the camera and the state, and with the token drive the arm.
+    pub insecure: bool,
 }
 
 /// Everything.
@@ -227,6 +255,8 @@ pub struct TeleopConfig {
     pub supervisor: SupervisorConfig,
     /// The link to another machine.
     pub link: LinkConfig,
+    /// The console's hosts and HTTPS.
+    pub console: ConsoleConfig,
     /// A simulated task the scripted operator performs closed loop (`teleop demo --task`);
     /// not a file setting.
     #[serde(skip)]

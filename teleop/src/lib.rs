@@ -7,6 +7,7 @@
 pub mod ablation;
 pub mod bench;
 pub mod calibrate;
+pub mod certs;
 pub mod cli;
 pub mod config;
 pub mod console;

@@ -8,6 +8,13 @@
 //!
 //! Zenoh runs in peer mode with multicast scouting and gossip off: the machines find each
 //! other only through the endpoints given (`link.peer`, `link.listen`).
+//!
+//! Beyond loopback the link runs over TLS with mutual authentication: `teleop link keys`
+//! makes a lab CA and a certificate per machine, `link.keys` names the folder, and each side's
+//! Zenoh refuses a peer without a certificate of that CA (a peer is the lab CA's, not a DNS
+//! name's: machines in a lab are mostly reached by address). Plain TCP beyond loopback only
+//! with `link.insecure`. What crosses is only what the robot side expects (the `--allow`
+//! patterns: commands one way, arm state and robot frames the other).
 
 use crate::config::{LinkConfig, Role};
 use shared_types::Stage;
@@ -65,10 +72,19 @@ fn wake_events(link: &LinkConfig) -> Vec<String> {
         .collect()
 }
 
-/// A Zenoh TCP endpoint from `HOST:PORT` (or an endpoint already spelt `tcp/HOST:PORT`).
+/// A Zenoh endpoint (`tcp/HOST:PORT`) from `HOST:PORT` (or an endpoint already spelt
+/// `tcp/HOST:PORT` or `tls/HOST:PORT`).
 pub fn endpoint(address: &str) -> Result<String, String> {
+    let (host, port) = host_port(address)?;
+    Ok(format!("tcp/{host}:{port}"))
+}
+
+fn host_port(address: &str) -> Result<(&str, u16), String> {
     let a = address.trim();
-    let hostport = a.strip_prefix("tcp/").unwrap_or(a);
+    let hostport = a
+        .strip_prefix("tcp/")
+        .or_else(|| a.strip_prefix("tls/"))
+        .unwrap_or(a);
     let (host, port) = hostport.rsplit_once(':').ok_or_else(|| {
         format!("`{address}` has no port: give HOST:PORT, e.g. 192.168.1.20:{DEFAULT_PORT}")
     })?;
@@ -80,9 +96,16 @@ pub fn endpoint(address: &str) -> Result<String, String> {
         return Err(format!("`{address}`: `{host}` is not a host name or IP address"));
     }
     match port.parse::<u16>() {
-        Ok(p) if p > 0 => Ok(format!("tcp/{host}:{p}")),
+        Ok(p) if p > 0 => Ok((host, p)),
         _ => Err(format!("`{address}`: `{port}` is not a port (1..65535)")),
     }
+}
+
+/// Whether `host` is this machine only (127.0.0.0/8, ::1, localhost).
+fn is_loopback(host: &str) -> bool {
+    let bare = host.trim_start_matches('[').trim_end_matches(']');
+    bare.eq_ignore_ascii_case("localhost")
+        || bare.parse::<std::net::IpAddr>().is_ok_and(|ip| ip.is_loopback())
 }
 
 /// Where this machine's tunnel listens: `link.listen`, else every interface on
@@ -93,14 +116,76 @@ pub fn listen_address(link: &LinkConfig) -> Option<String> {
         .or_else(|| (link.role == Role::Robot).then(|| format!("0.0.0.0:{DEFAULT_PORT}")))
 }
 
-/// The Zenoh configuration (JSON5): peer mode, explicit endpoints only.
+/// A machine's files in the folder `teleop link keys` wrote.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MachineKeys {
+    /// The lab CA's certificate (both machines have it).
+    pub ca: PathBuf,
+    /// This machine's certificate.
+    pub cert: PathBuf,
+    /// Its key.
+    pub key: PathBuf,
+}
+
+/// The CA's certificate in a keys folder.
+pub const CA_CERT: &str = "ca.pem";
+/// The CA's key in a keys folder (it signs more machines; it need not leave the machine that
+/// made it).
+pub const CA_KEY: &str = "ca.key";
+
+/// This machine's keys, when `link.keys` is set: `<keys>/ca.pem`, `<keys>/<machine>.pem` and
+/// `<keys>/<machine>.key` (machine: `link.machine`, else the role).
+pub fn machine_keys(link: &LinkConfig) -> Result<Option<MachineKeys>, String> {
+    let Some(dir) = &link.keys else { return Ok(None) };
+    let machine = link.machine.clone().unwrap_or_else(|| match link.role {
+        Role::Robot => "robot".into(),
+        _ => "operator".into(),
+    });
+    let keys = MachineKeys {
+        ca: dir.join(CA_CERT),
+        cert: dir.join(format!("{machine}.pem")),
+        key: dir.join(format!("{machine}.key")),
+    };
+    for f in [&keys.ca, &keys.cert, &keys.key] {
+        if !f.is_file() {
+            return Err(format!(
+                "link.keys: {} is missing: make the keys with `teleop link keys --out {}` and copy ca.pem, {machine}.pem and {machine}.key to this machine",
+                f.display(),
+                dir.display()
+            ));
+        }
+    }
+    Ok(Some(keys))
+}
+
+/// The Zenoh configuration (JSON5): peer mode, explicit endpoints only; TLS with mutual
+/// authentication when `link.keys` is set. A link beyond loopback without keys is refused
+/// unless `link.insecure`.
 pub fn zenoh_config(link: &LinkConfig) -> Result<String, String> {
-    let listen: Vec<String> = listen_address(link)
-        .iter()
-        .map(|a| endpoint(a))
-        .collect::<Result<_, _>>()?;
-    let connect: Vec<String> = link.peer.iter().map(|a| endpoint(a)).collect::<Result<_, _>>()?;
-    let value = serde_json::json!({
+    let keys = machine_keys(link)?;
+    let scheme = if keys.is_some() { "tls" } else { "tcp" };
+    let mut beyond = Vec::new();
+    let mut endpoints = |addresses: Vec<String>| -> Result<Vec<String>, String> {
+        addresses
+            .iter()
+            .map(|a| {
+                let (host, port) = host_port(a)?;
+                if !is_loopback(host) {
+                    beyond.push(format!("{host}:{port}"));
+                }
+                Ok(format!("{scheme}/{host}:{port}"))
+            })
+            .collect()
+    };
+    let listen = endpoints(listen_address(link).into_iter().collect())?;
+    let connect = endpoints(link.peer.iter().cloned().collect())?;
+    if keys.is_none() && !link.insecure && !beyond.is_empty() {
+        return Err(format!(
+            "the link on {} would be plain TCP beyond this machine: anyone who reaches it could command the arm and read the frames. Make keys with `teleop link keys --out DIR`, give each machine ca.pem and its own certificate, and set link.keys = \"DIR\" (or link.insecure = true to accept an open link)",
+            beyond.join(", ")
+        ));
+    }
+    let mut value = serde_json::json!({
         "mode": "peer",
         "listen": { "endpoints": listen },
         "connect": { "endpoints": connect },
@@ -109,7 +194,61 @@ pub fn zenoh_config(link: &LinkConfig) -> Result<String, String> {
             "gossip": { "enabled": false },
         },
     });
+    if let Some(k) = keys {
+        let path = |p: &Path| p.display().to_string();
+        value["transport"] = serde_json::json!({
+            "link": { "tls": {
+                "root_ca_certificate": path(&k.ca),
+                "listen_certificate": path(&k.cert),
+                "listen_private_key": path(&k.key),
+                "connect_certificate": path(&k.cert),
+                "connect_private_key": path(&k.key),
+                "enable_mtls": true,
+                "verify_name_on_connect": false,
+            }}
+        });
+    }
     serde_json::to_string_pretty(&value).map_err(|e| e.to_string())
+}
+
+/// Makes a lab CA and a certificate for each of `machines` in `out` (keys owner-only); refuses
+/// to replace a CA that is there (machines already hold its certificates) unless `force`.
+pub fn make_keys(out: &Path, machines: &[String], force: bool) -> anyhow::Result<Vec<PathBuf>> {
+    use crate::certs::{write_private, Authority};
+    anyhow::ensure!(!machines.is_empty(), "name at least one machine (--machine)");
+    for m in machines {
+        anyhow::ensure!(
+            !m.is_empty()
+                && m.bytes()
+                    .all(|b| b.is_ascii_alphanumeric() || b == b'-' || b == b'_')
+                && m != "ca",
+            "machine name `{m}`: letters, digits, - and _ only (and not `ca`)"
+        );
+    }
+    anyhow::ensure!(
+        force || !out.join(CA_KEY).exists(),
+        "{} already holds a CA: machines may hold its certificates; pass --force to replace it (and give every machine new files)",
+        out.display()
+    );
+    {
+        use std::os::unix::fs::DirBuilderExt;
+        std::fs::DirBuilder::new()
+            .recursive(true)
+            .mode(0o700)
+            .create(out)?;
+    }
+    let ca = Authority::new("rgbd-teleop link CA")?;
+    let mut written = vec![out.join(CA_CERT), out.join(CA_KEY)];
+    std::fs::write(&written[0], &ca.pem.cert)?;
+    write_private(&written[1], &ca.pem.key)?;
+    for m in machines {
+        let pem = ca.issue(m, &[m.clone()])?;
+        let (c, k) = (out.join(format!("{m}.pem")), out.join(format!("{m}.key")));
+        std::fs::write(&c, &pem.cert)?;
+        write_private(&k, &pem.key)?;
+        written.extend([c, k]);
+    }
+    Ok(written)
 }
 
 /// The tunnel program: `link.tunnel`, else `$RGBD_TELEOP_TUNNEL`, else the set-up's build.
@@ -208,16 +347,81 @@ mod tests {
 
     #[test]
     fn the_robot_listens_and_the_operator_connects_without_scouting() {
-        let robot: serde_json::Value =
-            serde_json::from_str(&zenoh_config(&link(Role::Robot, None)).unwrap()).unwrap();
+        let mut open = link(Role::Robot, None);
+        open.insecure = true;
+        let robot: serde_json::Value = serde_json::from_str(&zenoh_config(&open).unwrap()).unwrap();
         assert_eq!(robot["listen"]["endpoints"][0], "tcp/0.0.0.0:7447");
         assert_eq!(robot["connect"]["endpoints"].as_array().unwrap().len(), 0);
         assert_eq!(robot["scouting"]["multicast"]["enabled"], false);
         let op: serde_json::Value =
-            serde_json::from_str(&zenoh_config(&link(Role::Operator, Some("10.0.0.2:7447"))).unwrap())
+            serde_json::from_str(&zenoh_config(&link(Role::Operator, Some("127.0.0.1:7447"))).unwrap())
                 .unwrap();
-        assert_eq!(op["connect"]["endpoints"][0], "tcp/10.0.0.2:7447");
+        assert_eq!(op["connect"]["endpoints"][0], "tcp/127.0.0.1:7447");
         assert_eq!(op["listen"]["endpoints"].as_array().unwrap().len(), 0);
+        assert!(op.get("transport").is_none(), "loopback: plain TCP");
+    }
+
+    #[test]
+    fn beyond_loopback_the_link_needs_keys_or_insecure() {
+        for l in [
+            link(Role::Robot, None),
+            link(Role::Operator, Some("10.0.0.2:7447")),
+        ] {
+            let e = zenoh_config(&l).unwrap_err();
+            assert!(
+                e.contains("teleop link keys") && e.contains("link.insecure"),
+                "{e}"
+            );
+        }
+        let e = zenoh_config(&LinkConfig {
+            keys: Some("/nonexistent/keys".into()),
+            ..link(Role::Robot, None)
+        })
+        .unwrap_err();
+        assert!(e.contains("/nonexistent/keys/ca.pem is missing"), "{e}");
+    }
+
+    #[test]
+    fn with_keys_both_ends_speak_mutual_tls_with_their_own_certificate() {
+        let dir = std::env::temp_dir().join(format!("teleop-link-keys-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let machines = ["operator".to_owned(), "robot".to_owned()];
+        make_keys(&dir, &machines, false).unwrap();
+        let again = make_keys(&dir, &machines, false).unwrap_err().to_string();
+        assert!(again.contains("--force"), "{again}");
+        use std::os::unix::fs::PermissionsExt;
+        for f in ["ca.key", "robot.key", "operator.key"] {
+            let mode = std::fs::metadata(dir.join(f)).unwrap().permissions().mode();
+            assert_eq!(mode & 0o077, 0, "{f}");
+        }
+        let robot = LinkConfig {
+            keys: Some(dir.clone()),
+            ..link(Role::Robot, None)
+        };
+        let v: serde_json::Value = serde_json::from_str(&zenoh_config(&robot).unwrap()).unwrap();
+        assert_eq!(v["listen"]["endpoints"][0], "tls/0.0.0.0:7447");
+        let tls = &v["transport"]["link"]["tls"];
+        assert_eq!(tls["enable_mtls"], true);
+        assert!(tls["listen_certificate"]
+            .as_str()
+            .unwrap()
+            .ends_with("/robot.pem"));
+        assert!(tls["connect_private_key"]
+            .as_str()
+            .unwrap()
+            .ends_with("/robot.key"));
+        assert!(tls["root_ca_certificate"].as_str().unwrap().ends_with("/ca.pem"));
+        let op = LinkConfig {
+            keys: Some(dir.clone()),
+            ..link(Role::Operator, Some("tcp/10.0.0.2:7447"))
+        };
+        let v: serde_json::Value = serde_json::from_str(&zenoh_config(&op).unwrap()).unwrap();
+        assert_eq!(v["connect"]["endpoints"][0], "tls/10.0.0.2:7447");
+        assert!(v["transport"]["link"]["tls"]["listen_certificate"]
+            .as_str()
+            .unwrap()
+            .ends_with("/operator.pem"));
+        std::fs::remove_dir_all(&dir).ok();
     }
 
     #[test]
@@ -247,6 +451,7 @@ mod tests {
     fn the_tunnels_iceoryx2_config_names_the_domain_and_our_limits() {
         let dir = std::env::temp_dir().join(format!("teleop-link-test-{}", std::process::id()));
         let mut l = link(Role::Robot, None);
+        l.insecure = true;
         l.tunnel = Some(std::env::current_exe().unwrap());
         let launch = prepare(&l, "dom_a", &dir).unwrap();
         let text = std::fs::read_to_string(dir.join("config/iceoryx2.toml")).unwrap();

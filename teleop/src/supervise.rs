@@ -79,18 +79,24 @@ impl Supervisor {
         crate::preflight::check(config)?;
         let lock = DomainLock::acquire(&config.supervisor.domain)?;
         let node = TeleopNode::in_domain("teleop", &config.supervisor.domain)?;
-        let console = console.and_then(
-            |addr| match Console::start(addr, &config.supervisor.domain, 10.0) {
+        let console = console.and_then(|addr| {
+            match Console::start(addr, &config.supervisor.domain, 10.0, &config.console) {
                 Ok(c) => {
-                    tracing::info!("console on http://{}", c.addr());
+                    let u = c.urls();
+                    tracing::info!("console on {} (look only: {})", u.url, u.viewer_url);
+                    if let Some(f) = &u.fingerprint {
+                        tracing::info!(
+                            "console certificate SHA-256 {f}: check that the browser shows this one"
+                        );
+                    }
                     Some(c)
                 }
                 Err(e) => {
                     tracing::warn!("{e}; running without it");
                     None
                 }
-            },
-        );
+            }
+        });
         let wizard = WizardClient::new(&node)?;
         let requests = StreamSubscriber::<SupervisorRequest>::with_buffer(&node, 8)?;
         let monitor = Monitor::new(&node)?;

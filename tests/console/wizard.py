@@ -2,11 +2,13 @@
 would: Start, then Accept each stroke's fit when the wizard shows it (Redo a refused one),
 until the calibration is saved and in use. Prints the state's wizard object at the end.
 
-Usage: wizard.py URL [SCREENSHOT.png]   (the screenshot is taken while the x stroke records)
+Usage: wizard.py URL [SCREENSHOT.png]   (URL: the console's, with its token; the screenshot is
+taken while the x stroke records)
 """
 import json
 import sys
 import time
+import urllib.parse
 import urllib.request
 
 from playwright.sync_api import sync_playwright
@@ -15,8 +17,14 @@ url = sys.argv[1]
 shot = sys.argv[2] if len(sys.argv) > 2 else None
 
 
+parts = urllib.parse.urlsplit(url)
+base = f"{parts.scheme}://{parts.netloc}"
+token = urllib.parse.parse_qs(parts.query)["token"][0]
+
+
 def state():
-    with urllib.request.urlopen(url + "/api/state", timeout=5) as r:
+    request = urllib.request.Request(base + "/api/state", headers={"Authorization": f"Bearer {token}"})
+    with urllib.request.urlopen(request, timeout=5) as r:
         return json.load(r)
 
 

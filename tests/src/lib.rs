@@ -127,17 +127,52 @@ impl Drop for Teleop {
     }
 }
 
-/// `GET path` from the HTTP server at `addr`: (status code, body).
-pub fn http_get(addr: &str, path: &str) -> std::io::Result<(u16, Vec<u8>)> {
+/// One HTTP/1.1 request to the server at `addr` (Host: `addr` unless `headers` gives one):
+/// (status code, the response's head, its body).
+pub fn http(
+    addr: &str,
+    method: &str,
+    path: &str,
+    headers: &[(&str, &str)],
+    body: &[u8],
+) -> std::io::Result<(u16, String, Vec<u8>)> {
     use std::io::{Read, Write};
     let mut s = std::net::TcpStream::connect(addr)?;
+    let upgrade = headers.iter().any(|(k, _)| k.eq_ignore_ascii_case("upgrade"));
     s.set_read_timeout(Some(Duration::from_secs(10)))?;
-    write!(
-        s,
-        "GET {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\r\n"
-    )?;
+    let mut req = format!("{method} {path} HTTP/1.1\r\n");
+    if !headers.iter().any(|(k, _)| k.eq_ignore_ascii_case("connection")) {
+        req.push_str("Connection: close\r\n");
+    }
+    if !headers.iter().any(|(k, _)| k.eq_ignore_ascii_case("host")) {
+        req.push_str(&format!("Host: {addr}\r\n"));
+    }
+    for (k, v) in headers {
+        req.push_str(&format!("{k}: {v}\r\n"));
+    }
+    if !body.is_empty() || method == "POST" {
+        req.push_str(&format!("Content-Length: {}\r\n", body.len()));
+    }
+    req.push_str("\r\n");
+    s.write_all(req.as_bytes())?;
+    s.write_all(body)?;
     let mut raw = Vec::new();
-    s.read_to_end(&mut raw)?;
+    if upgrade {
+        // an accepted upgrade streams on: its head is the answer
+        let mut buf = [0u8; 4096];
+        while !raw.windows(4).any(|w| w == b"\r\n\r\n") {
+            match s.read(&mut buf) {
+                Ok(0) => break,
+                Ok(n) => raw.extend_from_slice(&buf[..n]),
+                Err(e) if raw.is_empty() => return Err(e),
+                Err(_) => break,
+            }
+        }
+    } else if let Err(e) = s.read_to_end(&mut raw) {
+        if raw.is_empty() {
+            return Err(e);
+        }
+    }
     let split = raw
         .windows(4)
         .position(|w| w == b"\r\n\r\n")
@@ -157,9 +192,34 @@ pub fn http_get(addr: &str, path: &str) -> std::io::Result<(u16, Vec<u8>)> {
             out.extend_from_slice(&rest[eol + 2..eol + 2 + n]);
             rest = &rest[(eol + 4 + n).min(rest.len())..];
         }
-        return Ok((status, out));
+        return Ok((status, head, out));
     }
-    Ok((status, body))
+    Ok((status, head, body))
+}
+
+/// `GET path` from the console at `addr` with the token `token` (`Authorization: Bearer`):
+/// (status code, body).
+pub fn http_get(addr: &str, path: &str, token: &str) -> std::io::Result<(u16, Vec<u8>)> {
+    let bearer = format!("Bearer {token}");
+    http(addr, "GET", path, &[("Authorization", &bearer)], b"").map(|(s, _, b)| (s, b))
+}
+
+/// The console's URL and its token from the supervisor's line `console on URL (look only:
+/// URL)`: (operator URL, operator token, viewer URL, viewer token).
+pub fn console_urls(line: &str) -> (String, String, String, String) {
+    let url_after = |key: &str| -> String {
+        let at = line.find(key).unwrap_or_else(|| panic!("no `{key}` in {line:?}")) + key.len();
+        line[at..]
+            .split(|c: char| c.is_whitespace() || c == ')')
+            .next()
+            .unwrap_or_default()
+            .to_owned()
+    };
+    let (url, viewer) = (url_after("console on "), url_after("look only: "));
+    let token = |u: &str| u.split("token=").nth(1).unwrap_or_default().to_owned();
+    let (t, v) = (token(&url), token(&viewer));
+    assert_eq!(t.len(), 64, "a 256-bit token in {line:?}");
+    (url, t, viewer, v)
 }
 
 /// The Python of the set-up's test tools (mcap, playwright).

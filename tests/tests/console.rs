@@ -7,13 +7,14 @@
 use std::process::Command;
 use std::time::{Duration, Instant};
 use system_tests::{
-    binary, console_script, http_get, image_difference as difference, image_stats as stats, scratch,
-    tools_python, Teleop,
+    binary, console_script, console_urls, http_get, image_difference as difference, image_stats as stats,
+    scratch, tools_python, Teleop,
 };
 
-/// A view, fetched and decoded (by OpenCV, through pose-node's image loader).
-fn view(addr: &str, name: &str, dir: &std::path::Path) -> pose_node::image::OwnedRgb {
-    let (status, body) = http_get(addr, &format!("/api/view/{name}.jpg")).unwrap();
+/// A view, fetched (with the viewer's token: looking is all it needs) and decoded (by OpenCV,
+/// through pose-node's image loader).
+fn view(addr: &str, token: &str, name: &str, dir: &std::path::Path) -> pose_node::image::OwnedRgb {
+    let (status, body) = http_get(addr, &format!("/api/view/{name}.jpg"), token).unwrap();
     assert_eq!(status, 200, "{name}: {}", String::from_utf8_lossy(&body));
     let path = dir.join(format!("{name}.jpg"));
     std::fs::write(&path, &body).unwrap();
@@ -22,12 +23,13 @@ fn view(addr: &str, name: &str, dir: &std::path::Path) -> pose_node::image::Owne
 
 fn wait_state(
     addr: &str,
+    token: &str,
     timeout: Duration,
     ready: impl Fn(&serde_json::Value) -> bool,
 ) -> serde_json::Value {
     let start = Instant::now();
     loop {
-        if let Ok((200, body)) = http_get(addr, "/api/state") {
+        if let Ok((200, body)) = http_get(addr, "/api/state", token) {
             if let Ok(v) = serde_json::from_slice::<serde_json::Value>(&body) {
                 if ready(&v) {
                     return v;
@@ -55,9 +57,11 @@ fn the_demo_serves_a_console_with_live_views_and_state_that_a_browser_renders() 
         "--record",
         dir.join("demo.mcap").to_str().unwrap(),
     ]);
-    demo.wait_for(&format!("console on http://{addr}"), Duration::from_secs(20))
+    let line = demo
+        .wait_for(&format!("console on http://{addr}"), Duration::from_secs(20))
         .unwrap_or_else(|| panic!("no console: {:?}", demo.seen));
-    let state = wait_state(addr, Duration::from_secs(30), |s| {
+    let (url, token, _, viewer) = console_urls(&line);
+    let state = wait_state(addr, &token, Duration::from_secs(30), |s| {
         s["stages"]["pose"]["rate_hz"].as_f64().unwrap_or(0.0) > 5.0 && s["end_to_end_ms"]["p50"].is_number()
     });
     for stage in ["camera", "pose", "correspondence", "arm"] {
@@ -84,17 +88,17 @@ fn the_demo_serves_a_console_with_live_views_and_state_that_a_browser_renders() 
     assert!(state["latency_ms"]["pose"]["p99"].as_f64().is_some(), "{state}");
     // The three views: real pictures that change while the demo runs (the arm moves once the
     // operator frame is calibrated and the task begins).
-    wait_state(addr, Duration::from_secs(60), |s| {
+    wait_state(addr, &token, Duration::from_secs(60), |s| {
         s["calibration_id"].as_str().is_some_and(|c| c != "none") && s["operator_phase"] == "reach"
     });
     let first: Vec<_> = ["operator", "wrist", "tripod"]
         .iter()
-        .map(|v| view(addr, v, &dir))
+        .map(|v| view(addr, &viewer, v, &dir))
         .collect();
     std::thread::sleep(Duration::from_secs(4));
     let second: Vec<_> = ["operator", "wrist", "tripod"]
         .iter()
-        .map(|v| view(addr, v, &dir))
+        .map(|v| view(addr, &viewer, v, &dir))
         .collect();
     for (i, name) in ["operator", "wrist", "tripod"].iter().enumerate() {
         let (a, b) = (&first[i], &second[i]);
@@ -117,7 +121,7 @@ fn the_demo_serves_a_console_with_live_views_and_state_that_a_browser_renders() 
     let shot = dir.join("console.png");
     let out = Command::new(tools_python())
         .arg(console_script("page.py"))
-        .arg(format!("http://{addr}/"))
+        .arg(&url)
         .arg(&shot)
         .output()
         .unwrap();
@@ -160,14 +164,16 @@ fn the_wizard_clicked_in_a_browser_calibrates_as_the_cli_does_on_the_same_stroke
         "--seconds",
         "120",
     ]);
-    run.wait_for(&format!("console on http://{addr}"), Duration::from_secs(20))
+    let line = run
+        .wait_for(&format!("console on http://{addr}"), Duration::from_secs(20))
         .unwrap_or_else(|| panic!("no console: {:?}", run.seen));
-    wait_state(addr, Duration::from_secs(30), |s| {
+    let (url, token, _, _) = console_urls(&line);
+    wait_state(addr, &token, Duration::from_secs(30), |s| {
         s["stages"]["pose"]["rate_hz"].as_f64().unwrap_or(0.0) > 5.0
     });
     let out = Command::new(tools_python())
         .arg(console_script("wizard.py"))
-        .arg(format!("http://{addr}"))
+        .arg(&url)
         .arg(dir.join("console-wizard.png"))
         .output()
         .unwrap();
@@ -207,10 +213,225 @@ fn the_wizard_clicked_in_a_browser_calibrates_as_the_cli_does_on_the_same_stroke
         assert!(r.as_f64().unwrap() > 0.8, "{a}");
     }
     // and the correspondence uses it at once
-    let state = wait_state(addr, Duration::from_secs(10), |s| {
+    let state = wait_state(addr, &token, Duration::from_secs(10), |s| {
         s["calibration_id"] == wizard["calibration_id"]
     });
     assert!(state["calibration"]["inlier_ratio"].is_array(), "{state}");
     run.signal(rustix::process::Signal::TERM);
     let _ = run.child.wait();
+}
+
+/// The stages' pids in a console state.
+fn pids(state: &serde_json::Value) -> Vec<u64> {
+    ["camera", "pose", "correspondence", "arm"]
+        .iter()
+        .map(|s| state["stages"][*s]["pid"].as_u64().unwrap_or(0))
+        .collect()
+}
+
+#[test]
+fn only_the_operator_gets_in_neither_another_page_nor_another_host() {
+    use system_tests::http;
+    let _one = system_tests::one_pipeline_at_a_time();
+    let dir = scratch("console_access");
+    let config = dir.join("teleop.toml");
+    let domain = "test_console_access";
+    std::fs::write(&config, format!("[supervisor]\ndomain = \"{domain}\"\n")).unwrap();
+    let addr = "127.0.0.1:7184";
+    let mut run = Teleop::start(&[
+        "run",
+        "--config",
+        config.to_str().unwrap(),
+        "--console",
+        addr,
+        "--seconds",
+        "150",
+    ]);
+    let line = run
+        .wait_for(&format!("console on http://{addr}"), Duration::from_secs(20))
+        .unwrap_or_else(|| panic!("no console: {:?}", run.seen));
+    let (url, token, viewer_url, viewer) = console_urls(&line);
+    assert_ne!(token, viewer);
+    let before = wait_state(addr, &token, Duration::from_secs(30), |s| {
+        pids(s).iter().all(|p| *p > 0) && s["stages"]["pose"]["rate_hz"].as_f64().unwrap_or(0.0) > 5.0
+    });
+    // `teleop console-url` prints the running console's URLs
+    for (flag, want) in [(None, &url), (Some("--viewer"), &viewer_url)] {
+        let out = Command::new(binary("teleop"))
+            .args(["console-url", "--domain", domain])
+            .args(flag)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        assert_eq!(String::from_utf8_lossy(&out.stdout).trim(), want.as_str());
+    }
+    let bearer = format!("Bearer {token}");
+    let viewer_bearer = format!("Bearer {viewer}");
+    let json = ("Content-Type", "application/json");
+    let own_origin = format!("http://{addr}");
+    let upgrade: [(&str, &str); 4] = [
+        ("Upgrade", "websocket"),
+        ("Connection", "Upgrade"),
+        ("Sec-WebSocket-Version", "13"),
+        ("Sec-WebSocket-Key", "dGhlIHNhbXBsZSBub25jZQ=="),
+    ];
+    let status = |method: &str, path: &str, headers: &[(&str, &str)], body: &[u8]| {
+        http(addr, method, path, headers, body).unwrap().0
+    };
+    // no token: 401 and nothing else, the page only saying how to get in
+    for path in ["/api/state", "/api/view/operator.jpg", "/ws"] {
+        assert_eq!(status("GET", path, &[], b""), 401, "{path}");
+    }
+    let (code, _, page) = http(addr, "GET", "/", &[], b"").unwrap();
+    assert_eq!(code, 401);
+    assert!(String::from_utf8_lossy(&page).contains("teleop console-url"));
+    assert_eq!(status("POST", "/api/restart/arm", &[json], b"{}"), 401);
+    assert_eq!(
+        status("GET", "/api/state", &[("Authorization", "Bearer 0123")], b""),
+        401,
+        "a wrong token"
+    );
+    // the token: state and views; a script needs no Origin
+    assert_eq!(
+        status("GET", "/api/state", &[("Authorization", &bearer)], b""),
+        200
+    );
+    // a foreign Host (DNS rebinding) is refused whatever the token
+    for host in ["evil.example:7184", "127.0.0.1.nip.io:7184"] {
+        let code = status(
+            "GET",
+            "/api/state",
+            &[("Authorization", &bearer), ("Host", host)],
+            b"",
+        );
+        assert_eq!(code, 421, "{host}");
+    }
+    // a foreign Origin on an action and on the upgrade: 403
+    for origin in ["http://evil.example", "http://127.0.0.1:7185", "null"] {
+        let o = ("Origin", origin);
+        let code = status(
+            "POST",
+            "/api/restart/arm",
+            &[("Authorization", &bearer), json, o],
+            b"{}",
+        );
+        assert_eq!(code, 403, "POST from {origin}");
+        let mut h = vec![("Authorization", bearer.as_str()), o];
+        h.extend(upgrade);
+        assert_eq!(status("GET", "/ws", &h, b""), 403, "upgrade from {origin}");
+    }
+    // the console's own origin upgrades
+    let mut h = vec![
+        ("Authorization", bearer.as_str()),
+        ("Origin", own_origin.as_str()),
+    ];
+    h.extend(upgrade);
+    assert_eq!(status("GET", "/ws", &h, b""), 101);
+    // actions only as POST with a JSON body
+    for ct in ["text/plain", "application/x-www-form-urlencoded"] {
+        let code = status(
+            "POST",
+            "/api/restart/arm",
+            &[("Authorization", &bearer), ("Content-Type", ct)],
+            b"a=b",
+        );
+        assert_eq!(code, 415, "{ct}");
+    }
+    assert_eq!(
+        status("GET", "/api/restart/arm", &[("Authorization", &bearer)], b""),
+        405,
+        "no action by GET"
+    );
+    // the viewer's token looks and cannot act
+    assert_eq!(
+        status("GET", "/api/state", &[("Authorization", &viewer_bearer)], b""),
+        200
+    );
+    let code = status(
+        "POST",
+        "/api/restart/arm",
+        &[("Authorization", &viewer_bearer), json],
+        b"{}",
+    );
+    assert_eq!(code, 403);
+    // the token URL opens a session: an HttpOnly, SameSite=Strict cookie, and back to `/`
+    let path = &url[url.find("/?").unwrap()..];
+    let (code, head, _) = http(addr, "GET", path, &[], b"").unwrap();
+    assert_eq!(code, 303, "{head}");
+    let head = head.to_ascii_lowercase();
+    assert!(head.contains("location: /\r\n"), "{head}");
+    assert!(
+        head.contains(&format!(
+            "set-cookie: rgbd_teleop_7184={token}; path=/; httponly; samesite=strict"
+        )),
+        "{head}"
+    );
+    // A page of another origin in a real browser, before and after the operator opened the
+    // console in the same profile.
+    let out = Command::new(tools_python())
+        .arg(console_script("foreign.py"))
+        .arg(&url)
+        .arg("7185")
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    eprintln!("{report:#}");
+    for when in ["without_cookie", "with_cookie"] {
+        let r = &report[when];
+        assert_eq!(r["ws_open"], false, "{when}: {r}");
+        assert_eq!(r["ws_messages"], 0, "{when}: {r}");
+        assert_eq!(r["img"], "error", "{when}: the operator camera as an image: {r}");
+        // fetch: CORS refuses to read; no-cors gets an opaque answer (nothing readable)
+        assert!(r["reads"]["cors"]["error"].is_string(), "{when}: {r}");
+        assert_eq!(r["reads"]["no-cors"]["type"], "opaque", "{when}: {r}");
+        assert_eq!(r["reads"]["no-cors"]["body"], 0, "{when}: {r}");
+    }
+    assert_eq!(
+        report["operator_address_bar"],
+        format!("http://{addr}/"),
+        "the token left the address bar"
+    );
+    assert_eq!(
+        report["cookies"],
+        serde_json::json!([{"name": "rgbd_teleop_7184", "httpOnly": true, "sameSite": "Strict"}])
+    );
+    assert_eq!(report["operator_page_live"], true);
+    // and nothing the other page pressed happened: the same stages (no restart, no swap), no
+    // wizard
+    let after = wait_state(addr, &token, Duration::from_secs(5), |_| true);
+    assert_eq!(pids(&after), pids(&before), "{after}");
+    for stage in ["camera", "pose", "correspondence", "arm"] {
+        assert_eq!(after["stages"][stage]["restarts"], 0, "{stage}: {after}");
+    }
+    let w = &after["wizard"];
+    assert!(
+        w.is_null() || (w["phase"] == "idle" && w["request_id"] == 0),
+        "the wizard was started: {w}"
+    );
+    // the operator's token acts (the one request of this test that may)
+    let code = status(
+        "POST",
+        "/api/restart/correspondence",
+        &[("Authorization", &bearer), json],
+        b"{}",
+    );
+    assert_eq!(code, 202);
+    let old = pids(&after)[2];
+    wait_state(addr, &token, Duration::from_secs(10), |s| {
+        let p = pids(s)[2];
+        p != 0 && p != old
+    });
+    run.signal(rustix::process::Signal::TERM);
+    let _ = run.child.wait();
+    let out = Command::new(binary("teleop"))
+        .args(["console-url", "--domain", domain])
+        .output()
+        .unwrap();
+    assert!(!out.status.success(), "no console once the run ended");
 }

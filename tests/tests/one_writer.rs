@@ -80,3 +80,80 @@ fn a_second_correspondence_is_refused_so_no_stray_writer_commands_the_arm() {
     );
     stop(first);
 }
+
+/// The files of `domain` (named for it) under `dir`, recursively: (path, mode).
+fn domain_files(dir: &std::path::Path, domain: &str, out: &mut Vec<(String, u32)>) {
+    use std::os::unix::fs::PermissionsExt;
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let Ok(meta) = std::fs::symlink_metadata(e.path()) else {
+            continue;
+        };
+        if meta.is_dir() {
+            domain_files(&e.path(), domain, out);
+        } else if e.file_name().to_string_lossy().starts_with(&format!("{domain}_")) {
+            out.push((e.path().display().to_string(), meta.permissions().mode() & 0o777));
+        }
+    }
+}
+
+#[test]
+fn the_domain_is_its_owners_alone_and_another_user_cannot_open_the_command_stream() {
+    let domain = "test_owner_only";
+    // the correspondence writes the command stream
+    let mut first = start("correspondence-node", &["run"], domain);
+    running_after(&mut first, 3);
+    let mut files = Vec::new();
+    for dir in ["/dev/shm", "/tmp/iceoryx2"] {
+        domain_files(std::path::Path::new(dir), domain, &mut files);
+    }
+    assert!(
+        files.iter().any(|(p, _)| p.ends_with(".global_mgmt")),
+        "the domain's node counter: {files:?}"
+    );
+    assert!(files.len() > 5, "{files:?}");
+    for (path, mode) in &files {
+        assert_eq!(mode & 0o077, 0, "{path} is {mode:o}: open to others");
+    }
+    // Another user (nobody), running the same program on the same domain, cannot even open it.
+    if rustix::process::geteuid().is_root() && std::path::Path::new("/usr/bin/setpriv").exists() {
+        let dir = std::env::temp_dir().join("teleop_other_user");
+        std::fs::create_dir_all(&dir).unwrap();
+        let copy = dir.join("correspondence-node");
+        std::fs::copy(binary("correspondence-node"), &copy).unwrap();
+        use std::os::unix::fs::PermissionsExt;
+        for p in [&dir, &copy] {
+            std::fs::set_permissions(p, std::fs::Permissions::from_mode(0o755)).unwrap();
+        }
+        let started = Instant::now();
+        let out = Command::new("/usr/bin/setpriv")
+            .args(["--reuid=65534", "--regid=65534", "--clear-groups"])
+            .arg(&copy)
+            .arg("run")
+            .env("RGBD_TELEOP_DOMAIN", domain)
+            .env("RUST_LOG", "warn")
+            .env("HOME", &dir)
+            .env("RGBD_TELEOP_HOME", &dir)
+            .current_dir(&dir)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(started.elapsed() < Duration::from_secs(20));
+        assert!(!out.status.success(), "nobody opened the domain: {err}");
+        assert!(
+            !err.contains("already has a writer"),
+            "it got as far as the stream: {err}"
+        );
+        // the node counter is owner-only: the node is refused before any stream
+        assert!(err.contains("could not create the iceoryx2 node"), "{err}");
+        assert!(!err.contains("panicked"), "{err}");
+        eprintln!("as nobody: {}", err.trim());
+        let _ = std::fs::remove_dir_all(&dir);
+    } else {
+        eprintln!("not root: the other-user half of this test needs root (setpriv)");
+    }
+    running_after(&mut first, 1);
+    stop(first);
+}

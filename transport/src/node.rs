@@ -49,6 +49,41 @@ pub fn domain_config(domain: &str) -> Result<Config, String> {
     Ok(config)
 }
 
+/// Where iceoryx2 keeps its shared-memory segments.
+const SHM_DIR: &str = "/dev/shm";
+
+/// Makes the domain's one world-writable file owner-only. iceoryx2 creates every data segment,
+/// service and event of a domain for its owner alone (0600, its folders 0750), but the node
+/// counter it shares across users (`<prefix>...node.<version>.global_mgmt` in /dev/shm) with
+/// global access (0666): another user could then open it, and by writing it make two of our
+/// nodes draw the same id. A domain is one user's; once this has run, another user's node
+/// cannot be created in it at all. Files of other users are left as they are.
+pub fn owner_only(domain: &str) {
+    use std::os::unix::fs::{MetadataExt, PermissionsExt};
+    let Ok(dir) = std::fs::read_dir(SHM_DIR) else {
+        return;
+    };
+    let me = rustix::process::geteuid().as_raw();
+    let prefix = format!("{domain}_");
+    for entry in dir.flatten() {
+        let name = entry.file_name();
+        let name = name.to_string_lossy();
+        if !name.starts_with(&prefix) || !name.ends_with(".global_mgmt") {
+            continue;
+        }
+        let Ok(meta) = entry.metadata() else { continue };
+        if meta.uid() != me || meta.mode() & 0o077 == 0 {
+            continue;
+        }
+        match std::fs::set_permissions(entry.path(), std::fs::Permissions::from_mode(0o600)) {
+            Ok(()) => tracing::debug!(file = %name, "domain's node counter made owner-only"),
+            Err(e) => {
+                tracing::warn!(file = %name, error = %e, "cannot make the domain's node counter owner-only")
+            }
+        }
+    }
+}
+
 /// Opens (or creates) a service with `open`, trying again for up to a second while the service
 /// is in transition: the previous owner's copy still being removed (a stage restarted, a
 /// pipeline started again at once) or another process creating it at the same moment. A
@@ -133,6 +168,7 @@ impl TeleopNode {
             name: name.to_owned(),
             domain: domain.to_owned(),
         };
+        owner_only(domain);
         this.cleanup_dead_nodes();
         Ok(this)
     }

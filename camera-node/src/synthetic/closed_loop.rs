@@ -175,6 +175,9 @@ enum Impatience {
     Proceed,
     /// Goes back this many steps (a stuck insertion: line up again).
     Back(usize),
+    /// Opens the hand and starts again from this step (a drawer that will not move: the handle
+    /// is held askew, or the fingers catch on the cabinet; grasp it again).
+    Regrasp(usize),
 }
 
 /// One step of a plan.
@@ -552,6 +555,7 @@ impl ClosedLoop {
                 match what {
                     Impatience::Proceed => self.next(t),
                     Impatience::Back(n) => self.retry(self.step.saturating_sub(n), t, false),
+                    Impatience::Regrasp(step) => self.retry(step, t, true),
                 }
                 return phase;
             }
@@ -925,9 +929,17 @@ fn drawer_plan() -> Vec<Step> {
     let mut steps = Vec::new();
     // a little past open: the slide's friction holds it where it is let go
     let out = DRAWER.open_m + 0.015;
+    // A pull or a push that stops getting anywhere for this long: let go, grasp again.
+    let stuck = |retry| Some((15.0, Impatience::Regrasp(retry)));
     let retry = grasp(&mut steps, 1, handle, above);
     let open = shut - Vector3::new(out, 0.0, 0.0);
-    steps.push(mv(Aim::Object(1, open, retry), 0.01, false, Phase::OpenDrawer));
+    steps.push(Step::Move {
+        aim: Aim::Object(1, open, retry),
+        tol_m: 0.01,
+        precise: false,
+        phase: Phase::OpenDrawer,
+        patience: stuck(retry),
+    });
     let_go(&mut steps, above);
     let retry = pick(&mut steps, 0, cube);
     let target = Vector3::from(DRAWER.cube_target_m(out, cube.shape.half_height_m()));
@@ -936,7 +948,13 @@ fn drawer_plan() -> Vec<Step> {
     let retry = grasp(&mut steps, 1, handle, above);
     // pushed against its stop: it cannot go past shut
     let push = shut + Vector3::new(0.004, 0.0, 0.0);
-    steps.push(mv(Aim::Object(1, push, retry), 0.006, false, Phase::CloseDrawer));
+    steps.push(Step::Move {
+        aim: Aim::Object(1, push, retry),
+        tol_m: 0.006,
+        precise: false,
+        phase: Phase::CloseDrawer,
+        patience: stuck(retry),
+    });
     let_go(&mut steps, above);
     steps
 }

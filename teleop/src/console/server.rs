@@ -8,15 +8,23 @@
 //! - `GET /ws`: the state as text messages (5 per second) and each view as a binary message
 //!   (one byte, its index in [`super::views::VIEWS`], then the JPEG) as it is drawn; a slow
 //!   browser gets the newest only.
+//!
+//! Every request passes [`guard`] first ([`super::access`] decides): the token URL
+//! (`/?token=...`) opens a session (an HttpOnly, SameSite=Strict cookie) and drops the token
+//! from the address bar; anything else needs that cookie or `Authorization: Bearer`, the
+//! console's own `Host` and origin, and for an action a JSON body.
 
+use super::access::{Access, Request as Facts};
+use super::tls::TlsListener;
 use super::views::VIEWS;
 use super::{ConsoleCommand, Shared};
 use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
 use axum::extract::{Path, State};
-use axum::http::{header, StatusCode};
+use axum::http::{header, HeaderMap, HeaderValue, Method, StatusCode};
+use axum::middleware::Next;
 use axum::response::{Html, IntoResponse, Response};
 use axum::routing::{get, post};
-use axum::Router;
+use axum::{Json, Router};
 use shared_types::calibration::WizardAction;
 use shared_types::config::PoseVariant;
 use shared_types::Stage;
@@ -26,8 +34,99 @@ use std::time::Duration;
 
 const INDEX: &str = include_str!("index.html");
 
+/// What a request without a session sees: how to get one.
+const LOCKED: &str = "<!doctype html><meta charset=utf-8><title>rgbd-teleop console</title>\
+<p>This console needs its token. Open the URL <code>teleop</code> printed when it started \
+(<code>http://HOST:PORT/?token=...</code>), or print it again with <code>teleop console-url</code> \
+(<code>--viewer</code> for the look-only one). Scripts send <code>Authorization: Bearer TOKEN</code>.";
+
+fn value_of<'a>(h: &'a HeaderMap, name: header::HeaderName) -> Option<&'a str> {
+    h.get(name).and_then(|v| v.to_str().ok())
+}
+
+fn refuse(status: u16, text: String, page: bool) -> Response {
+    let status = StatusCode::from_u16(status).unwrap_or(StatusCode::FORBIDDEN);
+    if page {
+        (status, Html(LOCKED)).into_response()
+    } else {
+        (status, text).into_response()
+    }
+}
+
+/// Lets a request through only as [`Access`] says, and opens a session for the token URL.
+async fn guard(State(access): State<Arc<Access>>, req: axum::extract::Request, next: Next) -> Response {
+    let h = req.headers();
+    let facts = Facts {
+        acts: req.method() != Method::GET && req.method() != Method::HEAD,
+        host: value_of(h, header::HOST),
+        origin: value_of(h, header::ORIGIN),
+        fetch_site: h.get("sec-fetch-site").and_then(|v| v.to_str().ok()),
+        authorization: value_of(h, header::AUTHORIZATION),
+        cookie: value_of(h, header::COOKIE),
+        content_type: value_of(h, header::CONTENT_TYPE),
+    };
+    let page = req.uri().path() == "/";
+    let token = req
+        .uri()
+        .query()
+        .and_then(|q| q.split('&').find_map(|kv| kv.strip_prefix("token=")));
+    let mut response = match (page, token) {
+        (true, Some(token)) => match (access.check_sender(&facts), access.role_of(token)) {
+            (Err(refusal), _) => refuse(refusal.status(), refusal.to_string(), false),
+            (Ok(()), None) => refuse(401, String::new(), true),
+            (Ok(()), Some(role)) => {
+                tracing::info!(?role, "console: a browser opened a session");
+                let token = match role {
+                    super::access::Role::Operator => access.operator_token(),
+                    super::access::Role::Viewer => access.viewer_token(),
+                };
+                let mut r = (StatusCode::SEE_OTHER, [(header::LOCATION, "/")]).into_response();
+                if let Ok(v) = HeaderValue::from_str(&access.set_cookie(token)) {
+                    r.headers_mut().insert(header::SET_COOKIE, v);
+                }
+                r
+            }
+        },
+        _ => match access.check(&facts) {
+            Ok(_) => next.run(req).await,
+            Err(refusal) => {
+                tracing::debug!(path = %req.uri().path(), %refusal, "console: refused");
+                refuse(
+                    refusal.status(),
+                    refusal.to_string(),
+                    page && refusal.status() == 401,
+                )
+            }
+        },
+    };
+    // never framed by another page, never cached, never a referrer with a token in it
+    let h = response.headers_mut();
+    h.insert(
+        "content-security-policy",
+        HeaderValue::from_static("frame-ancestors 'none'"),
+    );
+    h.insert("x-frame-options", HeaderValue::from_static("DENY"));
+    h.insert("referrer-policy", HeaderValue::from_static("no-referrer"));
+    h.entry(header::CACHE_CONTROL)
+        .or_insert(HeaderValue::from_static("no-store"));
+    response
+}
+
+/// How the console is served: plain HTTP (loopback, or `--console-insecure`) or HTTPS.
+pub enum Transport {
+    /// Plain HTTP.
+    Plain,
+    /// HTTPS with this certificate.
+    Tls(tokio_rustls::TlsAcceptor),
+}
+
 /// Serves until `shared.stop`.
-pub fn serve(listener: std::net::TcpListener, shared: Arc<Shared>) {
+pub fn serve(
+    listener: std::net::TcpListener,
+    transport: Transport,
+    access: Arc<Access>,
+    shared: Arc<Shared>,
+) {
     let rt = match tokio::runtime::Builder::new_current_thread().enable_all().build() {
         Ok(rt) => rt,
         Err(e) => {
@@ -52,13 +151,21 @@ pub fn serve(listener: std::net::TcpListener, shared: Arc<Shared>) {
             .route("/api/restart/{stage}", post(restart))
             .route("/api/wizard/{action}", post(wizard))
             .route("/ws", get(ws))
-            .with_state(shared);
+            .with_state(shared)
+            .layer(axum::middleware::from_fn_with_state(access, guard));
         let shutdown = async move {
             while !stop.stop.load(Ordering::Relaxed) {
                 tokio::time::sleep(Duration::from_millis(100)).await;
             }
         };
-        if let Err(e) = axum::serve(listener, app).with_graceful_shutdown(shutdown).await {
+        let served = match transport {
+            Transport::Plain => axum::serve(listener, app).with_graceful_shutdown(shutdown).await,
+            Transport::Tls(acceptor) => match TlsListener::new(listener, acceptor) {
+                Ok(l) => axum::serve(l, app).with_graceful_shutdown(shutdown).await,
+                Err(e) => Err(e),
+            },
+        };
+        if let Err(e) = served {
             tracing::error!(error = %e, "console stopped");
         }
     });
@@ -111,7 +218,11 @@ fn send(s: &Shared, c: ConsoleCommand) -> Response {
     (StatusCode::ACCEPTED, format!("{c:?}")).into_response()
 }
 
-async fn swap(State(s): State<Arc<Shared>>, Path(variant): Path<String>) -> Response {
+async fn swap(
+    State(s): State<Arc<Shared>>,
+    Path(variant): Path<String>,
+    Json(_): Json<serde_json::Value>,
+) -> Response {
     match variant.as_str() {
         "depth" => send(&s, ConsoleCommand::Swap(PoseVariant::Depth)),
         "mono" => send(&s, ConsoleCommand::Swap(PoseVariant::Mono)),
@@ -119,14 +230,22 @@ async fn swap(State(s): State<Arc<Shared>>, Path(variant): Path<String>) -> Resp
     }
 }
 
-async fn restart(State(s): State<Arc<Shared>>, Path(stage): Path<String>) -> Response {
+async fn restart(
+    State(s): State<Arc<Shared>>,
+    Path(stage): Path<String>,
+    Json(_): Json<serde_json::Value>,
+) -> Response {
     match stage.parse::<Stage>() {
         Ok(stage) => send(&s, ConsoleCommand::Restart(stage)),
         Err(e) => (StatusCode::BAD_REQUEST, e).into_response(),
     }
 }
 
-async fn wizard(State(s): State<Arc<Shared>>, Path(action): Path<String>) -> Response {
+async fn wizard(
+    State(s): State<Arc<Shared>>,
+    Path(action): Path<String>,
+    Json(_): Json<serde_json::Value>,
+) -> Response {
     let action = match action.as_str() {
         "start" => WizardAction::Start,
         "accept" => WizardAction::Accept,
