@@ -124,6 +124,12 @@ class FrameStream:
             .enable_safe_overflow(True)
             .open_or_create()
         )
+        # one writer per stream, as the Rust stages check (a second camera would interleave)
+        from rgbd_teleop.transport import holders
+
+        self.node.try_cleanup_dead_nodes()
+        if svc.dynamic_config.number_of_publishers > 0:
+            die(f"{service} already has a writer (one of: {', '.join(holders(svc)) or '?'}): stop it first")
         self.publisher = (
             svc.publisher_builder().initial_max_slice_len(self.payload_words).max_loaned_samples(1).create()
         )

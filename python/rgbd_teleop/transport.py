@@ -85,8 +85,9 @@ class Node:
         return Subscriber(self, message_type, buffer)
 
     def publisher(self, message_type):
-        """Publishes on the stream of `message_type`."""
-        return Publisher(self, message_type)
+        """Publishes on the stream of `message_type` (refused while another process writes it,
+        but for the supervisor's requests, which any number of programs send)."""
+        return Publisher(self, message_type, sole=message_type is not m.SupervisorRequest)
 
 
 class Subscriber:
@@ -130,12 +131,39 @@ class Subscriber:
             self.listener.timed_wait(iox2.Duration.from_secs_f64(min(left, 0.05)))
 
 
-class Publisher:
-    """Sends messages on one stream and wakes its subscribers."""
+class StreamTaken(RuntimeError):
+    """Another process already writes the stream (the pipeline's streams have one writer each)."""
 
-    def __init__(self, node, message_type):
+
+def holders(service):
+    """The live processes that have `service` open, as "pid N (name)" (one of them writes it:
+    iceoryx2's Python API counts publishers but does not say whose they are)."""
+    out = []
+    for state in service.nodes:
+        try:
+            view = state[0]
+            if view.details.process_id == os.getpid():
+                continue
+            out.append(f"pid {view.details.process_id} ({view.details.name.as_str()})")
+        except Exception:  # a dead or inaccessible node: not a holder
+            continue
+    return out
+
+
+class Publisher:
+    """Sends messages on one stream and wakes its subscribers. Refuses to start (StreamTaken)
+    while another process writes the stream, as the Rust stages do: hand the arm over first
+    (`teleop hand-over`) to publish commands."""
+
+    def __init__(self, node, message_type, sole=True):
         self.message_type = message_type
-        self.pub = node._service(message_type).publisher_builder().create()
+        service = node._service(message_type)
+        node.raw.try_cleanup_dead_nodes()
+        if sole and service.dynamic_config.number_of_publishers > 0:
+            raise StreamTaken(
+                f"{STREAMS[message_type]} already has a writer (one of: {', '.join(holders(service)) or '?'}): "
+                "one writer per stream; for the command stream hand the arm over first (`teleop hand-over`)")
+        self.pub = service.publisher_builder().create()
         self.notifier = node._event(message_type).notifier_builder().create()
 
     def send(self, msg):

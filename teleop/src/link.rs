@@ -242,7 +242,7 @@ pub fn make_keys(out: &Path, machines: &[String], force: bool) -> anyhow::Result
     std::fs::write(&written[0], &ca.pem.cert)?;
     write_private(&written[1], &ca.pem.key)?;
     for m in machines {
-        let pem = ca.issue(m, &[m.clone()])?;
+        let pem = ca.issue(m, std::slice::from_ref(m))?;
         let (c, k) = (out.join(format!("{m}.pem")), out.join(format!("{m}.key")));
         std::fs::write(&c, &pem.cert)?;
         write_private(&k, &pem.key)?;

@@ -435,3 +435,81 @@ fn only_the_operator_gets_in_neither_another_page_nor_another_host() {
         .unwrap();
     assert!(!out.status.success(), "no console once the run ended");
 }
+
+#[test]
+fn beyond_loopback_the_console_is_https_with_the_certificate_it_printed() {
+    let _one = system_tests::one_pipeline_at_a_time();
+    let dir = scratch("console_https");
+    let config = dir.join("teleop.toml");
+    std::fs::write(&config, "[supervisor]\ndomain = \"test_console_https\"\n").unwrap();
+    let mut run = Teleop::start(&[
+        "run",
+        "--config",
+        config.to_str().unwrap(),
+        "--console",
+        "0.0.0.0:7186",
+        "--seconds",
+        "60",
+    ]);
+    let line = run
+        .wait_for(
+            "console on https://127.0.0.1:7186/?token=",
+            Duration::from_secs(20),
+        )
+        .unwrap_or_else(|| panic!("no HTTPS console: {:?}", run.seen));
+    let (url, _, _, _) = console_urls(&line);
+    let printed = run
+        .wait_for("console certificate SHA-256 ", Duration::from_secs(5))
+        .unwrap_or_else(|| panic!("no fingerprint: {:?}", run.seen));
+    let printed = printed
+        .split("SHA-256 ")
+        .nth(1)
+        .and_then(|r| r.split(':').take(32).collect::<Vec<_>>().join(":").into())
+        .unwrap_or_default();
+    let out = Command::new(tools_python())
+        .arg(console_script("https.py"))
+        .arg(&url)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(report["fingerprint"], printed.trim(), "{report}");
+    assert_eq!(report["status"], 200, "{report}");
+    assert_eq!(report["has_stages"], true, "{report}");
+    assert_eq!(
+        report["plain_http_answer"], false,
+        "plain HTTP answered: {report}"
+    );
+    run.signal(rustix::process::Signal::TERM);
+    let _ = run.child.wait();
+    // --console-insecure: plain HTTP, and a warning that says what it exposes
+    let mut run = Teleop::start(&[
+        "run",
+        "--config",
+        config.to_str().unwrap(),
+        "--console",
+        "0.0.0.0:7187",
+        "--console-insecure",
+        "--seconds",
+        "30",
+    ]);
+    run.wait_for(
+        "console on http://127.0.0.1:7187/?token=",
+        Duration::from_secs(20),
+    )
+    .unwrap_or_else(|| panic!("no plain console: {:?}", run.seen));
+    assert!(
+        run.seen
+            .iter()
+            .any(|l| l.contains("plain HTTP") && l.contains("drive the arm")),
+        "{:?}",
+        run.seen
+    );
+    run.signal(rustix::process::Signal::TERM);
+    let _ = run.child.wait();
+}

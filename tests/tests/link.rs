@@ -356,3 +356,204 @@ fn operator_and_robot_in_two_domains_over_the_zenoh_tunnel() {
     let _ = operator.child.wait();
     let _ = robot.child.wait();
 }
+
+/// A Zenoh tunnel of its own for `domain`, as `link` says, logging to `dir/tunnel.log`.
+fn tunnel(link: &teleop::config::LinkConfig, domain: &str, dir: &std::path::Path) -> std::process::Child {
+    let launch = teleop::link::prepare(link, domain, dir).unwrap();
+    let log = std::fs::File::create(dir.join("tunnel.log")).unwrap();
+    std::process::Command::new(&launch.program)
+        .args(&launch.args)
+        .current_dir(&launch.dir)
+        .env("IOX2_LOG_LEVEL", "Warn")
+        .stdout(log.try_clone().unwrap())
+        .stderr(log)
+        .spawn()
+        .unwrap()
+}
+
+#[test]
+fn over_tls_only_a_machine_of_the_labs_ca_can_command_the_arm_or_see_its_state() {
+    use teleop::config::{LinkConfig, Role};
+    let id = std::process::id();
+    let (robot_domain, operator_domain, intruder_domain) = (
+        format!("test_tls_robot_{id}"),
+        format!("test_tls_operator_{id}"),
+        format!("test_tls_intruder_{id}"),
+    );
+    let dir = scratch("link_tls");
+    let cal = teleop::calibrate::scripted_calibration(&dir).unwrap();
+    // the lab's keys, and another lab's
+    let (lab, other) = (dir.join("lab"), dir.join("other"));
+    for keys in [&lab, &other] {
+        let _ = std::fs::remove_dir_all(keys);
+        let out = std::process::Command::new(system_tests::binary("teleop"))
+            .args(["link", "keys", "--out"])
+            .arg(keys)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    }
+    let config = |name: &str, keys: &std::path::Path| {
+        let path = dir.join(format!("{name}.toml"));
+        std::fs::write(&path, format!("[link]\nkeys = \"{}\"\n", keys.display())).unwrap();
+        path
+    };
+    let (robot_config, operator_config) = (config("robot", &lab), config("operator", &lab));
+    let listen = format!("127.0.0.1:{}", free_port());
+    let robot_probe = Probe::start(robot_domain.clone());
+    let mut robot = Teleop::start_with_env(
+        &[
+            "run",
+            "--config",
+            robot_config.to_str().unwrap(),
+            "--role",
+            "robot",
+            "--listen",
+            &listen,
+            "--console",
+            "off",
+            "--seconds",
+            "75",
+        ],
+        &[("RGBD_TELEOP_DOMAIN", &robot_domain)],
+    );
+    assert!(
+        robot.wait_for("link tunnel", Duration::from_secs(10)).is_some(),
+        "{:?}",
+        robot.seen
+    );
+    // Intruders: a peer with another lab's certificate, and one without TLS. Each has a
+    // publisher on the command stream in its own domain, and subscribes to what the robot
+    // sends back.
+    let intruder_probe = Probe::start(intruder_domain.clone());
+    let node = TeleopNode::in_domain("test-intruder", &intruder_domain).unwrap();
+    let commands = transport::StreamPublisher::<ArmCommands>::new(&node).unwrap();
+    let intruders = [
+        LinkConfig {
+            role: Role::Operator,
+            peer: Some(listen.clone()),
+            keys: Some(other.clone()),
+            ..Default::default()
+        },
+        LinkConfig {
+            role: Role::Operator,
+            peer: Some(format!("tcp/{listen}")),
+            ..Default::default()
+        },
+    ];
+    let mut tunnels: Vec<_> = intruders
+        .iter()
+        .enumerate()
+        .map(|(i, l)| {
+            let d = dir.join(format!("intruder{i}"));
+            std::fs::create_dir_all(&d).unwrap();
+            tunnel(l, &intruder_domain, &d)
+        })
+        .collect();
+    let start = Instant::now();
+    while start.elapsed() < Duration::from_secs(10) {
+        let mut c = ArmCommands::default();
+        c.header
+            .stamps
+            .set(Stage::Correspondence, stage_runtime::time::monotonic_ns());
+        commands.publish(&c).unwrap();
+        std::thread::sleep(Duration::from_millis(30));
+    }
+    for t in &mut tunnels {
+        assert!(
+            t.try_wait().unwrap().is_none(),
+            "an intruder's tunnel ended (it should keep trying)"
+        );
+    }
+    {
+        let r = robot_probe.seen.lock().unwrap();
+        let i = intruder_probe.seen.lock().unwrap();
+        assert!(!r.states.is_empty(), "the robot side runs");
+        assert!(
+            r.commands.is_empty(),
+            "an intruder's command reached the robot: {}",
+            r.commands.len()
+        );
+        assert!(
+            i.states.is_empty() && i.frames.is_empty(),
+            "an intruder saw the robot's state or frames"
+        );
+    }
+    // The control: the same tunnel, started the same way, with the lab's certificate, does see
+    // the robot's state (what kept the intruders out was their certificates, nothing else).
+    let guest_domain = format!("test_tls_guest_{id}");
+    let guest_probe = Probe::start(guest_domain.clone());
+    let guest_dir = dir.join("guest");
+    std::fs::create_dir_all(&guest_dir).unwrap();
+    let mut guest = tunnel(
+        &LinkConfig {
+            keys: Some(lab.clone()),
+            ..intruders[0].clone()
+        },
+        &guest_domain,
+        &guest_dir,
+    );
+    let start = Instant::now();
+    while guest_probe.seen.lock().unwrap().states.is_empty() {
+        assert!(
+            start.elapsed() < Duration::from_secs(20),
+            "the lab's own tunnel saw no arm state"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let _ = guest.kill();
+    let _ = guest.wait();
+    // The lab's operator station joins with its certificate, and commands cross.
+    let operator_probe = Probe::start(operator_domain.clone());
+    let mut operator = Teleop::start_with_env(
+        &[
+            "run",
+            "--config",
+            operator_config.to_str().unwrap(),
+            "--role",
+            "operator",
+            "--peer",
+            &listen,
+            "--console",
+            "off",
+            "--calibration",
+            cal.to_str().unwrap(),
+            "--seconds",
+            "45",
+        ],
+        &[("RGBD_TELEOP_DOMAIN", &operator_domain)],
+    );
+    let start = Instant::now();
+    while robot_probe.seen.lock().unwrap().commands.is_empty()
+        || operator_probe.seen.lock().unwrap().states.is_empty()
+    {
+        assert!(
+            start.elapsed() < Duration::from_secs(40),
+            "nothing crossed between the lab's machines over TLS; operator: {:?}; robot: {:?}",
+            operator.seen,
+            robot.seen
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    eprintln!(
+        "over TLS: the link was up after {:.1} s",
+        start.elapsed().as_secs_f64()
+    );
+    // and still nothing for the intruders
+    std::thread::sleep(Duration::from_secs(2));
+    {
+        let i = intruder_probe.seen.lock().unwrap();
+        assert!(
+            i.states.is_empty() && i.frames.is_empty(),
+            "an intruder saw the robot's state or frames"
+        );
+    }
+    for mut t in tunnels {
+        let _ = t.kill();
+        let _ = t.wait();
+    }
+    operator.signal(rustix::process::Signal::TERM);
+    robot.signal(rustix::process::Signal::TERM);
+    assert!(operator.child.wait().unwrap().success(), "{:?}", operator.seen);
+    assert!(robot.child.wait().unwrap().success(), "{:?}", robot.seen);
+}

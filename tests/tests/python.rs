@@ -192,6 +192,25 @@ fn the_python_examples_watch_the_pipeline_and_a_policy_takes_the_arm_over() {
     assert!(w["right_hand_seen"].as_u64().unwrap() >= 30, "{w}");
     assert!(w["arm_states"].as_u64().unwrap() >= 30, "{w}");
     assert_eq!(w["rejected"], 0, "{w}");
+    // A stray script publishing commands while the correspondence does is refused, naming it.
+    let out = Command::new(python())
+        .arg("-c")
+        .arg("from rgbd_teleop import transport as t, messages as m\nt.Node().publisher(m.ArmCommands)")
+        .env("PYTHONPATH", repo().join("python"))
+        .env("RGBD_TELEOP_DOMAIN", domain)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success(),
+        "a second command writer from Python: {err}"
+    );
+    assert!(
+        err.contains("StreamTaken")
+            && err.contains("(correspondence-node)")
+            && err.contains("teleop hand-over"),
+        "{err}"
+    );
     let p = example("policy.py", &["--dy", "0.03", "--seconds", "3"], domain);
     let moved = p["furthest_sideways_m"].as_f64().unwrap();
     assert!(

@@ -40,7 +40,7 @@ const LOCKED: &str = "<!doctype html><meta charset=utf-8><title>rgbd-teleop cons
 (<code>http://HOST:PORT/?token=...</code>), or print it again with <code>teleop console-url</code> \
 (<code>--viewer</code> for the look-only one). Scripts send <code>Authorization: Bearer TOKEN</code>.";
 
-fn value_of<'a>(h: &'a HeaderMap, name: header::HeaderName) -> Option<&'a str> {
+fn value_of(h: &HeaderMap, name: header::HeaderName) -> Option<&str> {
     h.get(name).and_then(|v| v.to_str().ok())
 }
 
