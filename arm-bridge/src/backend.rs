@@ -60,6 +60,11 @@ pub trait ArmBackend {
     fn objects(&self) -> Vec<ObjectPose> {
         Vec::new()
     }
+    /// The simulated scene as it stands, for the render node: its id
+    /// ([`crate::sim::scene::scene_id`]) and MuJoCo's joint coordinates (a real arm: none).
+    fn scene(&self) -> Option<(u64, &[f64])> {
+        None
+    }
     /// Whether the backend must be paced by the wall clock (a simulation; a real arm's driver
     /// paces itself on its socket).
     fn paced(&self) -> bool {

@@ -133,7 +133,7 @@ fn run_xarm(arm: ArmConfig, seconds: Option<f64>) -> Result<()> {
     let xarm = XArm::connect(config)?;
     let mut bridge = crate::bridge::Bridge::new(xarm, GateConfig::default());
     let node = transport::TeleopNode::new("arm-bridge")?;
-    crate::node::run(&node, &mut bridge, seconds)?;
+    crate::node::run(&node, &mut bridge, seconds, None)?;
     Ok(())
 }
 
@@ -144,20 +144,16 @@ fn run_sim(arm: ArmConfig, seconds: Option<f64>) -> Result<()> {
     if !(latency >= 0.0 && latency.is_finite() && latency <= 10.0) {
         bail!("--latency must be 0..10 seconds, got {latency}");
     }
-    let kind = match (arm.dual, arm.task) {
-        (true, _) => SceneKind::Dual,
-        (false, Some(t)) => SceneKind::for_task(t),
-        (false, None) => SceneKind::Single,
-    };
+    let kind = crate::render_node::scene_kind(&arm);
     let config = ControllerConfig {
         latency_s: latency,
         ..Default::default()
     };
     let mut bridge = demos::sim_bridge(kind, config, crate::robot::XARM7.gate_config())?;
 
-    if let Some(path) = arm.restore {
+    if let Some(path) = &arm.restore {
         let text =
-            std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
+            std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
         let state: shared_types::arm::ArmStates = serde_json::from_str(&text)
             .with_context(|| format!("{} is not an arm state saved by the supervisor", path.display()))?;
         state
@@ -192,20 +188,13 @@ fn run_sim(arm: ArmConfig, seconds: Option<f64>) -> Result<()> {
             );
         }
     }
-    if arm.render {
-        let config = RenderConfig {
-            width: arm.render_size.0,
-            height: arm.render_size.1,
-            rate_hz: arm.render_rate_hz,
-            mesh_faces: arm.render_mesh_faces,
-        };
-        config
-            .validate()
-            .map_err(|e| anyhow::anyhow!("--render-size/--render-rate: {e}"))?;
-        bridge.backend.render_cameras(config);
-    }
+    // the cameras are drawn by the render node, from the scene published here
+    let scene_hz = match arm.render {
+        true => Some(crate::render_node::render_config(&arm)?.rate_hz),
+        false => None,
+    };
     let node = transport::TeleopNode::new("arm-bridge")?;
-    crate::node::run(&node, &mut bridge, seconds)?;
+    crate::node::run(&node, &mut bridge, seconds, scene_hz)?;
     Ok(())
 }
 

@@ -18,6 +18,7 @@ pub mod ik;
 pub mod joint_controller;
 pub mod kinematics;
 pub mod node;
+pub mod render_node;
 pub mod robot;
 pub mod sim;
 pub mod xarm;

@@ -1,11 +1,13 @@
 //! The streaming bridge: commands in (latest wins, taken the moment they arrive), the arm
 //! stepped at its control rate, arm state out at the same rate with the counts of applied, held
-//! and rejected commands.
+//! and rejected commands; with `scene_hz`, the simulated scene's joint coordinates out at that
+//! rate for the render node.
 
 use crate::backend::ArmBackend;
 use crate::bridge::Bridge;
 use shared_types::arm::ArmStates;
 use shared_types::command::ArmCommands;
+use shared_types::scene::SceneState;
 use shared_types::{MessageHeader, Stage};
 use stage_runtime::time::monotonic_ns;
 use std::time::{Duration, Instant};
@@ -22,14 +24,24 @@ pub enum NodeError {
     Backend(#[from] crate::backend::BackendError),
 }
 
-/// Runs until SIGINT/SIGTERM, or for `max_s` seconds when given.
+/// Runs until SIGINT/SIGTERM, or for `max_s` seconds when given; publishes the scene
+/// `scene_hz` times a second when given (a simulation rendered by the render node).
 pub fn run<B: ArmBackend>(
     node: &TeleopNode,
     bridge: &mut Bridge<B>,
     max_s: Option<f64>,
+    scene_hz: Option<f64>,
 ) -> Result<(), NodeError> {
     let commands = StreamSubscriber::<ArmCommands>::new(node)?;
     let states = StreamPublisher::<ArmStates>::sole(node)?;
+    let scene = match scene_hz {
+        Some(hz) if bridge.backend.scene().is_some() => Some((
+            StreamPublisher::<SceneState>::sole(node)?,
+            Duration::from_secs_f64(1.0 / hz),
+        )),
+        _ => None,
+    };
+    let mut last_scene: Option<Instant> = None;
     let period = Duration::from_secs_f64(bridge.backend.period());
     let start = Instant::now();
     let mut header = MessageHeader::unframed();
@@ -91,6 +103,21 @@ pub fn run<B: ArmBackend>(
         bridge.step()?;
         ticks += 1;
         states.publish(&bridge.states_message(header, commands.rejected()))?;
+        if let Some((publisher, every)) = &scene {
+            if last_scene.is_none_or(|t| t.elapsed() >= *every) {
+                last_scene = Some(Instant::now());
+                if let Some((id, qpos)) = bridge.backend.scene() {
+                    let t = (bridge.backend.time() * 1e9) as u64;
+                    match SceneState::new(id, t, monotonic_ns(), qpos) {
+                        Some(s) => publisher.publish(&s)?,
+                        None => tracing::warn!(
+                            nq = qpos.len(),
+                            "the scene has too many joint coordinates to publish"
+                        ),
+                    }
+                }
+            }
+        }
         if ticks.is_multiple_of(500) {
             node.cleanup_dead_nodes();
             let wall = start.elapsed().as_secs_f64();

@@ -36,6 +36,7 @@ pub mod geometry;
 pub mod hands;
 pub mod message;
 pub mod operator;
+pub mod scene;
 pub mod sequence;
 pub mod text;
 mod zero_copy;

@@ -46,8 +46,9 @@ pub struct ArmConfig {
     /// image across the line midway between them (x, -y, z in its own base frame).
     #[arg(long = "start-ee", allow_hyphen_values = true, value_parser = parse_point, conflicts_with = "restore")]
     pub start_ee_m: Option<Vector3<f64>>,
-    /// Render the wrist and tripod cameras and publish them
-    /// (rgbd-teleop/robot/{wrist,tripod}/frames).
+    /// Have the wrist and tripod cameras rendered: publish the scene (rgbd-teleop/arm/scene)
+    /// for the render node, which draws them in a process of its own and publishes
+    /// rgbd-teleop/robot/{wrist,tripod}/frames (`teleop run` starts it).
     #[arg(long)]
     pub render: bool,
     /// Size of the rendered images, WxH.

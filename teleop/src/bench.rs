@@ -202,7 +202,7 @@ fn run_one(
         let out = sup.step(Duration::from_millis(50))?;
         anyhow::ensure!(!out.stop, "interrupted");
         for ev in out.events {
-            if matches!(ev, StageEvent::Died { .. }) {
+            if matches!(ev, StageEvent::Died { .. } | StageEvent::SideDied { .. }) {
                 anyhow::bail!(crate::stages::died_during("the benchmark", &ev, &dir));
             }
         }

@@ -96,6 +96,40 @@ pub struct StageDeath {
     pub crash_report: Option<String>,
 }
 
+impl StageDeath {
+    fn new(
+        program: &str,
+        status: &str,
+        last_error: &str,
+        crash_report: &Option<String>,
+        at: Duration,
+    ) -> Self {
+        Self {
+            program: program.to_owned(),
+            status: status.to_owned(),
+            last_error: last_error.to_owned(),
+            at_s: at.as_secs_f64(),
+            crash_report: crash_report.clone(),
+        }
+    }
+
+    /// Logs the death (even with --quiet: a crash must never pass unseen), `resume` saying how
+    /// the supervisor goes on.
+    fn said(self, resume: &str) -> Self {
+        tracing::warn!(
+            "{} died at t = {:.1} s ({}): {}; the supervisor starts it again{resume}",
+            self.program,
+            self.at_s,
+            self.status,
+            self.last_error
+        );
+        if let Some(r) = &self.crash_report {
+            tracing::warn!("{}'s crash report:\n{r}", self.program);
+        }
+        self
+    }
+}
+
 /// How a task went, judged from the simulation's object poses (the arm state), never from
 /// what the operator believes.
 #[derive(Debug, Clone, serde::Serialize)]
@@ -214,7 +248,8 @@ pub fn run(
                     anyhow::bail!(crate::stages::died_during("the demo", died, &dir))
                 }
                 // as in `teleop run`, the supervisor starts it again (the simulated arm from
-                // its last published state); the summary lists it
+                // its last published state; the render node a second later, the arm going on);
+                // the summary lists it
                 StageEvent::Died {
                     stage,
                     program,
@@ -223,26 +258,23 @@ pub fn run(
                     crash_report,
                     ..
                 } => {
-                    let at_s = start.elapsed().as_secs_f64();
                     let resume = if *stage == Stage::Arm {
                         " from the arm's last state"
                     } else {
                         ""
                     };
-                    // shown even with --quiet: a crash must never pass unseen
-                    tracing::warn!(
-                        "{program} died at t = {at_s:.1} s ({status}): {last_error}; the supervisor starts it again{resume}"
-                    );
-                    if let Some(r) = crash_report {
-                        tracing::warn!("{program}'s crash report:\n{r}");
-                    }
-                    run.stage_deaths.push(StageDeath {
-                        program: program.clone(),
-                        status: status.clone(),
-                        last_error: last_error.clone(),
-                        at_s,
-                        crash_report: crash_report.clone(),
-                    });
+                    let death = StageDeath::new(program, status, last_error, crash_report, start.elapsed());
+                    run.stage_deaths.push(death.said(resume));
+                }
+                StageEvent::SideDied {
+                    program,
+                    status,
+                    last_error,
+                    crash_report,
+                    ..
+                } => {
+                    let death = StageDeath::new(program, status, last_error, crash_report, start.elapsed());
+                    run.stage_deaths.push(death.said(" (the arm goes on)"));
                 }
                 StageEvent::GaveUp { .. } => {
                     anyhow::bail!("the demo cannot go on: {ev:?}; see {}", dir.display())

@@ -74,6 +74,8 @@ pub struct Counts {
     pub arm: CommandCounts,
     /// Camera sessions seen (1 + camera restarts).
     pub camera_epochs: u64,
+    /// Frames of the robot's tripod camera seen (what the render node draws).
+    pub robot_frames: u64,
 }
 
 /// The commanded target and the end effector of arm 0 over time (kept while
@@ -103,6 +105,7 @@ impl Paths {
 /// The subscriptions and what they saw.
 pub struct Monitor {
     frames: FrameSubscriber,
+    robot_frames: FrameSubscriber,
     hands: StreamSubscriber<HandPoses>,
     commands: StreamSubscriber<ArmCommands>,
     states: StreamSubscriber<ArmStates>,
@@ -141,6 +144,7 @@ impl Monitor {
     pub fn new(node: &TeleopNode) -> Result<Self, TransportError> {
         Ok(Self {
             frames: FrameSubscriber::with_buffer(node, 4)?,
+            robot_frames: FrameSubscriber::on(node, transport::services::ROBOT_TRIPOD_FRAMES, 4)?,
             hands: StreamSubscriber::with_buffer(node, 64)?,
             commands: StreamSubscriber::with_buffer(node, 64)?,
             states: StreamSubscriber::with_buffer(node, 64)?,
@@ -175,6 +179,9 @@ impl Monitor {
 
     /// Reads everything waiting.
     pub fn poll(&mut self) {
+        while let Ok(Some(_)) = self.robot_frames.next() {
+            self.counts.robot_frames += 1;
+        }
         while let Ok(Some(f)) = self.frames.next() {
             self.counts.frames += 1;
             if matches!(

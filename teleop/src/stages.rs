@@ -371,13 +371,20 @@ pub enum StageEvent {
         /// New pid.
         pid: u32,
     },
-    /// The link's tunnel exited; it is started again after a second (the arm on the robot
-    /// computer holds meanwhile: its commands go stale).
-    LinkDied {
+    /// A process beside the stages (the link's tunnel, the render node) exited; it is started
+    /// again after a second. The arm goes on: without the tunnel it holds (its commands go
+    /// stale), without the render node only the robot's camera views pause.
+    SideDied {
+        /// Which ([`SideProcess::name`]).
+        name: &'static str,
+        /// Its program.
+        program: String,
         /// How.
         status: String,
         /// The last error line of its log.
         last_error: String,
+        /// Its crash report, when it crashed in native code.
+        crash_report: Option<String>,
     },
     /// It failed too often in a row and is left down.
     GaveUp {
@@ -392,38 +399,55 @@ pub enum StageEvent {
     },
 }
 
-/// The link's tunnel process (see [`crate::link`]).
-pub struct LinkProcess {
-    launch: crate::link::TunnelLaunch,
+/// A process the supervisor keeps running beside the stages, started again a second after it
+/// ends: the link's tunnel ([`crate::link`]), the render node (the simulated robot's cameras).
+pub struct SideProcess {
+    /// What it is, as the status and the logs name it ("link tunnel", "render").
+    pub name: &'static str,
+    program: PathBuf,
+    args: Vec<String>,
+    dir: Option<PathBuf>,
+    env: Vec<(String, String)>,
     child: Option<Child>,
     restart_at: Option<Instant>,
     /// Times it was restarted.
     pub restarts: u32,
     log: PathBuf,
+    report: Option<PathBuf>,
 }
 
-impl LinkProcess {
+impl SideProcess {
     /// The process id, while it runs.
     pub fn pid(&self) -> Option<u32> {
         self.child.as_ref().map(Child::id)
     }
 
-    /// The tunnel's log file.
+    /// Its log file.
     pub fn log(&self) -> &Path {
         &self.log
     }
 
+    /// Its program's file name.
+    pub fn program_name(&self) -> String {
+        self.program
+            .file_name()
+            .map_or_else(|| self.name.to_owned(), |n| n.to_string_lossy().into_owned())
+    }
+
     fn spawn(&mut self) -> anyhow::Result<()> {
-        let mut command = Command::new(&self.launch.program);
-        command.args(&self.launch.args).current_dir(&self.launch.dir).env(
-            "IOX2_LOG_LEVEL",
-            std::env::var("IOX2_LOG_LEVEL").unwrap_or_else(|_| "Warn".into()),
-        );
+        let mut command = Command::new(&self.program);
+        command
+            .args(&self.args)
+            .envs(self.env.iter().map(|(k, v)| (k, v)));
+        if let Some(dir) = &self.dir {
+            command.current_dir(dir);
+        }
+        if let Some(report) = &self.report {
+            let _ = std::fs::remove_file(report);
+            command.env(stage_runtime::report::REPORT_ENV, report);
+        }
         let child = spawn_logged(&mut command, &self.log).map_err(|e| {
-            anyhow::anyhow!(
-                "cannot start the link's tunnel ({}): {e}",
-                self.launch.program.display()
-            )
+            anyhow::anyhow!("cannot start the {} ({}): {e}", self.name, self.program.display())
         })?;
         self.child = Some(child);
         self.restart_at = None;
@@ -435,9 +459,17 @@ impl LinkProcess {
             if let Some(status) = child.try_wait()? {
                 self.child = None;
                 self.restart_at = Some(Instant::now() + Duration::from_secs(1));
-                events.push(StageEvent::LinkDied {
+                let lines = log_tail(&self.log);
+                let last_error = match &self.report {
+                    Some(r) => last_error(r, &lines),
+                    None => last_log_line(&self.log),
+                };
+                events.push(StageEvent::SideDied {
+                    name: self.name,
+                    program: self.program_name(),
                     status: status.to_string(),
-                    last_error: last_log_line(&self.log),
+                    last_error,
+                    crash_report: crash_report_in(&lines),
                 });
             }
         }
@@ -447,6 +479,49 @@ impl LinkProcess {
         }
         Ok(())
     }
+
+    fn stop(&mut self) {
+        if let Some(mut child) = self.child.take() {
+            terminate(&mut child, Duration::from_secs(3));
+        }
+    }
+}
+
+/// The render node for `config`'s simulated arm, when it renders (its settings handed over in
+/// `run_dir`).
+fn render_process(
+    config: &TeleopConfig,
+    state: &RunState,
+    bin: &Path,
+    run_dir: &Path,
+) -> anyhow::Result<Option<SideProcess>> {
+    let StageSettings::Arm(arm) = stage_settings(Stage::Arm, config, state) else {
+        return Ok(None);
+    };
+    if arm.backend != ArmBackendKind::Sim || !arm.render {
+        return Ok(None);
+    }
+    let handed_over = run_dir.join("render-node.config.json");
+    stage_config::handover::write(&handed_over, &arm)?;
+    Ok(Some(SideProcess {
+        name: "render",
+        program: bin.join("render-node"),
+        args: vec!["--stage-config".into(), handed_over.display().to_string()],
+        dir: None,
+        env: vec![
+            (transport::DOMAIN_ENV.into(), config.supervisor.domain.clone()),
+            (SUPERVISOR_PID_ENV.into(), std::process::id().to_string()),
+            (
+                "RUST_LOG".into(),
+                std::env::var("RUST_LOG").unwrap_or_else(|_| "info".into()),
+            ),
+        ],
+        child: None,
+        restart_at: None,
+        restarts: 0,
+        log: run_dir.join("render-node.log"),
+        report: Some(run_dir.join("render-node.failure.jsonl")),
+    }))
 }
 
 /// All four stages.
@@ -459,7 +534,9 @@ pub struct Pipeline {
     /// The stages, in [`Stage::ALL`] order.
     pub stages: Vec<StageProcess>,
     /// The link to the other machine, when the stages are split between two.
-    pub link: Option<LinkProcess>,
+    pub link: Option<SideProcess>,
+    /// The render node, when the simulated arm's cameras are rendered on this machine.
+    pub render: Option<SideProcess>,
 }
 
 impl Pipeline {
@@ -491,26 +568,45 @@ impl Pipeline {
             .collect();
         let link = match config.link.role {
             crate::config::Role::All => None,
-            _ => Some(LinkProcess {
-                launch: crate::link::prepare(&config.link, &config.supervisor.domain, &run_dir.join("link"))?,
-                child: None,
-                restart_at: None,
-                restarts: 0,
-                log: run_dir.join("link-tunnel.log"),
-            }),
+            _ => {
+                let launch =
+                    crate::link::prepare(&config.link, &config.supervisor.domain, &run_dir.join("link"))?;
+                Some(SideProcess {
+                    name: "link tunnel",
+                    program: launch.program,
+                    args: launch.args,
+                    dir: Some(launch.dir),
+                    env: vec![(
+                        "IOX2_LOG_LEVEL".into(),
+                        std::env::var("IOX2_LOG_LEVEL").unwrap_or_else(|_| "Warn".into()),
+                    )],
+                    child: None,
+                    restart_at: None,
+                    restarts: 0,
+                    log: run_dir.join("link-tunnel.log"),
+                    report: None,
+                })
+            }
+        };
+        let state = RunState {
+            pose_variant: config.pose.variant,
+            calibration: config.correspondence.calibration.clone(),
+            calibration_out: run_dir.join("calibration.json"),
+            arm_restore: None,
+        };
+        let render = if here.contains(&Stage::Arm) {
+            render_process(config, &state, &bin, run_dir)?
+        } else {
+            None
         };
         Ok(Self {
-            state: RunState {
-                pose_variant: config.pose.variant,
-                calibration: config.correspondence.calibration.clone(),
-                calibration_out: run_dir.join("calibration.json"),
-                arm_restore: None,
-            },
+            state,
             config: config.clone(),
             domain: config.supervisor.domain.clone(),
             run_dir: run_dir.to_path_buf(),
             stages,
             link,
+            render,
         })
     }
 
@@ -576,6 +672,9 @@ impl Pipeline {
                 self.spawn(s)?;
             }
         }
+        if let Some(render) = &mut self.render {
+            render.spawn()?;
+        }
         Ok(())
     }
 
@@ -587,8 +686,8 @@ impl Pipeline {
     ) -> anyhow::Result<Vec<StageEvent>> {
         let sup = self.config.supervisor.clone();
         let mut events = Vec::new();
-        if let Some(link) = &mut self.link {
-            link.poll(&mut events)?;
+        for side in [&mut self.link, &mut self.render].into_iter().flatten() {
+            side.poll(&mut events)?;
         }
         for stage in Stage::ALL {
             let p = &mut self.stages[stage as usize];
@@ -700,9 +799,12 @@ impl Pipeline {
                 p.health = Health::Stopped;
             }
         }
+        if let Some(render) = &mut self.render {
+            render.stop();
+        }
         // The tunnel last: the stages' final messages (the arm's hold) still cross.
-        if let Some(mut child) = self.link.as_mut().and_then(|l| l.child.take()) {
-            terminate(&mut child, Duration::from_secs(3));
+        if let Some(link) = &mut self.link {
+            link.stop();
         }
     }
 }

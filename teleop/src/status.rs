@@ -114,7 +114,7 @@ impl StatusReport {
             (Stage::Correspondence, per_s(now.commands, before.commands, dt)),
             (Stage::Arm, per_s(now.states, before.states, dt)),
         ];
-        let stages = rates
+        let mut stages: BTreeMap<&'static str, StageReport> = rates
             .into_iter()
             .map(|(stage, rate_hz)| {
                 let p = pipeline.process(stage);
@@ -137,6 +137,21 @@ impl StatusReport {
                 (stage.name(), report)
             })
             .collect();
+        if let Some(r) = &pipeline.render {
+            let alive = r.pid().is_some();
+            stages.insert(
+                "render",
+                StageReport {
+                    program: r.program_name(),
+                    pid: r.pid(),
+                    alive,
+                    health: if alive { "running" } else { "restarting" },
+                    rate_hz: per_s(now.robot_frames, before.robot_frames, dt),
+                    restarts: r.restarts,
+                    last_error: None,
+                },
+            );
+        }
         let mut latency_ms = BTreeMap::new();
         for (name, f) in [
             (

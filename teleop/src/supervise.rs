@@ -263,9 +263,18 @@ pub fn print_event(ev: &StageEvent) {
             tracing::warn!("{program} died ({status}); the arm holds meanwhile: {last_error}")
         }
         StageEvent::Restarted { program, pid, .. } => tracing::info!("{program} restarted, pid {pid}"),
-        StageEvent::LinkDied { status, last_error } => tracing::warn!(
-            "the link's tunnel exited ({status}); starting it again in 1 s; its last log line: {last_error}"
-        ),
+        StageEvent::SideDied {
+            name,
+            status,
+            last_error,
+            crash_report,
+            ..
+        } => {
+            tracing::warn!("the {name} process exited ({status}); starting it again in 1 s: {last_error}");
+            if let Some(r) = crash_report {
+                tracing::warn!("its crash report:\n{r}");
+            }
+        }
         StageEvent::GaveUp {
             program,
             failures,
@@ -309,6 +318,9 @@ pub fn run(config: &TeleopConfig, opts: &RunOptions) -> anyhow::Result<()> {
             shared_types::config::value_name(&config.link.role),
             l.log().display()
         );
+    }
+    if let Some(r) = &sup.pipeline.render {
+        tracing::info!("  {:<20} pid {}", r.program_name(), r.pid().unwrap_or(0));
     }
     if config.correspondence.calibration.is_none() && config.link.role != crate::config::Role::Robot {
         tracing::warn!(

@@ -16,7 +16,7 @@ with sync_playwright() as p:
     page.goto(url)
     # the state: alpha a number, four stages with a rate, a live WebSocket
     page.wait_for_function("() => /^[0-9.]+$/.test(document.getElementById('alpha').textContent)", timeout=20000)
-    page.wait_for_function("() => document.querySelectorAll('#stages tbody tr').length === 4", timeout=20000)
+    page.wait_for_function("() => document.querySelectorAll('#stages tbody tr').length === 5", timeout=20000)  # the four stages and the render node
     page.wait_for_function("() => document.getElementById('connection').textContent === 'live'", timeout=20000)
     # the views: three decoded images, updated over the WebSocket (blob: URLs). Their sizes are
     # read in the same evaluation that finds them decoded: each new frame replaces a view's

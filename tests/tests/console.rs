@@ -41,6 +41,26 @@ fn wait_state(
     }
 }
 
+/// `teleop run` on `domain` for `seconds` with its console on `addr` (loopback): the run and
+/// the line where it said where its console is.
+fn run_with_console(dir: &std::path::Path, domain: &str, addr: &str, seconds: u32) -> (Teleop, String) {
+    let config = dir.join("teleop.toml");
+    std::fs::write(&config, format!("[supervisor]\ndomain = \"{domain}\"\n")).unwrap();
+    let mut run = Teleop::start(&[
+        "run",
+        "--config",
+        config.to_str().unwrap(),
+        "--console",
+        addr,
+        "--seconds",
+        &seconds.to_string(),
+    ]);
+    let line = run
+        .wait_for(&format!("console on http://{addr}"), Duration::from_secs(20))
+        .unwrap_or_else(|| panic!("no console: {:?}", run.seen));
+    (run, line)
+}
+
 #[test]
 fn the_demo_serves_a_console_with_live_views_and_state_that_a_browser_renders() {
     let _one = system_tests::one_pipeline_at_a_time();
@@ -152,21 +172,8 @@ fn the_demo_serves_a_console_with_live_views_and_state_that_a_browser_renders() 
 fn the_wizard_clicked_in_a_browser_calibrates_as_the_cli_does_on_the_same_strokes() {
     let _one = system_tests::one_pipeline_at_a_time();
     let dir = scratch("console_wizard");
-    let config = dir.join("teleop.toml");
-    std::fs::write(&config, "[supervisor]\ndomain = \"test_console_wizard\"\n").unwrap();
     let addr = "127.0.0.1:7182";
-    let mut run = Teleop::start(&[
-        "run",
-        "--config",
-        config.to_str().unwrap(),
-        "--console",
-        addr,
-        "--seconds",
-        "120",
-    ]);
-    let line = run
-        .wait_for(&format!("console on http://{addr}"), Duration::from_secs(20))
-        .unwrap_or_else(|| panic!("no console: {:?}", run.seen));
+    let (mut run, line) = run_with_console(&dir, "test_console_wizard", addr, 120);
     let (url, token, _, _) = console_urls(&line);
     wait_state(addr, &token, Duration::from_secs(30), |s| {
         s["stages"]["pose"]["rate_hz"].as_f64().unwrap_or(0.0) > 5.0
@@ -234,22 +241,9 @@ fn only_the_operator_gets_in_neither_another_page_nor_another_host() {
     use system_tests::http;
     let _one = system_tests::one_pipeline_at_a_time();
     let dir = scratch("console_access");
-    let config = dir.join("teleop.toml");
     let domain = "test_console_access";
-    std::fs::write(&config, format!("[supervisor]\ndomain = \"{domain}\"\n")).unwrap();
     let addr = "127.0.0.1:7184";
-    let mut run = Teleop::start(&[
-        "run",
-        "--config",
-        config.to_str().unwrap(),
-        "--console",
-        addr,
-        "--seconds",
-        "150",
-    ]);
-    let line = run
-        .wait_for(&format!("console on http://{addr}"), Duration::from_secs(20))
-        .unwrap_or_else(|| panic!("no console: {:?}", run.seen));
+    let (mut run, line) = run_with_console(&dir, domain, addr, 150);
     let (url, token, viewer_url, viewer) = console_urls(&line);
     assert_ne!(token, viewer);
     let before = wait_state(addr, &token, Duration::from_secs(30), |s| {
@@ -368,19 +362,7 @@ fn only_the_operator_gets_in_neither_another_page_nor_another_host() {
     );
     // A page of another origin in a real browser, before and after the operator opened the
     // console in the same profile.
-    let out = Command::new(tools_python())
-        .arg(console_script("foreign.py"))
-        .arg(&url)
-        .arg("7185")
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let report = system_tests::run_tools_script("console", "foreign.py", &[&url, "7185"]);
     eprintln!("{report:#}");
     for when in ["without_cookie", "with_cookie"] {
         let r = &report[when];
@@ -466,18 +448,7 @@ fn beyond_loopback_the_console_is_https_with_the_certificate_it_printed() {
         .nth(1)
         .and_then(|r| r.split(':').take(32).collect::<Vec<_>>().join(":").into())
         .unwrap_or_default();
-    let out = Command::new(tools_python())
-        .arg(console_script("https.py"))
-        .arg(&url)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let report = system_tests::run_tools_script("console", "https.py", &[&url]);
     assert_eq!(report["fingerprint"], printed.trim(), "{report}");
     assert_eq!(report["status"], 200, "{report}");
     assert_eq!(report["has_stages"], true, "{report}");

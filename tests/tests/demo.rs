@@ -35,6 +35,8 @@ fn the_demo_moves_the_cube_and_its_recording_replays_to_the_same_hands() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(summary["cube_moved"], true, "{summary:#}");
+    // no stage died (a crash restarted by the supervisor is still a crash)
+    assert_eq!(summary["stage_deaths"], serde_json::json!([]), "{summary:#}");
     assert!(
         summary["right_hand_tracking_rate"].as_f64().unwrap() > 0.9,
         "{summary:#}"

@@ -174,6 +174,7 @@ fn print_hop(name: &str, c: &Crossing) {
 
 #[test]
 fn operator_and_robot_in_two_domains_over_the_zenoh_tunnel() {
+    let _one = system_tests::one_pipeline_at_a_time();
     // Domains of this run only: services a crashed earlier run left stuck cannot get in the way.
     let robot_domain = format!("test_link_robot_{}", std::process::id());
     let operator_domain = format!("test_link_operator_{}", std::process::id());
@@ -275,13 +276,15 @@ fn operator_and_robot_in_two_domains_over_the_zenoh_tunnel() {
     print_hop("operator -> robot, commands", &commands);
     print_hop("robot -> operator, arm state", &states);
     print_hop("robot -> operator, tripod frames", &frames);
-    // (what, crossing, sent at least, share that must cross): commands and frames all cross
-    // (a margin for the window's edges); of the 100 Hz arm states 99.0-99.9% did over the runs
-    // measured here (the tunnel's inbox holds 64), each superseded 10 ms later.
+    // (what, crossing, sent at least, share that must cross): commands all cross (a margin for
+    // the window's edges); of the 100 Hz arm states 99.0-99.9% did over the runs measured here
+    // (the tunnel's inbox holds 64), each superseded 10 ms later; of the tripod frames (the
+    // tunnel keeps 4) 97.7-100% once the render node became a process of its own (issue 25),
+    // each superseded 80 ms later.
     for (name, c, min_sent, share) in [
         ("commands", &commands, 150, 0.98),
         ("arm states", &states, 600, 0.97),
-        ("tripod frames", &frames, 60, 0.98),
+        ("tripod frames", &frames, 60, 0.95),
     ] {
         assert!(c.sent >= min_sent, "{name}: only {} sent in 12 s", c.sent);
         assert_eq!(c.duplicates, 0, "{name} arrived twice");
@@ -317,7 +320,7 @@ fn operator_and_robot_in_two_domains_over_the_zenoh_tunnel() {
     kill(tunnel_pid, rustix::process::Signal::KILL);
     assert!(
         operator
-            .wait_for("the link's tunnel exited", Duration::from_secs(5))
+            .wait_for("the link tunnel process exited", Duration::from_secs(5))
             .is_some(),
         "the supervisor notices: {:?}",
         operator.seen
@@ -373,6 +376,7 @@ fn tunnel(link: &teleop::config::LinkConfig, domain: &str, dir: &std::path::Path
 
 #[test]
 fn over_tls_only_a_machine_of_the_labs_ca_can_command_the_arm_or_see_its_state() {
+    let _one = system_tests::one_pipeline_at_a_time();
     use teleop::config::{LinkConfig, Role};
     let id = std::process::id();
     let (robot_domain, operator_domain, intruder_domain) = (

@@ -81,6 +81,21 @@ impl Drop for Applied {
     }
 }
 
+/// Waits for `demo` to end (at most `timeout`), reading what it says meanwhile.
+fn ended(demo: &mut Teleop, timeout: Duration) -> std::process::ExitStatus {
+    let deadline = Instant::now() + timeout;
+    let status = loop {
+        if let Some(s) = demo.child.try_wait().unwrap() {
+            break s;
+        }
+        assert!(Instant::now() < deadline, "the demo did not end: {:?}", demo.seen);
+        demo.drain();
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    demo.drain();
+    status
+}
+
 /// The end effector's speeds from a recording's /robot/state, as (log time, m/s): its
 /// displacement over 100 ms of the controller's clock (a jump shows at any window; a window
 /// much shorter than a camera frame measures the pose noise, not the motion), within one arm
@@ -359,16 +374,7 @@ fn a_native_crash_of_the_simulated_arm_mid_lift_is_reported_and_the_demo_goes_on
     std::thread::sleep(Duration::from_millis(600));
     let arm = system_tests::child_named(demo.child.id(), "arm-bridge").expect("the arm bridge runs");
     kill(arm, Signal::SEGV);
-    let deadline = Instant::now() + Duration::from_secs(120);
-    let status = loop {
-        if let Some(s) = demo.child.try_wait().unwrap() {
-            break s;
-        }
-        assert!(Instant::now() < deadline, "the demo did not end: {:?}", demo.seen);
-        demo.drain();
-        std::thread::sleep(Duration::from_millis(100));
-    };
-    demo.drain();
+    let status = ended(&mut demo, Duration::from_secs(120));
     let said = demo.seen.join("\n");
     assert!(status.success(), "{said}");
     // Said on the terminal, with the crash report, and listed in the summary.
@@ -412,4 +418,105 @@ fn a_native_crash_of_the_simulated_arm_mid_lift_is_reported_and_the_demo_goes_on
         dist(before.2, after.2) < 0.01,
         "the cube jumped: {before:?} -> {after:?}"
     );
+}
+
+#[test]
+fn a_native_crash_of_the_render_node_leaves_the_arm_and_the_task_untouched_and_the_views_come_back() {
+    let _one = system_tests::one_pipeline_at_a_time();
+    const DOMAIN: &str = "test_render_crash";
+    let dir = scratch("render_crash");
+    let config = dir.join("teleop.toml");
+    std::fs::write(&config, format!("[supervisor]\ndomain = \"{DOMAIN}\"\n")).unwrap();
+    let json = dir.join("summary.json");
+    let addr = "127.0.0.1:7189";
+    let mut demo = Teleop::start(&[
+        "demo",
+        "--config",
+        config.to_str().unwrap(),
+        "--console",
+        addr,
+        "--no-images",
+        "--json",
+        json.to_str().unwrap(),
+        "--record",
+        dir.join("demo.mcap").to_str().unwrap(),
+    ]);
+    let line = demo
+        .wait_for(&format!("console on http://{addr}"), Duration::from_secs(20))
+        .unwrap_or_else(|| panic!("no console: {:?}", demo.seen));
+    let (_, token, _, _) = system_tests::console_urls(&line);
+    let state = || -> serde_json::Value {
+        let (code, body) = system_tests::http_get(addr, "/api/state", &token).unwrap();
+        assert_eq!(code, 200);
+        serde_json::from_slice(&body).unwrap()
+    };
+    let applied = Applied::watch(DOMAIN);
+    demo.wait_for("operator: reach", Duration::from_secs(90))
+        .unwrap_or_else(|| panic!("the operator never reached: {:?}", demo.seen));
+    // the robot's cameras are drawn by a process of their own
+    let render = system_tests::child_named(demo.child.id(), "render-node").expect("the render node runs");
+    let arm = system_tests::child_named(demo.child.id(), "arm-bridge").expect("the arm bridge runs");
+    let start = Instant::now();
+    while state()["stages"]["render"]["rate_hz"].as_f64().unwrap_or(0.0) < 5.0 {
+        assert!(
+            start.elapsed() < Duration::from_secs(15),
+            "no robot frames: {}",
+            state()
+        );
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    let (_, before) = system_tests::http_get(addr, "/api/view/tripod.jpg", &token).unwrap();
+    // Mesa or the renderer faults: SIGSEGV.
+    let t_kill = stage_runtime::time::monotonic_ns();
+    kill(render, Signal::SEGV);
+    // The arm never notices: commands applied at the camera rate right through, the same arm
+    // bridge.
+    std::thread::sleep(Duration::from_secs(3));
+    let applied_across = {
+        let h = applied.history.lock().unwrap();
+        let at = |t: u64| h.iter().rev().find(|(ti, _)| *ti <= t).map_or(0, |(_, n)| *n);
+        at(t_kill + 2_500_000_000) - at(t_kill)
+    };
+    assert!(
+        applied_across >= 60,
+        "{applied_across} commands applied in the 2.5 s after the crash"
+    );
+    assert!(alive(arm), "the arm bridge died with the renderer");
+    assert_eq!(
+        system_tests::child_named(demo.child.id(), "arm-bridge"),
+        Some(arm)
+    );
+    // The supervisor started the render node again, and the console shows the views again.
+    let start = Instant::now();
+    loop {
+        let s = state();
+        let r = &s["stages"]["render"];
+        if r["restarts"] == 1 && r["rate_hz"].as_f64().unwrap_or(0.0) > 5.0 {
+            assert_ne!(r["pid"].as_u64(), Some(u64::from(render)), "{s}");
+            break;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(20),
+            "the render node is not back: {s}"
+        );
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    let (code, after) = system_tests::http_get(addr, "/api/view/tripod.jpg", &token).unwrap();
+    assert_eq!(code, 200);
+    assert_ne!(before, after, "the tripod view is the one from before the crash");
+    // The task went on: the cube was lifted; the one death is the render node's, with its
+    // crash report.
+    let status = ended(&mut demo, Duration::from_secs(120));
+    assert!(status.success(), "{}", demo.seen.join("\n"));
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(summary["cube_moved"], true, "{summary:#}");
+    let deaths = summary["stage_deaths"].as_array().unwrap();
+    assert_eq!(deaths.len(), 1, "{deaths:?}");
+    assert_eq!(deaths[0]["program"], "render-node");
+    assert!(
+        deaths[0]["status"].as_str().unwrap().contains("SIGSEGV"),
+        "{deaths:?}"
+    );
+    assert!(deaths[0]["crash_report"].is_string(), "{deaths:?}");
+    let _ = std::fs::remove_file(dir.join("demo.mcap"));
 }

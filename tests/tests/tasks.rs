@@ -29,19 +29,10 @@ fn demo(task: &str, domain: &str) -> serde_json::Value {
     let printed: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(summary, printed, "--json writes what is printed");
     assert!(record.exists(), "the recording {}", record.display());
-    // A stage that crashes in native code is started again by the supervisor and the task goes
-    // on (reliability.rs shows the arm continuing from its last state); the task must still
-    // succeed. A stage that dies any other way (an error, a panic) fails the test, and so does
-    // more than one crash.
+    // No stage may die, of a native crash or otherwise: the supervisor would start it again and
+    // the task might still succeed, which would hide the next crash (issue 25).
     let deaths = summary["stage_deaths"].as_array().unwrap();
-    for d in deaths {
-        eprintln!("{task}: a stage died and was restarted: {d:#}");
-        assert!(
-            d["crash_report"].is_string(),
-            "{task}: a stage died without crashing: {d:#}"
-        );
-    }
-    assert!(deaths.len() <= 1, "{task}: {deaths:#?}");
+    assert!(deaths.is_empty(), "{task}: stages died: {deaths:#?}");
     summary
 }
 

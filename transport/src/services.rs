@@ -14,6 +14,8 @@ pub const CALIBRATION_REQUESTS: &str = "rgbd-teleop/correspondence/calibration/r
 pub const CALIBRATION_STATUS: &str = "rgbd-teleop/correspondence/calibration/status";
 /// Arm state from arm-bridge.
 pub const ARM_STATE: &str = "rgbd-teleop/arm/state";
+/// The simulated scene's joint coordinates, for the render node (arm-bridge --render).
+pub const SCENE: &str = "rgbd-teleop/arm/scene";
 /// The wrist camera's frames (rendered by the simulated arm, or a camera on the real one).
 pub const ROBOT_WRIST_FRAMES: &str = "rgbd-teleop/robot/wrist/frames";
 /// The tripod camera's frames (over the workspace).

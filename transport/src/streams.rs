@@ -51,6 +51,7 @@ impl_stream!(shared_types::control::SupervisorRequest, services::SUPERVISOR);
 impl_stream!(CalibrationRequest, services::CALIBRATION_REQUESTS);
 impl_stream!(CalibrationStatus, services::CALIBRATION_STATUS);
 impl_stream!(OperatorStatus, services::OPERATOR);
+impl_stream!(shared_types::scene::SceneState, services::SCENE);
 
 fn open_service<T: Stream>(
     node: &TeleopNode,

@@ -68,22 +68,11 @@ impl SimArm {
         self.renderer.as_ref().map_or(0.0, |r| r.cpu_s())
     }
 
-    /// Renders the wrist and tripod cameras on a thread of their own and publishes them.
+    /// Renders the wrist and tripod cameras on a thread of this process and publishes them
+    /// (the benchmarks; the pipeline renders in the render node).
     pub fn render_cameras(&mut self, config: render::RenderConfig) {
-        let placement = &self.sim.arms[0].placement;
-        let base = render::BaseFrame {
-            position: placement.base,
-            yaw: placement.yaw_deg.to_radians(),
-        };
-        let cameras = render::cameras(self.sim.robot, &placement.prefix);
         render::limit_rasteriser_threads();
-        self.renderer = Some(render::Renderer::spawn(
-            self.sim.robot,
-            self.sim.kind,
-            cameras,
-            base,
-            config,
-        ));
+        self.renderer = Some(render::Renderer::spawn(self.sim.robot, self.sim.kind, config));
     }
 
     /// Puts arm `arm`'s end effector at `position` (base frame, gripper down) before anything
@@ -220,5 +209,12 @@ impl ArmBackend for SimArm {
 
     fn objects(&self) -> Vec<ObjectPose> {
         self.sim.objects()
+    }
+
+    fn scene(&self) -> Option<(u64, &[f64])> {
+        Some((
+            scene::scene_id(self.sim.robot, self.sim.kind),
+            self.sim.data.qpos(),
+        ))
     }
 }

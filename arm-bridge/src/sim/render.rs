@@ -1,9 +1,11 @@
 //! The robot-space cameras the paper's operator watches: a wrist camera on the gripper and a
 //! tripod camera over the workspace, rendered offscreen by MuJoCo (headless OpenGL through
-//! Mesa's EGL) on a thread of its own and published as frame streams (RGB and depth, the same
-//! contract as the operator camera). The control loop only offers a copy of the joint state
-//! now and then; a render that is not done yet makes it skip the offer, so rendering never
-//! delays a control period.
+//! Mesa's EGL) and published as frame streams (RGB and depth, the same contract as the
+//! operator camera). [`CameraRig`] draws them from a joint state; in the pipeline it runs in
+//! the render node, a process of its own fed by the arm bridge's scene stream
+//! ([`crate::render_node`]), so a renderer fault never takes the arm down. [`Renderer`] runs a
+//! rig on a thread of this process (the benchmarks): the control loop only offers a copy of
+//! the joint state now and then, and a render that is not done yet makes it skip the offer.
 
 use super::scene::SceneKind;
 use crate::robot::Robot;
@@ -99,14 +101,9 @@ pub struct Renderer {
 }
 
 impl Renderer {
-    /// Starts the render thread for the scene `kind`, arm 0's base at `base`.
-    pub fn spawn(
-        robot: &'static Robot,
-        kind: SceneKind,
-        cameras: Vec<RobotCamera>,
-        base: BaseFrame,
-        config: RenderConfig,
-    ) -> Self {
+    /// Starts the render thread for the scene `kind` (in this process: the benchmarks; the
+    /// pipeline renders in the render node, [`crate::render_node`]).
+    pub fn spawn(robot: &'static Robot, kind: SceneKind, config: RenderConfig) -> Self {
         let (tx, rx) = sync_channel::<Snapshot>(1);
         let rendered = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
         let cpu_ns = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
@@ -114,7 +111,7 @@ impl Renderer {
         let thread = std::thread::Builder::new()
             .name("render".into())
             .spawn(move || {
-                if let Err(e) = render_loop(robot, kind, &cameras, base, config, rx, &count, &cpu) {
+                if let Err(e) = render_loop(robot, kind, config, rx, &count, &cpu) {
                     tracing::error!(error = %e, "robot cameras off: rendering failed (Mesa's EGL installed? scripts/setup.sh installs it)");
                 }
             })
@@ -213,80 +210,109 @@ pub fn limit_rasteriser_threads() {
 /// Triangles per mesh in the rendered scene by default (gym-xarm's have up to 40 000).
 pub use stage_config::RENDER_MAX_FACES;
 
-#[allow(clippy::too_many_arguments)]
-fn render_loop(
-    robot: &Robot,
-    kind: SceneKind,
-    cameras: &[RobotCamera],
+/// The robot's cameras over a copy of the scene: poses it as a qpos says, renders each camera
+/// and publishes its frame. The render thread of [`Renderer`] and the render node drive one.
+pub struct CameraRig {
+    data: MjData<Box<MjModel>>,
+    renderer: MjRenderer,
+    ids: Vec<(usize, Intrinsics)>,
+    publishers: Vec<FramePublisher>,
     base: BaseFrame,
-    config: RenderConfig,
-    rx: Receiver<Snapshot>,
-    rendered: &std::sync::atomic::AtomicU64,
-    cpu_ns: &std::sync::atomic::AtomicU64,
-) -> Result<(), String> {
-    // the same scene with coarse meshes: the same joints, so the physics' qpos applies as is
-    let detail = match config.mesh_faces {
-        0 => super::scene::MeshDetail::Full,
-        max_faces => super::scene::MeshDetail::Coarse { max_faces },
-    };
-    let (model, _) = super::scene::build_with(robot, kind, detail).map_err(|e| format!("the scene: {e}"))?;
-    tracing::debug!(triangles = model.ffi().nmeshface, "rendered scene");
-    let mut ids = Vec::new();
-    for c in cameras {
-        let id = model
-            .name_to_id(MjtObjBase::mjOBJ_CAMERA, &c.name)
-            .ok_or_else(|| format!("the scene has no camera {}", c.name))?;
-        ids.push((id, intrinsics(model.cam_fovy()[id], config.width, config.height)));
-    }
-    let mut renderer = MjRenderer::builder()
-        .width(config.width)
-        .height(config.height)
-        .rgb(true)
-        .depth(true)
-        .build(&model)
-        .map_err(|e| format!("{e:?}"))?;
-    let mut data = MjData::new(Box::new(model));
-    let node = TeleopNode::new("arm-bridge-cameras").map_err(|e| format!("{e:#}"))?;
-    let format = FrameFormat::rgbd(config.width, config.height);
-    let mut publishers = Vec::new();
-    for c in cameras {
-        publishers.push(FramePublisher::on(&node, c.service, format).map_err(|e| format!("{e:#}"))?);
-    }
-    tracing::info!(
-        width = config.width,
-        height = config.height,
-        rate_hz = config.rate_hz,
-        "robot cameras rendering"
-    );
-    while let Ok(mut s) = rx.recv() {
-        // only the newest state is worth rendering
-        while let Ok(newer) = rx.try_recv() {
-            s = newer;
+    /// Snapshots rendered so far (each camera once).
+    pub rendered: u64,
+}
+
+impl CameraRig {
+    /// The scene `kind` (coarse meshes as `config` says) with arm 0's wrist camera and the
+    /// tripod, publishing on `node`.
+    pub fn new(
+        robot: &Robot,
+        kind: SceneKind,
+        config: RenderConfig,
+        node: &TeleopNode,
+    ) -> Result<Self, String> {
+        // the same scene with coarse meshes: the same joints, so the physics' qpos applies as is
+        let detail = match config.mesh_faces {
+            0 => super::scene::MeshDetail::Full,
+            max_faces => super::scene::MeshDetail::Coarse { max_faces },
+        };
+        let (model, placements) =
+            super::scene::build_with(robot, kind, detail).map_err(|e| format!("the scene: {e}"))?;
+        let arm0 = placements.first().ok_or("the scene has no arm")?;
+        let base = BaseFrame {
+            position: arm0.base,
+            yaw: arm0.yaw_deg.to_radians(),
+        };
+        let cameras = cameras(robot, &arm0.prefix);
+        tracing::debug!(triangles = model.ffi().nmeshface, "rendered scene");
+        let mut ids = Vec::new();
+        for c in &cameras {
+            let id = model
+                .name_to_id(MjtObjBase::mjOBJ_CAMERA, &c.name)
+                .ok_or_else(|| format!("the scene has no camera {}", c.name))?;
+            ids.push((id, intrinsics(model.cam_fovy()[id], config.width, config.height)));
         }
-        let cpu0 = thread_cpu_ns();
-        if data.qpos().len() != s.qpos.len() {
+        let renderer = MjRenderer::builder()
+            .width(config.width)
+            .height(config.height)
+            .rgb(true)
+            .depth(true)
+            .build(&model)
+            .map_err(|e| format!("{e:?}"))?;
+        let data = MjData::new(Box::new(model));
+        let format = FrameFormat::rgbd(config.width, config.height);
+        let mut publishers = Vec::new();
+        for c in &cameras {
+            publishers.push(FramePublisher::on(node, c.service, format).map_err(|e| format!("{e:#}"))?);
+        }
+        tracing::info!(
+            width = config.width,
+            height = config.height,
+            rate_hz = config.rate_hz,
+            "robot cameras rendering"
+        );
+        Ok(Self {
+            data,
+            renderer,
+            ids,
+            publishers,
+            base,
+            rendered: 0,
+        })
+    }
+
+    /// The number of joint coordinates the scene has.
+    pub fn nq(&self) -> usize {
+        self.data.qpos().len()
+    }
+
+    /// Poses the scene as `qpos` says and publishes each camera's frame, stamped `capture_ns`.
+    pub fn render(&mut self, qpos: &[f64], capture_ns: u64) -> Result<(), String> {
+        if qpos.len() != self.nq() {
             return Err(format!(
                 "the rendered scene has {} joint coordinates, the physics {}",
-                data.qpos().len(),
-                s.qpos.len()
+                self.nq(),
+                qpos.len()
             ));
         }
-        data.qpos_mut().copy_from_slice(&s.qpos);
-        data.forward();
-        for ((id, k), publisher) in ids.iter().zip(&mut publishers) {
+        self.data.qpos_mut().copy_from_slice(qpos);
+        self.data.forward();
+        for ((id, k), publisher) in self.ids.iter().zip(&mut self.publishers) {
             publisher.set_pose(Some(optical_pose(
-                base,
-                data.cam_xpos()[*id],
-                data.cam_xmat()[*id],
+                self.base,
+                self.data.cam_xpos()[*id],
+                self.data.cam_xmat()[*id],
             )));
-            renderer.set_camera(MjvCamera::new_fixed(*id));
-            renderer.sync_data(&mut data).map_err(|e| format!("{e:?}"))?;
-            renderer.render().map_err(|e| format!("{e:?}"))?;
-            let (Some(rgb), Some(depth)) = (renderer.rgb_flat(), renderer.depth_flat()) else {
+            self.renderer.set_camera(MjvCamera::new_fixed(*id));
+            self.renderer
+                .sync_data(&mut self.data)
+                .map_err(|e| format!("{e:?}"))?;
+            self.renderer.render().map_err(|e| format!("{e:?}"))?;
+            let (Some(rgb), Some(depth)) = (self.renderer.rgb_flat(), self.renderer.depth_flat()) else {
                 return Err("the renderer gave no image".into());
             };
             publisher
-                .publish(s.capture_ns, *k, 0.001, |color, out| {
+                .publish(capture_ns, *k, 0.001, |color, out| {
                     color.copy_from_slice(rgb);
                     if let Some(out) = out {
                         for (o, d) in out.iter_mut().zip(depth) {
@@ -296,6 +322,28 @@ fn render_loop(
                 })
                 .map_err(|e| format!("{e:#}"))?;
         }
+        self.rendered += 1;
+        Ok(())
+    }
+}
+
+fn render_loop(
+    robot: &Robot,
+    kind: SceneKind,
+    config: RenderConfig,
+    rx: Receiver<Snapshot>,
+    rendered: &std::sync::atomic::AtomicU64,
+    cpu_ns: &std::sync::atomic::AtomicU64,
+) -> Result<(), String> {
+    let node = TeleopNode::new("arm-bridge-cameras").map_err(|e| format!("{e:#}"))?;
+    let mut rig = CameraRig::new(robot, kind, config, &node)?;
+    while let Ok(mut s) = rx.recv() {
+        // only the newest state is worth rendering
+        while let Ok(newer) = rx.try_recv() {
+            s = newer;
+        }
+        let cpu0 = thread_cpu_ns();
+        rig.render(&s.qpos, s.capture_ns)?;
         rendered.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         cpu_ns.fetch_add(
             thread_cpu_ns().saturating_sub(cpu0),

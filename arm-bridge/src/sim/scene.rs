@@ -562,6 +562,16 @@ pub fn build(robot: &Robot, kind: SceneKind) -> Result<(MjModel, Vec<ArmPlacemen
     build_with(robot, kind, MeshDetail::Full)
 }
 
+/// The id of the scene of `kind` with `robot` (FNV-1a of their names): the arm bridge stamps
+/// its scene states with it, and the render node checks that it builds the same scene.
+pub fn scene_id(robot: &Robot, kind: SceneKind) -> u64 {
+    format!("{}/{kind:?}", robot.name)
+        .bytes()
+        .fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+            (h ^ u64::from(b)).wrapping_mul(0x100_0000_01b3)
+        })
+}
+
 /// The compiled scene with meshes of `detail`: the world ([`world_mjcf`]) with one copy of the
 /// robot's arm ([`arm_spec`]) attached in a frame at each placement, its names prefixed,
 /// through MuJoCo's own attach (mjs_attach).
