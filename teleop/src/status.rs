@@ -267,6 +267,9 @@ impl StatusReport {
                 }
             ));
         }
+        if let Some(r) = self.stages.get("render").filter(|r| r.alive) {
+            line.push_str(&format!(" | render {:.1} Hz", r.rate_hz));
+        }
         if let Some(w) = &self.wizard {
             line.push_str(&format!(" | wizard: {w}"));
         }
