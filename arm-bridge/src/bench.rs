@@ -4,8 +4,8 @@
 
 use crate::backend::ArmBackend;
 use crate::demos::{down, sim_bridge, track};
-use crate::gate::GateConfig;
 use crate::joint_controller::ControllerConfig;
+use crate::robot::Robot;
 use crate::sim::render::RenderConfig;
 use crate::sim::scene::SceneKind;
 use nalgebra::Vector3;
@@ -30,12 +30,12 @@ pub struct PeriodCost {
 
 /// Times `periods` control periods of each scene on a moving target, as fast as they run: one
 /// arm, two arms.
-pub fn period_cost(periods: usize) -> anyhow::Result<Vec<PeriodCost>> {
+pub fn period_cost(robot: &'static Robot, periods: usize) -> anyhow::Result<Vec<PeriodCost>> {
     let mut out = Vec::new();
     for (scene, kind) in [("single arm", SceneKind::Single), ("two arms", SceneKind::Dual)] {
-        let mut arm = sim_bridge(kind, ControllerConfig::default(), GateConfig::default())?;
+        let mut arm = sim_bridge(robot, kind, ControllerConfig::default())?;
         let n = arm.backend.arm_count();
-        let base = Vector3::new(0.35, 0.0, 0.15);
+        let base = Vector3::new(0.35, 0.0, 0.15) * robot.task_scale();
         let mut costs = Vec::with_capacity(periods);
         let t = std::time::Instant::now();
         for i in 0..periods.max(1) {
@@ -84,7 +84,7 @@ pub struct RenderCost {
 
 /// The control period with rendering off, then on with gym-xarm's full meshes, then on with
 /// the coarse meshes rendered by default.
-pub fn render_cost(seconds: f64) -> anyhow::Result<Vec<RenderCost>> {
+pub fn render_cost(robot: &'static Robot, seconds: f64) -> anyhow::Result<Vec<RenderCost>> {
     let mut out = Vec::new();
     for (cameras, mesh_faces) in [
         ("not rendered", None),
@@ -94,11 +94,7 @@ pub fn render_cost(seconds: f64) -> anyhow::Result<Vec<RenderCost>> {
             Some(RenderConfig::default().mesh_faces),
         ),
     ] {
-        let mut arm = sim_bridge(
-            SceneKind::Single,
-            ControllerConfig::default(),
-            GateConfig::default(),
-        )?;
+        let mut arm = sim_bridge(robot, SceneKind::Single, ControllerConfig::default())?;
         if let Some(mesh_faces) = mesh_faces {
             arm.backend.render_cameras(RenderConfig {
                 mesh_faces,
@@ -107,7 +103,7 @@ pub fn render_cost(seconds: f64) -> anyhow::Result<Vec<RenderCost>> {
             std::thread::sleep(std::time::Duration::from_millis(800)); // the renderer's start-up
         }
         let period = std::time::Duration::from_secs_f64(arm.backend.period());
-        let base = Vector3::new(0.35, 0.0, 0.15);
+        let base = Vector3::new(0.35, 0.0, 0.15) * robot.task_scale();
         let start = std::time::Instant::now();
         let (rendered0, cpu0) = (arm.backend.frames_rendered(), arm.backend.render_cpu_s());
         let mut costs = Vec::new();
@@ -184,19 +180,20 @@ fn sim_ns(t: f64) -> u64 {
 }
 
 /// Steps and follow lag of the simulated arm under `config`.
-pub fn response(config: ControllerConfig) -> anyhow::Result<Response> {
+pub fn response(robot: &'static Robot, config: ControllerConfig) -> anyhow::Result<Response> {
+    let start_p = RESPONSE_START * robot.task_scale();
     let mut steps = Vec::new();
     for (axis, dir) in [("x", Vector3::x()), ("y", Vector3::y()), ("z", Vector3::z())] {
-        let mut arm = sim_bridge(SceneKind::Single, config, GateConfig::default())?;
-        let start = crate::demos::goto(&mut arm, RESPONSE_START, down(), 0.0, 5.0);
+        let mut arm = sim_bridge(robot, SceneKind::Single, config)?;
+        let start = crate::demos::goto(&mut arm, start_p, down(), 0.0, 5.0);
         anyhow::ensure!(start.reached, "the arm did not reach the step's start: {start:?}");
         // settle completely before the step
         for i in 0..100 {
-            let _ = arm.command(0, &track(RESPONSE_START, down(), 0.0), i);
+            let _ = arm.command(0, &track(start_p, down(), 0.0), i);
             arm.step()?;
         }
         let origin = arm.ee(0).position;
-        let target = RESPONSE_START + dir * 0.05;
+        let target = start_p + dir * 0.05;
         let t0 = arm.backend.time();
         let mut trace = Vec::new();
         let mut seq = 1000;
@@ -230,8 +227,8 @@ pub fn response(config: ControllerConfig) -> anyhow::Result<Response> {
     }
     // A hand-like path: strokes of 8 cm that speed up and slow down (minimum jerk, 0.8 s), a
     // rest between them, along changing directions; setpoints at 30 Hz, as the pipeline sends.
-    let mut arm = sim_bridge(SceneKind::Single, config, GateConfig::default())?;
-    let start = crate::demos::goto(&mut arm, RESPONSE_START, down(), 0.0, 5.0);
+    let mut arm = sim_bridge(robot, SceneKind::Single, config)?;
+    let start = crate::demos::goto(&mut arm, start_p, down(), 0.0, 5.0);
     anyhow::ensure!(start.reached, "the arm did not reach the path's start: {start:?}");
     let dirs = [
         Vector3::new(1.0, 0.0, 0.0),
@@ -242,7 +239,7 @@ pub fn response(config: ControllerConfig) -> anyhow::Result<Response> {
     ];
     let path_at = |t: f64| -> Vector3<f64> {
         let (stroke, rest) = (0.8, 0.4);
-        let mut p = RESPONSE_START;
+        let mut p = start_p;
         let mut t = t;
         for d in dirs.iter().cycle().take(12) {
             let s = (t / stroke).clamp(0.0, 1.0);
@@ -257,7 +254,7 @@ pub fn response(config: ControllerConfig) -> anyhow::Result<Response> {
     let t0 = arm.backend.time();
     let (mut target_path, mut ee_path) = (Vec::new(), Vec::new());
     let mut next_setpoint = 0.0;
-    let mut command = track(RESPONSE_START, down(), 0.0);
+    let mut command = track(start_p, down(), 0.0);
     let mut seq = 1000;
     while arm.backend.time() - t0 < 12.0 {
         let t = arm.backend.time() - t0;
@@ -278,5 +275,122 @@ pub fn response(config: ControllerConfig) -> anyhow::Result<Response> {
         steps,
         follow_lag_ms: fit.map(|f| f.lag_ms),
         follow_rms_mm: fit.map(|f| f.rms_mm),
+    })
+}
+
+/// What the inverse-kinematics benchmark found for one arm.
+#[derive(Debug, Clone, Serialize)]
+pub struct IkBench {
+    /// The arm.
+    pub robot: &'static str,
+    /// Its joints.
+    pub joints: usize,
+    /// Poses tried.
+    pub poses: usize,
+    /// What counts as solved, in words.
+    pub criterion: &'static str,
+    /// Share of the poses solved from the ready pose (with up to [`IK_RESTARTS`] restarts from
+    /// random configurations).
+    pub solved_share: f64,
+    /// Share solved on the first try from the ready pose.
+    pub first_try_share: f64,
+    /// Time per solve, restarts included: mean and p99, microseconds.
+    pub mean_us: f64,
+    /// p99, microseconds.
+    pub p99_us: f64,
+    /// The median position error of the solutions, millimetres.
+    pub position_error_p50_mm: f64,
+    /// The median orientation error, degrees.
+    pub rotation_error_p50_deg: f64,
+}
+
+/// Restarts from random configurations after a failed solve.
+pub const IK_RESTARTS: usize = 4;
+
+/// Iterations of one solve.
+const IK_ITERATIONS: usize = 300;
+
+/// `arm-bridge bench --ik`: `poses` end-effector poses made by forward kinematics from random
+/// joint configurations within the limits (joints of more than a turn within one turn), each
+/// solved from the ready pose. A 6- or 7-joint arm must come within 1 mm and 1 degree; a
+/// 5-joint arm within 1 mm in position (its orientation as near as its joints allow).
+pub fn ik(robot: &'static Robot, poses: usize, seed: u64) -> anyhow::Result<IkBench> {
+    use crate::kinematics::{Kinematics, DOF};
+    let mut arm = crate::sim::SimArm::with_robot(robot, SceneKind::Single, ControllerConfig::default())?;
+    let mut kin = crate::sim::model::ArmKinematics {
+        sim: &mut arm.sim,
+        arm: 0,
+    };
+    let limits = kin.joint_limits();
+    let n = robot.dof();
+    let ready: [f64; DOF] = std::array::from_fn(|j| robot.ready_rad.get(j).copied().unwrap_or(0.0));
+    let mut state = seed.max(1);
+    let mut uniform = move || {
+        // xorshift64*
+        state ^= state >> 12;
+        state ^= state << 25;
+        state ^= state >> 27;
+        (state.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let mut random_q = |limits: &[[f64; 2]; DOF]| -> [f64; DOF] {
+        std::array::from_fn(|j| {
+            if j >= n {
+                return 0.0;
+            }
+            let [lo, hi] = limits[j];
+            let (lo, hi) = (lo.max(-std::f64::consts::PI), hi.min(std::f64::consts::PI));
+            lo + (hi - lo) * uniform()
+        })
+    };
+    let full = robot.follows_full_pose();
+    let ok = |s: &crate::ik::IkSolution| {
+        s.position_error_m < 1e-3 && (!full || s.rotation_error_rad < 1f64.to_radians())
+    };
+    let (mut solved, mut first, mut times, mut pos, mut rot) = (0, 0, Vec::new(), Vec::new(), Vec::new());
+    for _ in 0..poses {
+        let truth = random_q(&limits);
+        let (p, r, _) = kin.forward(&truth);
+        let t0 = std::time::Instant::now();
+        let mut sol = crate::ik::solve(&mut kin, &ready, &p, &r, IK_ITERATIONS);
+        let first_ok = ok(&sol);
+        let mut tries = 0;
+        while !ok(&sol) && tries < IK_RESTARTS {
+            let seed_q = random_q(&limits);
+            let again = crate::ik::solve(&mut kin, &seed_q, &p, &r, IK_ITERATIONS);
+            if again.position_error_m + 0.1 * again.rotation_error_rad
+                < sol.position_error_m + 0.1 * sol.rotation_error_rad
+            {
+                sol = again;
+            }
+            tries += 1;
+        }
+        times.push(t0.elapsed().as_secs_f64() * 1e6);
+        first += usize::from(first_ok);
+        solved += usize::from(ok(&sol));
+        pos.push(sol.position_error_m * 1e3);
+        rot.push(sol.rotation_error_rad.to_degrees());
+    }
+    let quantile = |v: &mut Vec<f64>, q: f64| {
+        v.sort_by(f64::total_cmp);
+        v.get(((v.len() as f64 - 1.0) * q).round() as usize)
+            .copied()
+            .unwrap_or(f64::NAN)
+    };
+    let count = poses.max(1) as f64;
+    Ok(IkBench {
+        robot: robot.name,
+        joints: n,
+        poses,
+        criterion: if full {
+            "1 mm and 1 degree"
+        } else {
+            "1 mm (position)"
+        },
+        solved_share: solved as f64 / count,
+        first_try_share: first as f64 / count,
+        mean_us: times.iter().sum::<f64>() / count,
+        p99_us: quantile(&mut times, 0.99),
+        position_error_p50_mm: quantile(&mut pos, 0.5),
+        rotation_error_p50_deg: quantile(&mut rot, 0.5),
     })
 }

@@ -5,6 +5,7 @@ use crate::backend::ArmBackend;
 use crate::demos;
 use crate::gate::GateConfig;
 use crate::joint_controller::ControllerConfig;
+use crate::robot::Robot;
 use crate::sim::render::RenderConfig;
 use crate::sim::scene::SceneKind;
 use crate::xarm::client::{XArm, XArmConfig};
@@ -13,7 +14,7 @@ use crate::xarm::server::ServeConfig;
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use nalgebra::{UnitQuaternion, Vector3};
-use shared_types::config::ArmBackendKind;
+use shared_types::config::{ArmBackendKind, RobotKind};
 use stage_config::ArmConfig;
 use std::path::PathBuf;
 use task_scenes::Task;
@@ -22,11 +23,12 @@ use task_scenes::Task;
 #[derive(Parser)]
 #[command(
     version,
-    about = "rgbd-teleop arm bridge: a simulated xArm7 (MuJoCo) driven like its controller",
+    about = "rgbd-teleop arm bridge: a simulated arm (MuJoCo: xArm7, UR5e, FR3, SO-100) driven like its controller",
     long_about = "rgbd-teleop arm bridge: end-effector commands in (rgbd-teleop/correspondence/commands), \
     arm state out (rgbd-teleop/arm/state). Every command is checked first (NaN, absurd targets, the \
     workspace box, a speed limit on targets); the arm holds on Hold commands and when commands go \
-    stale. The default backend simulates an xArm7 with its gripper in MuJoCo."
+    stale. The default backend simulates an arm with its gripper in MuJoCo: an xArm7 unless \
+    --robot says ur5e (with a Robotiq 2F-85), fr3 (with the Franka Hand) or so100."
 )]
 pub struct Cli {
     #[command(subcommand)]
@@ -38,6 +40,9 @@ pub struct Cli {
 pub enum Command {
     /// Go to a pose (base frame) headless and print where the arm ended up.
     Goto {
+        /// The simulated arm.
+        #[arg(long, value_enum, default_value = "xarm7")]
+        robot: RobotKind,
         /// Target x, metres.
         #[arg(long, allow_hyphen_values = true)]
         x: f64,
@@ -58,10 +63,17 @@ pub enum Command {
         timeout: f64,
     },
     /// A scripted pick-and-place with no operator.
-    PickDemo,
+    PickDemo {
+        /// The simulated arm.
+        #[arg(long, value_enum, default_value = "xarm7")]
+        robot: RobotKind,
+    },
     /// Solve a task's scene with scripted end-effector moves (no operator, no noise) and print
     /// the task's progress as the simulation judges it: shows that the scene can be done.
     TaskDemo {
+        /// The simulated arm.
+        #[arg(long, value_enum, default_value = "xarm7")]
+        robot: RobotKind,
         /// The task.
         #[arg(long, value_enum, default_value_t = Task::PickAndPlace)]
         task: Task,
@@ -103,8 +115,19 @@ pub enum Command {
         #[arg(long, allow_hyphen_values = true)]
         seconds: Option<f64>,
     },
-    /// Cost of one control period and the real-time factor.
+    /// Cost of one control period and the real-time factor, the rendered cameras' cost and
+    /// the controller's response; with --ik, inverse kinematics' share solved and its time.
     Bench {
+        /// The simulated arm.
+        #[arg(long, value_enum, default_value = "xarm7")]
+        robot: RobotKind,
+        /// Benchmark inverse kinematics only: poses made by forward kinematics from random
+        /// joint configurations, solved from the ready pose.
+        #[arg(long)]
+        ik: bool,
+        /// Poses for --ik.
+        #[arg(long, default_value_t = 1000)]
+        poses: usize,
         /// Control periods to time.
         #[arg(long, default_value_t = 2000)]
         periods: usize,
@@ -149,7 +172,15 @@ fn run_sim(arm: ArmConfig, seconds: Option<f64>) -> Result<()> {
         latency_s: latency,
         ..Default::default()
     };
-    let mut bridge = demos::sim_bridge(kind, config, crate::robot::XARM7.gate_config())?;
+    let robot = Robot::of(arm.robot);
+    let mut bridge = demos::sim_bridge(robot, kind, config)?;
+    tracing::info!(
+        robot = robot.name,
+        joints = robot.dof(),
+        gripper = robot.gripper_name,
+        model = robot.source,
+        "simulating"
+    );
 
     if let Some(path) = &arm.restore {
         let text =
@@ -223,6 +254,7 @@ fn check_seconds(seconds: Option<f64>) -> Result<()> {
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Goto {
+            robot,
             x,
             y,
             z,
@@ -239,16 +271,13 @@ pub fn run(cli: Cli) -> Result<()> {
                 .map(parse_quat)
                 .transpose()?
                 .unwrap_or_else(demos::down);
-            let mut arm = demos::sim_bridge(
-                SceneKind::Single,
-                ControllerConfig::default(),
-                GateConfig::default(),
-            )?;
+            let mut arm =
+                demos::sim_bridge(Robot::of(robot), SceneKind::Single, ControllerConfig::default())?;
             let result = demos::goto(&mut arm, Vector3::new(x, y, z), r, gripper, timeout);
             println!("{}", serde_json::to_string(&result)?);
         }
-        Command::TaskDemo { task } => {
-            let result = demos::task_demo(task, ControllerConfig::default())?;
+        Command::TaskDemo { robot, task } => {
+            let result = demos::task_demo(Robot::of(robot), task, ControllerConfig::default())?;
             println!("{}", serde_json::to_string(&result)?);
             if !result.progress.done {
                 bail!(
@@ -257,10 +286,10 @@ pub fn run(cli: Cli) -> Result<()> {
                 );
             }
         }
-        Command::PickDemo => {
+        Command::PickDemo { robot } => {
             println!(
                 "{}",
-                serde_json::to_string(&demos::pick_demo(ControllerConfig::default())?)?
+                serde_json::to_string(&demos::pick_demo(Robot::of(robot), ControllerConfig::default())?)?
             );
         }
         Command::Run {
@@ -324,8 +353,49 @@ pub fn run(cli: Cli) -> Result<()> {
                     .with_context(|| format!("cannot write {}", path.display()))?;
             }
         }
-        Command::Bench { periods, json } => {
-            let rows = crate::bench::period_cost(periods.max(1))?;
+        Command::Bench {
+            robot,
+            ik,
+            poses,
+            periods,
+            json,
+        } => {
+            let robot = Robot::of(robot);
+            if ik {
+                let b = crate::bench::ik(robot, poses.max(1), 1)?;
+                println!(
+                    "{:<7} {:>6} {:>6} {:>18} {:>8} {:>10} {:>9} {:>9} {:>13} {:>13}",
+                    "robot",
+                    "joints",
+                    "poses",
+                    "solved within",
+                    "solved",
+                    "first try",
+                    "mean us",
+                    "p99 us",
+                    "pos p50 mm",
+                    "rot p50 deg"
+                );
+                println!(
+                    "{:<7} {:>6} {:>6} {:>18} {:>7.1}% {:>9.1}% {:>9.0} {:>9.0} {:>13.4} {:>13.3}",
+                    b.robot,
+                    b.joints,
+                    b.poses,
+                    b.criterion,
+                    b.solved_share * 100.0,
+                    b.first_try_share * 100.0,
+                    b.mean_us,
+                    b.p99_us,
+                    b.position_error_p50_mm,
+                    b.rotation_error_p50_deg
+                );
+                if let Some(path) = json {
+                    std::fs::write(&path, serde_json::to_string_pretty(&b)? + "\n")
+                        .with_context(|| format!("cannot write {}", path.display()))?;
+                }
+                return Ok(());
+            }
+            let rows = crate::bench::period_cost(robot, periods.max(1))?;
             println!(
                 "{:<30} {:>10} {:>14} {:>12} {:>10}",
                 "scene", "period ms", "cost mean ms", "cost p99 ms", "realtime"
@@ -336,7 +406,7 @@ pub fn run(cli: Cli) -> Result<()> {
                     r.scene, r.control_period_ms, r.cost_per_period_ms, r.cost_p99_ms, r.realtime_factor
                 );
             }
-            let render = crate::bench::render_cost(5.0)?;
+            let render = crate::bench::render_cost(robot, 5.0)?;
             println!("\none arm paced at its control rate for 5 s, two cameras at 320x240, 12 Hz:");
             println!(
                 "{:<26} {:>13} {:>13} {:>11} {:>16} {:>11}",
@@ -353,7 +423,7 @@ pub fn run(cli: Cli) -> Result<()> {
                     r.render_cpu_percent
                 );
             }
-            let response = crate::bench::response(ControllerConfig::default())?;
+            let response = crate::bench::response(robot, ControllerConfig::default())?;
             println!("\nthe controller's response (default settings), simulated time:");
             println!(
                 "{:<6} {:>14} {:>10} {:>11} {:>16}",

@@ -2,8 +2,8 @@
 
 use crate::backend::ArmBackend;
 use crate::bridge::Bridge;
-use crate::gate::GateConfig;
 use crate::joint_controller::ControllerConfig;
+use crate::robot::Robot;
 use crate::sim::model::SimError;
 use crate::sim::scene::SceneKind;
 use crate::sim::SimArm;
@@ -13,7 +13,8 @@ use shared_types::arm::ArmStatus;
 use shared_types::command::{ArmCommand, CommandMode};
 use task_scenes::{Progress, Task, ARM1_BASE_M, CARRY, DRAWER, INSERTION_DEPTH_M, TABLE_TOP_Z_M};
 
-/// The xArm7's gripper pointing down (the default orientation of targets).
+/// The gripper pointing down, x forward (the default orientation of targets; the same for
+/// every arm, whose grasp sites share one convention).
 pub fn down() -> UnitQuaternion<f64> {
     crate::robot::XARM7.gripper_down()
 }
@@ -46,11 +47,14 @@ pub struct GotoResult {
 
 /// The simulated arm behind its gates, as the node drives it.
 pub fn sim_bridge(
+    robot: &'static Robot,
     kind: SceneKind,
     config: ControllerConfig,
-    gate: GateConfig,
 ) -> Result<Bridge<SimArm>, SimError> {
-    Ok(Bridge::new(SimArm::new(kind, config)?, gate))
+    Ok(Bridge::new(
+        SimArm::with_robot(robot, kind, config)?,
+        robot.gate_config(),
+    ))
 }
 
 /// Drives arm 0 of `arm` to (`p`, `r`) with a command every control period (as a 100 Hz
@@ -110,8 +114,8 @@ pub struct PickResult {
 
 /// A scripted pick: above the cube, down, close, lift 12 cm, hold 2.5 s. Only contact physics
 /// holds the cube.
-pub fn pick_demo(config: ControllerConfig) -> Result<PickResult, SimError> {
-    let mut arm = sim_bridge(SceneKind::Single, config, GateConfig::default())?;
+pub fn pick_demo(robot: &'static Robot, config: ControllerConfig) -> Result<PickResult, SimError> {
+    let mut arm = sim_bridge(robot, SceneKind::Single, config)?;
     let (cube0, lift_to) = grasp_and_lift(&mut arm, 0.12);
     let r = down();
     let (mut lifted, mut held) = (0.0f64, 0.0);
@@ -190,13 +194,17 @@ pub struct TaskDemoResult {
 
 /// Solves `task` with scripted moves: for each object, above it, down, close, up, over its
 /// target, down, open, up. Only contact physics carries the objects.
-pub fn task_demo(task: Task, config: ControllerConfig) -> Result<TaskDemoResult, SimError> {
+pub fn task_demo(
+    robot: &'static Robot,
+    task: Task,
+    config: ControllerConfig,
+) -> Result<TaskDemoResult, SimError> {
     match task {
-        Task::DualArm => return dual_arm_demo(config),
-        Task::Drawer => return drawer_demo(config),
+        Task::DualArm => return dual_arm_demo(robot, config),
+        Task::Drawer => return drawer_demo(robot, config),
         _ => {}
     }
-    let mut arm = sim_bridge(SceneKind::for_task(task), config, GateConfig::default())?;
+    let mut arm = sim_bridge(robot, SceneKind::for_task(task), config)?;
     let r = down();
     let here = arm.ee(0).position;
     hold(&mut arm, here, 0.0, 0.3); // the objects settle
@@ -299,8 +307,8 @@ fn move_both(
 
 /// The dual-arm task with scripted moves: each arm over its handle, down, both close, lift,
 /// carry across the gap together, set down on the second table, open, up.
-fn dual_arm_demo(config: ControllerConfig) -> Result<TaskDemoResult, SimError> {
-    let mut arm = sim_bridge(SceneKind::Dual, config, GateConfig::default())?;
+fn dual_arm_demo(robot: &'static Robot, config: ControllerConfig) -> Result<TaskDemoResult, SimError> {
+    let mut arm = sim_bridge(robot, SceneKind::Dual, config)?;
     let here = [arm.ee(0).position, arm.ee(1).position];
     let mut w = Watch::default();
     move_both(&mut arm, &mut Watch::default(), here, 0.0, 1.0, 0.3); // the container settles
@@ -341,8 +349,8 @@ fn dual_arm_demo(config: ControllerConfig) -> Result<TaskDemoResult, SimError> {
 
 /// The drawer task with scripted moves: grasp the handle, pull the drawer open, let go; the
 /// cube into the tray; the handle again, push the drawer shut.
-fn drawer_demo(config: ControllerConfig) -> Result<TaskDemoResult, SimError> {
-    let mut arm = sim_bridge(SceneKind::Task(Task::Drawer), config, GateConfig::default())?;
+fn drawer_demo(robot: &'static Robot, config: ControllerConfig) -> Result<TaskDemoResult, SimError> {
+    let mut arm = sim_bridge(robot, SceneKind::Task(Task::Drawer), config)?;
     let r = down();
     let here = arm.ee(0).position;
     hold(&mut arm, here, 0.0, 0.3);

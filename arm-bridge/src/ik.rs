@@ -1,8 +1,10 @@
 //! Inverse kinematics: damped least squares on the end effector's Jacobian, joint limits
 //! enforced, from a starting configuration (the current command, so solutions stay continuous).
 
+#[cfg(doc)]
+use crate::kinematics::IkWeights;
 use crate::kinematics::{Kinematics, DOF};
-use nalgebra::{SMatrix, SVector, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, SMatrix, SVector, UnitQuaternion, Vector3};
 
 /// The result of one solve.
 #[derive(Debug, Clone, Copy)]
@@ -15,7 +17,11 @@ pub struct IkSolution {
     pub rotation_error_rad: f64,
 }
 
-/// Solves for the end effector at (`p`, `r`) in the arm's base frame.
+/// Solves for the end effector at (`p`, `r`) in the arm's base frame: damped least squares
+/// on the position and the orientation weighted as the arm's [`IkWeights`] say (the approach
+/// direction's tilt and the roll about it apart, so that an arm of five joints gives up the
+/// roll before the approach), joint limits enforced, and in the null space of that task a pull
+/// towards the arm's posture and away from its joint limits.
 pub fn solve(
     kin: &mut dyn Kinematics,
     start: &[f64; DOF],
@@ -24,59 +30,83 @@ pub fn solve(
     iterations: usize,
 ) -> IkSolution {
     const LAMBDA: f64 = 0.05;
-    const ROTATION_WEIGHT: f64 = 0.3;
     const MAX_STEP: f64 = 0.25;
+    let w = kin.weights();
     let range = kin.joint_limits();
-    let mut q = *start;
-    let mut best = IkSolution {
-        q,
-        position_error_m: f64::INFINITY,
-        rotation_error_rad: f64::INFINITY,
+    let weigh = |cr: &UnitQuaternion<f64>| {
+        // tilt of the approach axis and roll about it, weighted apart
+        let a = cr * Vector3::z();
+        let along = a * a.transpose();
+        (Matrix3::identity() - along) * w.tilt + along * w.roll
     };
+    let score = |ep: &Vector3<f64>, er: &Vector3<f64>, m: &Matrix3<f64>| ep.norm() + (m * er).norm();
+    let mut q = *start;
+    let mut best = (f64::INFINITY, q);
     for _ in 0..iterations.max(1) {
         let (cp, cr, jac) = kin.forward(&q);
         let ep = p - cp;
         let er = (r * cr.inverse()).scaled_axis();
-        let score = ep.norm() + ROTATION_WEIGHT * er.norm();
-        if score < best.position_error_m + ROTATION_WEIGHT * best.rotation_error_rad {
-            best = IkSolution {
-                q,
-                position_error_m: ep.norm(),
-                rotation_error_rad: er.norm(),
-            };
+        let m = weigh(&cr);
+        let s = score(&ep, &er, &m);
+        if s < best.0 {
+            best = (s, q);
         }
-        if ep.norm() < 1e-4 && er.norm() < 1e-3 {
+        if ep.norm() < 1e-4 && (m * er).norm() < 1e-3 * w.tilt.max(w.roll) {
             break;
         }
         let mut e = SVector::<f64, 6>::zeros();
         e.fixed_rows_mut::<3>(0).copy_from(&ep);
-        e.fixed_rows_mut::<3>(3).copy_from(&(er * ROTATION_WEIGHT));
+        e.fixed_rows_mut::<3>(3).copy_from(&(m * er));
         let mut j = jac;
-        for c in 0..DOF {
-            for k in 3..6 {
-                j[(k, c)] *= ROTATION_WEIGHT;
-            }
-        }
+        let rot = m * jac.fixed_rows::<3>(3);
+        j.fixed_rows_mut::<3>(3).copy_from(&rot);
         let jjt = j * j.transpose() + SMatrix::<f64, 6, 6>::identity() * (LAMBDA * LAMBDA);
         let Some(inv) = jjt.try_inverse() else { break };
-        let dq = j.transpose() * (inv * e);
+        let pinv = j.transpose() * inv;
+        let mut dq = pinv * e;
+        // the secondary task, projected into the null space of the first
+        let mut secondary = SVector::<f64, DOF>::zeros();
+        if let Some((posture, gain)) = w.posture {
+            for c in 0..DOF {
+                secondary[c] = gain * (posture[c] - q[c]);
+            }
+        }
+        for c in 0..DOF {
+            let [lo, hi] = range[c];
+            let margin = 0.1 * (hi - lo);
+            if hi > lo && margin < 1.0 {
+                // within 10 % of a limit: pushed back, harder the closer
+                let push = 0.05 * ((lo + margin - q[c]).max(0.0) - (q[c] - (hi - margin)).max(0.0)) / margin;
+                secondary[c] += push;
+            }
+        }
+        if secondary.amax() > 0.0 {
+            let null = SMatrix::<f64, DOF, DOF>::identity() - pinv * j;
+            dq += null * secondary;
+        }
         let scale = (MAX_STEP / dq.amax()).min(1.0);
         for c in 0..DOF {
             q[c] = (q[c] + dq[c] * scale).clamp(range[c][0], range[c][1]);
         }
     }
-    let (cp, cr, _) = kin.forward(&q);
-    let last = IkSolution {
-        q,
-        position_error_m: (p - cp).norm(),
-        rotation_error_rad: (r * cr.inverse()).angle(),
+    let result = |q: [f64; DOF], kin: &mut dyn Kinematics| {
+        let (cp, cr, _) = kin.forward(&q);
+        let er = (r * cr.inverse()).scaled_axis();
+        let m = weigh(&cr);
+        (
+            score(&(p - cp), &er, &m),
+            IkSolution {
+                q,
+                position_error_m: (p - cp).norm(),
+                rotation_error_rad: er.norm(),
+            },
+        )
     };
-    if last.position_error_m + ROTATION_WEIGHT * last.rotation_error_rad
-        <= best.position_error_m + ROTATION_WEIGHT * best.rotation_error_rad
-    {
+    let (last_score, last) = result(q, kin);
+    if last_score <= best.0 {
         last
     } else {
-        best
+        result(best.1, kin).1
     }
 }
 

@@ -72,7 +72,7 @@ pub fn run(cli: Cli) -> Result<()> {
     }
     let kind = scene_kind(&arm);
     let config = render_config(&arm)?;
-    let robot = &crate::robot::XARM7;
+    let robot = crate::robot::Robot::of(arm.robot);
     let scene_id = crate::sim::scene::scene_id(robot, kind);
     limit_rasteriser_threads();
     let node = TeleopNode::new("render-node")?;

@@ -121,6 +121,33 @@ fn load_config(path: Option<&Path>) -> Result<Config> {
     Ok(config)
 }
 
+/// Scales the motion for `robot` (its task scale times every alpha) and says what of the
+/// orientation it cannot follow.
+fn scale_for_robot(config: &mut crate::config::Config, robot: shared_types::config::RobotKind) {
+    let s = robot.task_scale();
+    if s != 1.0 {
+        let m = &mut config.scaling;
+        m.alpha_coarse *= s;
+        m.alpha_fine *= s;
+        m.alpha_without_left_hand *= s;
+        m.constant_alpha = m.constant_alpha.map(|a| a * s);
+        config.dual_arm.alpha *= s;
+        tracing::info!(
+            ?robot,
+            scale = s,
+            alpha_coarse = m.alpha_coarse,
+            alpha_fine = m.alpha_fine,
+            "motion scaled to the arm's workspace"
+        );
+    }
+    if let Some(what) = robot.unfollowed_orientation() {
+        tracing::warn!(
+            ?robot,
+            "the arm cannot follow {what}; its inverse kinematics gives that up first"
+        );
+    }
+}
+
 /// Runs the subcommand `cli` names.
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
@@ -134,6 +161,7 @@ pub fn run(cli: Cli) -> Result<()> {
                 config,
                 frame,
                 dual_arm,
+                robot,
                 settings,
             } = stage_config::handover::resolve(stage_config.as_deref(), settings)?;
             let mut config = match settings {
@@ -149,6 +177,7 @@ pub fn run(cli: Cli) -> Result<()> {
                 config.frame = frame_kind(f);
             }
             config.dual_arm.enabled |= dual_arm;
+            scale_for_robot(&mut config, robot);
             let frame = match &calibration {
                 Some(p) => Some(OperatorFrame::new(&Calibration::load(p)?)),
                 None => {

@@ -34,6 +34,46 @@ pub enum ArmBackendKind {
     Xarm,
 }
 
+/// Which robot arm: the simulated model, and the arm a real backend drives.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
+#[serde(rename_all = "kebab-case")]
+pub enum RobotKind {
+    /// UFACTORY xArm7 with its gripper (7 joints).
+    #[default]
+    Xarm7,
+    /// Universal Robots UR5e with a Robotiq 2F-85 (6 joints).
+    Ur5e,
+    /// Franka Research 3 with the Franka Hand (7 joints).
+    Fr3,
+    /// SO-100 / SO-101 (5 joints and a jaw; LeRobot's arm).
+    So100,
+}
+
+impl RobotKind {
+    /// The task scenes' distances and objects at this scale about the arm's base, and the
+    /// operator's motion with them (1: the paper's scenes, for the large arms; the SO-100
+    /// reaches about 30 cm and works at half their size).
+    pub fn task_scale(self) -> f64 {
+        match self {
+            RobotKind::So100 => 0.5,
+            _ => 1.0,
+        }
+    }
+
+    /// What of a hand's orientation the arm cannot follow, in words (`None`: all of it).
+    /// Five joints (base yaw, three pitches, a roll about the jaws) set the position and the
+    /// approach's elevation and roll; the approach's heading is the base's.
+    pub fn unfollowed_orientation(self) -> Option<&'static str> {
+        match self {
+            RobotKind::So100 => Some(
+                "the approach direction's heading out of the arm's vertical plane (it has 5 joints: position, the approach's tilt in that plane and the roll about it)",
+            ),
+            _ => None,
+        }
+    }
+}
+
 /// How the synthetic (scripted) operator performs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
@@ -122,6 +162,7 @@ mod tests {
         spelled_alike::<PoseVariant>();
         spelled_alike::<Performance>();
         spelled_alike::<ArmBackendKind>();
+        spelled_alike::<RobotKind>();
         spelled_alike::<ModelKind>();
         spelled_alike::<InferenceBackend>();
         spelled_alike::<Precision>();

@@ -3,7 +3,7 @@
 use clap::Args;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
-use shared_types::config::ArmBackendKind;
+use shared_types::config::{ArmBackendKind, RobotKind};
 use std::path::PathBuf;
 use task_scenes::Task;
 
@@ -19,6 +19,10 @@ pub struct ArmConfig {
     /// protocol (servo mode; the same command gate as the simulation).
     #[arg(long, value_enum, default_value = "sim")]
     pub backend: ArmBackendKind,
+    /// Which robot: its simulated model (xarm7, ur5e with a Robotiq 2F-85, fr3 with the Franka
+    /// Hand, so100), its limits, its inverse kinematics.
+    #[arg(long, value_enum, default_value = "xarm7")]
+    pub robot: RobotKind,
     /// xArm: the controller's address (its IP in UFACTORY Studio).
     #[arg(long, required_if_eq("backend", "xarm"))]
     pub host: Option<String>,

@@ -34,6 +34,11 @@ pub struct CorrespondenceConfig {
     /// Drive two arms: the right hand arm 0, the left hand arm 1.
     #[arg(long)]
     pub dual_arm: bool,
+    /// The arm driven: its workspace scale multiplies every alpha (the SO-100's scenes are at
+    /// half the large arms' size, so is the hand's motion on it), and an arm of five joints
+    /// cannot follow every orientation (said at start).
+    #[arg(long, value_enum, default_value = "xarm7")]
+    pub robot: shared_types::config::RobotKind,
     /// The settings themselves, handed over whole (they replace `config`'s file; no flag: a
     /// person writes a TOML file and passes `--config`).
     #[arg(skip)]

@@ -72,6 +72,7 @@ fn machine() -> serde_json::Value {
 /// Runs the benchmark; returns the JSON it also prints as a table: one entry per run (depth,
 /// mono, depth with the console open, then depth and mono under load) and `machine`.
 pub fn run(
+    robot: shared_types::config::RobotKind,
     seconds: f64,
     rate: f64,
     backend: InferenceBackend,
@@ -94,6 +95,7 @@ pub fn run(
     );
     results.insert("machine".into(), m);
     let mut base = TeleopConfig::default();
+    base.arm.robot = robot;
     base.pose.backend = backend;
     base.pose.precision = precision;
     crate::preflight::check(&base)?;

@@ -6,6 +6,7 @@ use crate::supervise::RunOptions;
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 use shared_types::config::PoseVariant;
+use shared_types::config::RobotKind;
 use shared_types::control::{RequestKind, SupervisorRequest};
 use shared_types::Stage;
 use std::path::PathBuf;
@@ -60,6 +61,10 @@ pub enum Command {
         /// Pipeline settings (TOML; default: synthetic operator, depth pose, simulated arm).
         #[arg(long)]
         config: Option<PathBuf>,
+        /// The simulated robot (overrides [arm] robot): xarm7, ur5e (Robotiq 2F-85), fr3
+        /// (Franka Hand) or so100 (the lift only).
+        #[arg(long, value_enum)]
+        robot: Option<RobotKind>,
         /// Start with this pose variant.
         #[arg(long, value_enum)]
         pose: Option<PoseVariant>,
@@ -174,6 +179,10 @@ pub enum Command {
         /// Pipeline settings (TOML).
         #[arg(long)]
         config: Option<PathBuf>,
+        /// The simulated robot (overrides [arm] robot): xarm7, ur5e (Robotiq 2F-85), fr3
+        /// (Franka Hand) or so100 (the lift only).
+        #[arg(long, value_enum)]
+        robot: Option<RobotKind>,
         /// Where to write the recording (default: in the run folder).
         #[arg(long)]
         record: Option<PathBuf>,
@@ -258,6 +267,10 @@ pub enum Command {
     /// Run the pipeline on the synthetic operator for both pose variants and report per-stage
     /// latency, drops, CPU and memory.
     Bench {
+        /// The simulated robot (overrides [arm] robot): xarm7, ur5e (Robotiq 2F-85), fr3
+        /// (Franka Hand) or so100 (the lift only).
+        #[arg(long, value_enum)]
+        robot: Option<RobotKind>,
         /// Seconds measured per variant (after a warm-up).
         #[arg(long, default_value_t = 20.0, allow_negative_numbers = true)]
         seconds: f64,
@@ -362,6 +375,7 @@ pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Run {
             config,
+            robot,
             pose,
             calibration,
             seconds,
@@ -376,6 +390,9 @@ pub fn run(cli: Cli) -> Result<()> {
         } => {
             let mut config = TeleopConfig::load(config.as_deref())?;
             config.console.insecure |= console_insecure;
+            if let Some(r) = robot {
+                config.arm.robot = r;
+            }
             if let Some(p) = pose {
                 config.pose.variant = p;
             }
@@ -438,6 +455,7 @@ pub fn run(cli: Cli) -> Result<()> {
         }
         Command::Demo {
             config,
+            robot,
             record,
             console,
             console_insecure,
@@ -451,6 +469,9 @@ pub fn run(cli: Cli) -> Result<()> {
         } => {
             let mut config = TeleopConfig::load(config.as_deref())?;
             config.console.insecure |= console_insecure;
+            if let Some(r) = robot {
+                config.arm.robot = r;
+            }
             if let Some(task) = task {
                 check_task_numbers(constant_alpha, time_limit)?;
                 anyhow::ensure!(
@@ -465,6 +486,7 @@ pub fn run(cli: Cli) -> Result<()> {
                     time_limit_s: time_limit,
                 });
             }
+            config.validate()?;
             let record = record.unwrap_or_else(|| crate::run_dir("demo-recording").with_extension("mcap"));
             if let Some(parent) = record.parent() {
                 std::fs::create_dir_all(parent)?;
@@ -590,13 +612,14 @@ pub fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Bench {
+            robot,
             seconds,
             json,
             rate,
             backend,
             precision,
         } => {
-            let results = crate::bench::run(seconds, rate, backend, precision)?;
+            let results = crate::bench::run(robot.unwrap_or_default(), seconds, rate, backend, precision)?;
             if let Some(path) = json {
                 std::fs::write(&path, serde_json::to_string_pretty(&results)? + "\n")?;
                 println!("wrote {}", path.display());

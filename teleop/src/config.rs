@@ -5,7 +5,7 @@
 
 use serde::{Deserialize, Serialize};
 use shared_types::config::{
-    ArmBackendKind, CameraSource, InferenceBackend, ModelKind, Performance, PoseVariant, Precision,
+    ArmBackendKind, CameraSource, InferenceBackend, ModelKind, Performance, PoseVariant, Precision, RobotKind,
 };
 use std::path::{Path, PathBuf};
 
@@ -98,8 +98,12 @@ pub struct CorrespondenceConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ArmConfig {
-    /// Which arm: "sim" (the MuJoCo xArm7) or "xarm" (a UFACTORY xArm over its TCP protocol).
+    /// Which arm: "sim" (the MuJoCo simulation) or "xarm" (a UFACTORY xArm over its TCP
+    /// protocol).
     pub backend: ArmBackendKind,
+    /// Which robot: "xarm7", "ur5e" (with a Robotiq 2F-85), "fr3" (with the Franka Hand) or
+    /// "so100" (its scenes and the hand's motion at half size; the lift only).
+    pub robot: RobotKind,
     /// xarm: the controller's address (the control box's IP, e.g. "192.168.1.222").
     pub xarm_host: Option<String>,
     /// xarm: added to the vendor's ports (502, 30001-30003); 0 for a real arm, another value
@@ -122,6 +126,7 @@ impl Default for ArmConfig {
     fn default() -> Self {
         Self {
             backend: ArmBackendKind::Sim,
+            robot: RobotKind::Xarm7,
             xarm_host: None,
             xarm_port_offset: 0,
             latency_s: 0.0,
@@ -439,6 +444,26 @@ impl TeleopConfig {
             ));
         }
         positive("arm.render_rate_hz", self.arm.render_rate_hz, 60.0)?;
+        if self.arm.robot.task_scale() != 1.0
+            && (self.correspondence.dual_arm
+                || self
+                    .task
+                    .as_ref()
+                    .is_some_and(|t| t.task != task_scenes::Task::Lift))
+        {
+            return Err(value(
+                "arm.robot",
+                self.arm.robot,
+                "xarm7, ur5e or fr3 for a task or two arms (the SO-100's scenes are the lift only so far: the scripted operator and the scoring plan at the large arms' scale)",
+            ));
+        }
+        if self.arm.backend == ArmBackendKind::Xarm && self.arm.robot != RobotKind::Xarm7 {
+            return Err(value(
+                "arm.robot",
+                self.arm.robot,
+                "xarm7 with arm.backend = \"xarm\"",
+            ));
+        }
         if self.arm.backend == ArmBackendKind::Xarm {
             if self.arm.xarm_host.as_deref().is_none_or(|h| h.trim().is_empty()) {
                 return Err(value(

@@ -153,6 +153,7 @@ pub fn stage_settings(stage: Stage, c: &TeleopConfig, state: &RunState) -> Stage
             config: c.correspondence.config.clone(),
             frame: None,
             dual_arm: c.correspondence.dual_arm,
+            robot: c.arm.robot,
             settings: c.correspondence.settings.clone().map(Box::new),
         }),
         // A real arm keeps its own state: no restore, no start pose, no rendering.
@@ -166,6 +167,7 @@ pub fn stage_settings(stage: Stage, c: &TeleopConfig, state: &RunState) -> Stage
             let [w, h] = c.arm.render_size;
             StageSettings::Arm(stage_config::ArmConfig {
                 backend: c.arm.backend,
+                robot: c.arm.robot,
                 dual: c.correspondence.dual_arm,
                 task: c
                     .task

@@ -16,9 +16,20 @@ pub struct IndexedMesh {
     pub faces: Vec<[u32; 3]>,
 }
 
-/// Why an STL file could not be read.
+/// Why a mesh file could not be read.
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum StlError {
+    /// Neither STL nor OBJ.
+    #[error("meshes are read from .stl and .obj files, not {0:?}")]
+    Unsupported(String),
+    /// An OBJ line that is not what the format says.
+    #[error("line {line} of the OBJ file is malformed: {text:?}")]
+    Obj {
+        /// Its number, from 1.
+        line: usize,
+        /// The line.
+        text: String,
+    },
     /// Shorter than its header says.
     #[error("not a binary STL: {len} bytes, but its header announces {triangles} triangles")]
     Truncated {
@@ -27,6 +38,87 @@ pub enum StlError {
         /// The triangles the header announces.
         triangles: u32,
     },
+}
+
+/// The triangles of a mesh file, by its extension: binary or ASCII STL, or Wavefront OBJ
+/// (vertices and faces; polygons as fans).
+pub fn parse_mesh(path: &std::path::Path, bytes: &[u8]) -> Result<Vec<[[f32; 3]; 3]>, StlError> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or_default()
+        .to_ascii_lowercase();
+    match ext.as_str() {
+        "stl" if bytes.starts_with(b"solid") && parse_binary_stl(bytes).is_err() => {
+            Ok(parse_ascii_stl(bytes))
+        }
+        "stl" => parse_binary_stl(bytes),
+        "obj" => parse_obj(bytes),
+        _ => Err(StlError::Unsupported(ext)),
+    }
+}
+
+/// The triangles of an ASCII STL file (its `vertex` lines, three a facet).
+fn parse_ascii_stl(bytes: &[u8]) -> Vec<[[f32; 3]; 3]> {
+    let text = String::from_utf8_lossy(bytes);
+    let corners: Vec<[f32; 3]> = text
+        .lines()
+        .filter_map(|l| l.trim().strip_prefix("vertex "))
+        .filter_map(|v| {
+            let c: Vec<f32> = v.split_whitespace().filter_map(|x| x.parse().ok()).collect();
+            (c.len() == 3).then(|| [c[0], c[1], c[2]])
+        })
+        .collect();
+    corners.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect()
+}
+
+/// The triangles of a Wavefront OBJ file: `v x y z` and `f a b c ...` (1-based or negative
+/// indices, `a/t/n` forms); everything else (normals, texture coordinates, groups) ignored.
+fn parse_obj(bytes: &[u8]) -> Result<Vec<[[f32; 3]; 3]>, StlError> {
+    let text = String::from_utf8_lossy(bytes);
+    let mut vertices: Vec<[f32; 3]> = Vec::new();
+    let mut triangles = Vec::new();
+    for (n, line) in text.lines().enumerate() {
+        let bad = || StlError::Obj {
+            line: n + 1,
+            text: line.chars().take(80).collect(),
+        };
+        let mut words = line.split_whitespace();
+        match words.next() {
+            Some("v") => {
+                let c: Vec<f32> = words
+                    .take(3)
+                    .map(|x| x.parse().map_err(|_| bad()))
+                    .collect::<Result<_, _>>()?;
+                let [x, y, z] = c[..] else { return Err(bad()) };
+                vertices.push([x, y, z]);
+            }
+            Some("f") => {
+                let corner = |w: &str| -> Result<[f32; 3], StlError> {
+                    let i: i64 = w
+                        .split('/')
+                        .next()
+                        .unwrap_or_default()
+                        .parse()
+                        .map_err(|_| bad())?;
+                    let index = if i < 0 { vertices.len() as i64 + i } else { i - 1 };
+                    usize::try_from(index)
+                        .ok()
+                        .and_then(|i| vertices.get(i).copied())
+                        .ok_or_else(bad)
+                };
+                let poly: Vec<[f32; 3]> = words.map(corner).collect::<Result<_, _>>()?;
+                if poly.len() < 3 {
+                    return Err(bad());
+                }
+                for k in 1..poly.len() - 1 {
+                    triangles.push([poly[0], poly[k], poly[k + 1]]);
+                }
+            }
+            _ => {}
+        }
+    }
+    Ok(triangles)
 }
 
 /// The triangles of a binary STL file.
@@ -109,7 +201,7 @@ pub fn decimate(triangles: &[[[f32; 3]; 3]], max_faces: usize, min_cell: f32) ->
     let mut cell = min_cell;
     loop {
         let mesh = cluster(triangles, cell);
-        if mesh.faces.len() <= max_faces || cell > 1.0 {
+        if mesh.faces.len() <= max_faces || cell > min_cell * 1000.0 {
             return mesh;
         }
         cell *= 1.25;

@@ -41,6 +41,12 @@ impl SimArm {
         kind: SceneKind,
         config: ControllerConfig,
     ) -> Result<Self, SimError> {
+        // the joint gains scale with the joints' inertia
+        let config = ControllerConfig {
+            kp: config.kp * robot.gain_scale,
+            kd: config.kd * robot.gain_scale,
+            ..config
+        };
         let sim = Sim::new(robot, kind)?;
         let controllers = (0..sim.arms.len())
             .map(|a| {
@@ -49,13 +55,32 @@ impl SimArm {
             })
             .collect();
         let steps = ((1.0 / config.control_hz) / sim.timestep()).round().max(1.0) as usize;
-        Ok(Self {
+        let mut arm = Self {
             gripper: vec![0.0; sim.arms.len()],
             sim,
             controllers,
             steps_per_control: steps,
             renderer: None,
-        })
+        };
+        if let Some(home) = robot.home_ee_m {
+            // the end effector where the xArm7's ready pose has it (at the arm's scale)
+            for a in 0..arm.sim.arms.len() {
+                let p = if a == 0 {
+                    home
+                } else {
+                    task_scenes::mirror_for_arm1(home)
+                };
+                let miss = arm.start_at(a, p.into());
+                if miss > 0.005 {
+                    return Err(SimError::Load(format!(
+                        "{}: inverse kinematics left its home pose {:.0} mm away; its ready_rad needs mending",
+                        robot.name,
+                        miss * 1e3
+                    )));
+                }
+            }
+        }
+        Ok(arm)
     }
 
     /// Snapshots the cameras rendered so far (0 without rendering).
@@ -95,7 +120,8 @@ impl SimArm {
             .map(|a| if a == arm { sol.q } else { self.sim.q(a) })
             .collect();
         let objects = self.sim.objects();
-        let gripper: Vec<f64> = (0..self.sim.arms.len()).map(|a| self.sim.gripper(a)).collect();
+        // the grippers as they were commanded (open before anything ran)
+        let gripper = self.gripper.clone();
         self.sim.restore(&joints, &objects, &gripper);
         let config = *self.controllers[arm].config();
         let (p, r) = self.sim.ee_pose(arm);
@@ -185,7 +211,7 @@ impl ArmBackend for SimArm {
         let n = self.sim.robot.dof();
         let mut joints = [0.0; MAX_JOINTS];
         joints[..n].copy_from_slice(&self.sim.q(arm)[..n]);
-        joints[n] = self.sim.gripper(arm) * self.sim.robot.gripper.closed_rad;
+        joints[n] = self.sim.robot.gripper.drive_position(self.sim.gripper(arm));
         let c = &self.controllers[arm];
         BackendState {
             ee: Target { position, rotation },

@@ -3,7 +3,7 @@
 //! torques, motor torques, the task's objects.
 
 use super::scene::{self, ArmPlacement, SceneKind};
-use crate::kinematics::{Jacobian, Kinematics, DOF};
+use crate::kinematics::{IkWeights, Jacobian, Kinematics, DOF};
 use crate::robot::Robot;
 use mujoco_rs::prelude::*;
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
@@ -55,7 +55,7 @@ pub struct ArmIndex {
     pub torque: [f64; DOF],
     /// The gripper's motors.
     pub gripper: Vec<usize>,
-    /// qpos address of the gripper's drive joint (0 open .. the robot's `closed_rad` closed).
+    /// qpos address of the gripper's drive joint (the robot's `open_pos` .. `closed_pos`).
     pub gripper_qpos: usize,
     /// The grasp site (between the fingers).
     pub site: usize,
@@ -270,7 +270,9 @@ impl Sim {
 
     /// Gripper opening, 0 open .. 1 closed.
     pub fn gripper(&self, arm: usize) -> f64 {
-        (self.data.qpos()[self.arms[arm].gripper_qpos] / self.robot.gripper.closed_rad).clamp(0.0, 1.0)
+        self.robot
+            .gripper
+            .closure(self.data.qpos()[self.arms[arm].gripper_qpos])
     }
 
     /// Applies joint torques (clamped to the motors' limits) and the gripper command (its
@@ -362,7 +364,7 @@ impl Sim {
             .map(|(arm, q)| std::array::from_fn(|j| q[j].clamp(arm.range[j][0], arm.range[j][1])))
             .collect();
         for arm in &self.arms {
-            self.data.qpos_mut()[arm.gripper_qpos] = 0.0;
+            self.data.qpos_mut()[arm.gripper_qpos] = self.robot.gripper.open_pos;
         }
         self.hold_arms(&held);
         let poses = self.object_qpos(objects);
@@ -492,8 +494,30 @@ impl Kinematics for ArmKinematics<'_> {
         self.sim.arms[self.arm].range
     }
 
+    fn weights(&self) -> IkWeights {
+        ik_weights(self.sim.robot)
+    }
+
     fn forward(&mut self, q: &[f64; DOF]) -> (Vector3<f64>, UnitQuaternion<f64>, Jacobian) {
         self.sim.kinematics(self.arm, q)
+    }
+}
+
+/// How inverse kinematics weighs `robot`'s pose: a 7-joint arm keeps its ready pose in its
+/// null space; a 6-joint arm solves the full pose; an arm of fewer joints solves the position,
+/// then the approach direction, and gives up the roll first.
+pub fn ik_weights(robot: &Robot) -> IkWeights {
+    let full = IkWeights::default();
+    match robot.dof() {
+        7.. => IkWeights {
+            posture: Some((
+                std::array::from_fn(|j| robot.ready_rad.get(j).copied().unwrap_or(0.0)),
+                0.01,
+            )),
+            ..full
+        },
+        6 => full,
+        _ => IkWeights { roll: 0.05, ..full },
     }
 }
 

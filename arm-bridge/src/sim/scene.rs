@@ -57,6 +57,16 @@ impl SceneKind {
 /// Why a scene could not be built.
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
+    /// A small arm's scenes are built at its scale, and only the lift is.
+    #[error("the {robot} works at {scale}x the tasks' scale and has only the lift scene so far (the scripted operator and the scoring plan at the large arms' scale); use --robot ur5e, fr3 or xarm7 for {task}")]
+    NotAtScale {
+        /// The robot.
+        robot: &'static str,
+        /// Its scale.
+        scale: f64,
+        /// The task asked for.
+        task: &'static str,
+    },
     /// The gym-xarm assets are missing.
     #[error(transparent)]
     Missing(#[from] stage_runtime::paths::MissingInstall),
@@ -87,6 +97,18 @@ pub const BASE_M: [f64; 3] = [1.09, 0.28, 0.655];
 /// Where arm 0 of the dual-arm scene stands: gym-xarm's placement moved right so that the two
 /// arms ([`ARM1_BASE_M`] apart) straddle the table's middle.
 pub const DUAL_BASE_M: [f64; 3] = [1.09, 0.28 - ARM1_BASE_M[1] / 2.0, 0.655];
+
+/// Where arm 0's base stands for `robot`: gym-xarm's placement for the large arms; an arm
+/// that works at a smaller scale ([`Robot::task_scale`]) stands nearer the table and lower,
+/// so that the table's edge and top are where they are for the large arms, scaled.
+pub fn base_m(robot: &Robot) -> [f64; 3] {
+    let shrink = 1.0 - robot.task_scale();
+    [
+        BASE_M[0] + shrink * 0.11,
+        BASE_M[1],
+        BASE_M[2] + shrink * TABLE_TOP_Z_M,
+    ]
+}
 
 fn fmt3(v: [f64; 3]) -> String {
     format!("{:.4} {:.4} {:.4}", v[0], v[1], v[2])
@@ -261,13 +283,13 @@ fn drawer_fixture() -> String {
     out
 }
 
-/// The MJCF of a task's objects, target zones and fixtures (base-frame positions moved to the
-/// world), on gym-xarm's table.
-fn task_objects(task: Task) -> String {
+/// The MJCF of a task's objects, target zones and fixtures (base-frame positions, at `scale`
+/// about the base at `base`, moved to the world), on gym-xarm's table.
+fn task_objects(task: Task, base: [f64; 3], scale: f64) -> String {
     if task == Task::DualArm {
         return dual_arm_objects(DUAL_BASE_M);
     }
-    let w = |p| in_world(BASE_M, p);
+    let w = |p: [f64; 3]| in_world(base, p.map(|v| v * scale));
     let f = fmt3;
     let rgba = |c: [f32; 4]| format!("{} {} {} {}", c[0], c[1], c[2], c[3]);
     let mut out = String::from(
@@ -279,11 +301,14 @@ fn task_objects(task: Task) -> String {
     // The drawer is not free: it is built with its cabinet below.
     for o in task.objects().iter().filter(|o| o.name != "drawer") {
         let (kind, size) = match o.shape {
-            Shape::Box { half_m } => ("box", f(half_m)),
+            Shape::Box { half_m } => ("box", f(half_m.map(|v| v * scale))),
             Shape::Cylinder {
                 radius_m,
                 half_height_m,
-            } => ("cylinder", format!("{radius_m:.4} {half_height_m:.4}")),
+            } => (
+                "cylinder",
+                format!("{:.4} {:.4}", radius_m * scale, half_height_m * scale),
+            ),
         };
         // The free object, resting on the table (lifted 1 mm: it settles in the first steps).
         let mut start = w(o.start_m());
@@ -389,48 +414,77 @@ const COARSE_MIN_CELL_M: f32 = 0.003;
 fn arm_spec(robot: &Robot, detail: MeshDetail) -> Result<MjSpec, SceneError> {
     let files = &robot.model;
     let dir = stage_runtime::paths::home().join(files.dir);
-    let includes = |names: &[&str]| -> Result<String, SceneError> {
-        let mut out = String::new();
-        for name in names {
-            let path = stage_runtime::paths::require(dir.join(name), "a robot model file")?;
-            out.push_str(&format!("<include file=\"{}\"/>", path.display()));
-        }
-        Ok(out)
-    };
-    let (top, world) = (includes(files.top)?, includes(files.world)?);
     let mesh_dir = dir.join(files.mesh_dir);
-    let wrapper = format!(
-        r#"<mujoco model="{name}">
-  <compiler angle="radian" meshdir="{mesh}"/>
-  {top}
-  <worldbody>{world}</worldbody>
-</mujoco>"#,
-        name = robot.name,
-        mesh = mesh_dir.display(),
+    let model_path = dir.join(
+        files
+            .world
+            .first()
+            .or(files.top.first())
+            .copied()
+            .unwrap_or_default(),
     );
-    let model_path = dir.join(files.world.first().copied().unwrap_or_default());
     let model_error = |reason: String| SceneError::Asset {
         path: model_path.display().to_string(),
         what: "robot model",
         reason,
     };
-    let mut spec = MjSpec::from_xml_string(&wrapper).map_err(|e| model_error(e.to_string()))?;
-    if files.drop_equalities {
-        while let Some(equality) = spec.equality_iter_mut().next() {
-            // SAFETY: the handle is a live equality of `spec`, deleted once, and dropped with
-            // the iterator that gave it before anything else touches the spec.
-            unsafe { equality.delete() }.map_err(|e| model_error(e.to_string()))?;
+    let mut spec = vendor_spec(robot.name, &dir, &mesh_dir, files.top, files.world)?;
+    if let Some(hand) = files.hand {
+        let mut hand_spec = vendor_spec(hand.file, &dir, &mesh_dir, &[hand.file], &[])?;
+        strip_vendor_drives(&mut hand_spec, false).map_err(|e| model_error(e.to_string()))?;
+        let missing = |body: &str| model_error(format!("it has no body {body}"));
+        let root = hand_spec
+            .body_mut(hand.root_body)
+            .ok_or_else(|| missing(hand.root_body))?;
+        let frame = spec
+            .body_mut(hand.parent_body)
+            .ok_or_else(|| missing(hand.parent_body))?
+            .add_frame();
+        *frame.pos_mut() = hand.pos_m;
+        *frame.quat_mut() = hand.quat;
+        frame
+            .attach_by_deep_copy(root, "", "")
+            .map_err(|e| model_error(e.to_string()))?;
+    }
+    strip_vendor_drives(&mut spec, files.drop_equalities).map_err(|e| model_error(e.to_string()))?;
+    let missing = |what: &str, name: &str| model_error(format!("it has no {what} {name}"));
+    if let Some(d) = files.joint_dynamics {
+        for j in robot.joints {
+            let joint = spec.joint_mut(j.name).ok_or_else(|| missing("joint", j.name))?;
+            joint.set_armature(d.armature);
+            joint.damping_mut()[0] = d.damping;
+            joint.set_frictionloss(d.frictionloss);
         }
     }
-    let missing = |body: &str| model_error(format!("it has no body {body}"));
-    *spec
+    if let Some(d) = robot.gripper.joint_dynamics {
+        for m in robot.gripper.motors {
+            let joint = spec.joint_mut(m.joint).ok_or_else(|| missing("joint", m.joint))?;
+            joint.set_armature(d.armature);
+            joint.damping_mut()[0] = d.damping;
+            joint.set_frictionloss(d.frictionloss);
+        }
+    }
+    let root = spec
         .body_mut(files.root_body)
-        .ok_or_else(|| missing(files.root_body))?
-        .pos_mut() = [0.0; 3];
+        .ok_or_else(|| missing("body", files.root_body))?;
+    *root.pos_mut() = [0.0; 3];
+    root.alt_mut().switch_quat();
+    *root.quat_mut() = files.root_quat;
+    if let Some(site) = robot.ee_site_added {
+        let added = spec
+            .body_mut(site.body)
+            .ok_or_else(|| missing("body", site.body))?
+            .add_site();
+        added
+            .set_name(robot.ee_site)
+            .map_err(|e| model_error(e.to_string()))?;
+        *added.pos_mut() = site.pos_m;
+        added.alt_mut().set_xy_axis(&site.xyaxes);
+    }
     let cam = robot.wrist_camera;
     let camera = spec
         .body_mut(cam.body)
-        .ok_or_else(|| missing(cam.body))?
+        .ok_or_else(|| missing("body", cam.body))?
         .add_camera();
     camera
         .set_name(cam.name)
@@ -441,14 +495,25 @@ fn arm_spec(robot: &Robot, detail: MeshDetail) -> Result<MjSpec, SceneError> {
     if let MeshDetail::Coarse { max_faces } = detail {
         for mesh in spec.mesh_iter_mut() {
             let path = mesh_dir.join(mesh.file());
-            let stl_error = |reason: String| SceneError::Asset {
+            let mesh_error = |reason: String| SceneError::Asset {
                 path: path.display().to_string(),
                 what: "mesh",
                 reason,
             };
-            let bytes = std::fs::read(&path).map_err(|e| stl_error(e.to_string()))?;
-            let triangles = decimate::parse_binary_stl(&bytes).map_err(|e| stl_error(e.to_string()))?;
-            let coarse = decimate::decimate(&triangles, max_faces, COARSE_MIN_CELL_M);
+            let bytes = std::fs::read(&path).map_err(|e| mesh_error(e.to_string()))?;
+            let triangles = decimate::parse_mesh(&path, &bytes).map_err(|e| mesh_error(e.to_string()))?;
+            // the clustering's cell in the file's units (MuJoCo scales the vertices after)
+            let scale = mesh.scale().iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            let cell = if scale > 0.0 {
+                COARSE_MIN_CELL_M / scale as f32
+            } else {
+                COARSE_MIN_CELL_M
+            };
+            let coarse = decimate::decimate(&triangles, max_faces, cell);
+            if coarse.vertices.len() < 4 || coarse.faces.len() < 4 {
+                // a part smaller than a cell: MuJoCo needs a solid, so it keeps its own
+                continue;
+            }
             mesh.set_uservert(coarse.vertices.as_flattened());
             let faces: Vec<i32> = coarse.faces.as_flattened().iter().map(|&i| i as i32).collect();
             mesh.set_userface(&faces);
@@ -458,12 +523,70 @@ fn arm_spec(robot: &Robot, detail: MeshDetail) -> Result<MjSpec, SceneError> {
     Ok(spec)
 }
 
+/// A vendor's model as a spec of its own, read with MuJoCo's own `<include>` of its files
+/// (unchanged on disk): `top` at the top level (assets, defaults, or whole models), `world`
+/// in the world body (body trees); angles in radians and meshes from `mesh_dir` whatever the
+/// files' own compiler settings say.
+fn vendor_spec(
+    name: &str,
+    dir: &Path,
+    mesh_dir: &Path,
+    top: &[&str],
+    world: &[&str],
+) -> Result<MjSpec, SceneError> {
+    let includes = |names: &[&str]| -> Result<String, SceneError> {
+        let mut out = String::new();
+        for name in names {
+            let path = stage_runtime::paths::require(dir.join(name), "a robot model file")?;
+            out.push_str(&format!("<include file=\"{}\"/>", path.display()));
+        }
+        Ok(out)
+    };
+    let (top_xml, world_xml) = (includes(top)?, includes(world)?);
+    let wrapper = format!(
+        r#"<mujoco model="{name}">
+  <compiler angle="radian" meshdir="{mesh}"/>
+  {top_xml}
+  <worldbody>{world_xml}</worldbody>
+</mujoco>"#,
+        mesh = mesh_dir.display(),
+    );
+    let path = dir.join(world.first().or(top.first()).copied().unwrap_or_default());
+    let mut spec = MjSpec::from_xml_string(&wrapper).map_err(|e| SceneError::Asset {
+        path: path.display().to_string(),
+        what: "robot model",
+        reason: e.to_string(),
+    })?;
+    spec.compiler_mut().set_meshdir(&mesh_dir.display().to_string());
+    Ok(spec)
+}
+
+/// Deletes what drives a vendor's model in its own scenes: its actuators (our joint
+/// controller and gripper motors replace them), its keyframes (sized for its own scene) and,
+/// when asked, its equality constraints (gym-xarm's mocap weld).
+fn strip_vendor_drives(spec: &mut MjSpec, equalities: bool) -> Result<(), MjEditError> {
+    // SAFETY (each loop): the handle is a live element of `spec`, deleted once, and dropped
+    // with the iterator that gave it before anything else touches the spec.
+    while let Some(actuator) = spec.actuator_iter_mut().next() {
+        unsafe { actuator.delete() }?;
+    }
+    while let Some(key) = spec.key_iter_mut().next() {
+        unsafe { key.delete() }?;
+    }
+    if equalities {
+        while let Some(equality) = spec.equality_iter_mut().next() {
+            unsafe { equality.delete() }?;
+        }
+    }
+    Ok(())
+}
+
 /// Where each arm of a scene stands.
-fn placements(kind: SceneKind) -> Vec<ArmPlacement> {
+fn placements(robot: &Robot, kind: SceneKind) -> Vec<ArmPlacement> {
     match kind {
         SceneKind::Single | SceneKind::Task(_) => vec![ArmPlacement {
             prefix: String::new(),
-            base: BASE_M,
+            base: base_m(robot),
             yaw_deg: 0.0,
         }],
         SceneKind::Dual => vec![
@@ -484,9 +607,13 @@ fn placements(kind: SceneKind) -> Vec<ArmPlacement> {
 /// What an arm needs beside its body tree, in the scene: its gripper's linkage closed and
 /// coupled, a torque motor on each arm joint (driven by our joint controller) and the gripper's
 /// own motors. Every name is the arm's, with its prefix.
-fn arm_drives(robot: &Robot, p: &ArmPlacement) -> (String, String) {
+fn arm_drives(robot: &Robot, p: &ArmPlacement) -> (String, String, String) {
     let n = &p.prefix;
     let g = &robot.gripper;
+    let mut contact = String::new();
+    for (a, b) in robot.no_contact {
+        contact.push_str(&format!("<exclude body1=\"{n}{a}\" body2=\"{n}{b}\"/>\n"));
+    }
     let mut equality = String::new();
     for c in g.connects {
         equality.push_str(&format!(
@@ -513,23 +640,25 @@ fn arm_drives(robot: &Robot, p: &ArmPlacement) -> (String, String) {
             m.name, m.joint, m.gear
         ));
     }
-    (equality, actuators)
+    (equality, actuators, contact)
 }
 
 /// The scene around the arms, as our own MJCF: simulation and view settings, the floor, the
 /// light, the tripod camera, the task's objects and fixtures, and each arm's constraints and
 /// motors (which name the arm's parts; they resolve once the arms are attached).
 fn world_mjcf(robot: &Robot, kind: SceneKind, placements: &[ArmPlacement]) -> String {
+    let (base, scale) = (base_m(robot), robot.task_scale());
     let objects = match kind {
-        SceneKind::Single => task_objects(Task::Lift),
-        SceneKind::Dual => task_objects(Task::DualArm),
-        SceneKind::Task(task) => task_objects(task),
+        SceneKind::Single => task_objects(Task::Lift, base, scale),
+        SceneKind::Dual => task_objects(Task::DualArm, base, scale),
+        SceneKind::Task(task) => task_objects(task, base, scale),
     };
-    let (mut equality, mut actuators) = (String::new(), String::new());
+    let (mut equality, mut actuators, mut contact) = (String::new(), String::new(), String::new());
     for p in placements {
-        let (e, a) = arm_drives(robot, p);
+        let (e, a, c) = arm_drives(robot, p);
         equality.push_str(&e);
         actuators.push_str(&a);
+        contact.push_str(&c);
     }
     format!(
         r#"<mujoco model="rgbd-teleop {kind:?}">
@@ -551,6 +680,7 @@ fn world_mjcf(robot: &Robot, kind: SceneKind, placements: &[ArmPlacement]) -> St
     <camera name="tripod" pos="2.4 0.28 1.3" xyaxes="0 1 0 -0.5 0 0.86" fovy="55"/>
     {objects}
   </worldbody>
+  <contact>{contact}</contact>
   <equality>{equality}</equality>
   <actuator>{actuators}</actuator>
 </mujoco>"#
@@ -580,7 +710,18 @@ pub fn build_with(
     kind: SceneKind,
     detail: MeshDetail,
 ) -> Result<(MjModel, Vec<ArmPlacement>), SceneError> {
-    let placements = placements(kind);
+    if robot.task_scale() != 1.0 && kind != SceneKind::Single && kind != SceneKind::Task(Task::Lift) {
+        return Err(SceneError::NotAtScale {
+            robot: robot.name,
+            scale: robot.task_scale(),
+            task: match kind {
+                SceneKind::Dual => Task::DualArm.name(),
+                SceneKind::Task(t) => t.name(),
+                SceneKind::Single => Task::Lift.name(),
+            },
+        });
+    }
+    let placements = placements(robot, kind);
     let world = world_mjcf(robot, kind, &placements);
     let scene_path = Path::new("the assembled scene");
     let mut scene = MjSpec::from_xml_string(&world).map_err(spec_error("scene", scene_path))?;
