@@ -11,6 +11,7 @@
 use crate::gate::GateConfig;
 use nalgebra::UnitQuaternion;
 use shared_types::arm::MAX_JOINTS;
+use std::f64::consts::{FRAC_PI_2, FRAC_PI_4};
 
 /// The most arm joints a robot may have: what the arm state carries beside the gripper.
 pub const MAX_DOF: usize = MAX_JOINTS - 1;
@@ -461,7 +462,7 @@ pub const UR5E: Robot = Robot {
         // short of the joint's limit (0.8), where the fingertips would pass into each other
         closed_pos: 0.72,
     },
-    ready_rad: &[0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0],
+    ready_rad: &[0.0, -FRAC_PI_2, FRAC_PI_2, -FRAC_PI_2, -FRAC_PI_2, 0.0],
     home_ee_m: Some(HOME_EE_M),
     gain_scale: 1.0,
     gripper_down_rpy: DOWN_RPY,
@@ -546,7 +547,7 @@ pub const FR3: Robot = Robot {
         // 3 mm short of touching: the pads would pass into each other and jam
         closed_pos: 0.003,
     },
-    ready_rad: &[0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785],
+    ready_rad: &[0.0, -FRAC_PI_4, 0.0, -3.0 * FRAC_PI_4, 0.0, FRAC_PI_2, FRAC_PI_4],
     home_ee_m: Some(HOME_EE_M),
     gain_scale: 1.0,
     gripper_down_rpy: DOWN_RPY,

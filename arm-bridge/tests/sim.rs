@@ -6,6 +6,7 @@ use arm_bridge::bridge::Bridge;
 use arm_bridge::demos::{down, goto, pick_demo, sim_bridge, track};
 use arm_bridge::gate::{CommandError, GateConfig};
 use arm_bridge::joint_controller::ControllerConfig;
+use arm_bridge::robot::XARM7;
 use arm_bridge::sim::scene::SceneKind;
 use arm_bridge::sim::SimArm;
 use nalgebra::Vector3;
@@ -13,12 +14,8 @@ use rand::{Rng, SeedableRng};
 use shared_types::arm::ArmStatus;
 
 fn arm() -> Bridge<SimArm> {
-    sim_bridge(
-        SceneKind::Single,
-        ControllerConfig::default(),
-        GateConfig::default(),
-    )
-    .expect("scene loads (run scripts/setup.sh)")
+    sim_bridge(&XARM7, SceneKind::Single, ControllerConfig::default())
+        .expect("scene loads (run scripts/setup.sh)")
 }
 
 #[test]
@@ -37,7 +34,7 @@ fn goto_reaches_twenty_random_reachable_targets_within_5_mm_in_2_s() {
 
 #[test]
 fn the_scripted_pick_lifts_the_cube_5_cm_and_holds_it_2_s() {
-    let r = pick_demo(ControllerConfig::default()).unwrap();
+    let r = pick_demo(&XARM7, ControllerConfig::default()).unwrap();
     assert!(r.success && r.lifted_m >= 0.05 && r.held_s >= 2.0, "{r:?}");
 }
 
@@ -110,12 +107,7 @@ fn an_unreachable_target_is_reported_with_its_error_and_the_arm_does_not_flail()
 
 #[test]
 fn the_dual_arm_scene_loads_and_each_arm_follows_its_own_commands() {
-    let mut a = sim_bridge(
-        SceneKind::Dual,
-        ControllerConfig::default(),
-        GateConfig::default(),
-    )
-    .unwrap();
+    let mut a = sim_bridge(&XARM7, SceneKind::Dual, ControllerConfig::default()).unwrap();
     assert_eq!(a.backend.arm_count(), 2);
     let targets = [Vector3::new(0.40, 0.15, 0.10), Vector3::new(0.35, -0.15, 0.20)];
     let start = a.backend.time();
@@ -222,12 +214,12 @@ fn a_cube_held_up_in_the_gripper_is_still_held_up_after_a_restore() {
 fn a_restored_drawer_is_as_far_open_as_it_was_published() {
     use task_scenes::{Task, DRAWER};
     let kind = SceneKind::Task(Task::Drawer);
-    let a = sim_bridge(kind, ControllerConfig::default(), GateConfig::default()).unwrap();
+    let a = sim_bridge(&XARM7, kind, ControllerConfig::default()).unwrap();
     let shut = a.backend.objects()[1].pos_m;
     assert!(DRAWER.out_m(shut).abs() < 1e-6, "it starts shut: {shut:?}");
     let mut published = a.states_message(shared_types::MessageHeader::unframed(), 0);
     published.objects[1].pos_m[0] -= 0.09; // as if pulled 9 cm out
-    let mut b = sim_bridge(kind, ControllerConfig::default(), GateConfig::default()).unwrap();
+    let mut b = sim_bridge(&XARM7, kind, ControllerConfig::default()).unwrap();
     b.backend.restore(&published);
     for _ in 0..100 {
         b.step().unwrap();
@@ -240,7 +232,7 @@ fn a_restored_drawer_is_as_far_open_as_it_was_published() {
 #[test]
 fn a_5_cm_step_overshoots_by_at_most_2_mm_and_a_hand_path_is_followed_within_100_ms() {
     // Simulated time, so this is the controller's behaviour, not the machine's speed.
-    let r = arm_bridge::bench::response(ControllerConfig::default()).unwrap();
+    let r = arm_bridge::bench::response(&XARM7, ControllerConfig::default()).unwrap();
     for s in &r.steps {
         assert!(s.overshoot_mm <= 2.0, "{s:?}");
         assert!(s.settle_ms < 600.0 && s.final_error_mm < 1.0, "{s:?}");
@@ -258,7 +250,7 @@ fn a_5_cm_step_overshoots_by_at_most_2_mm_and_a_hand_path_is_followed_within_100
 fn scripted_moves_complete_each_task_scene() {
     use task_scenes::Task;
     for task in [Task::PickAndPlace, Task::PegInHole, Task::DualArm, Task::Drawer] {
-        let r = arm_bridge::demos::task_demo(task, ControllerConfig::default()).unwrap();
+        let r = arm_bridge::demos::task_demo(&XARM7, task, ControllerConfig::default()).unwrap();
         assert!(r.progress.done, "{task}: {:?}", r.progress);
         if task == Task::PegInHole {
             assert!(r.progress.insertion_m.unwrap() >= 0.02, "{:?}", r.progress);
