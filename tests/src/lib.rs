@@ -245,7 +245,7 @@ pub fn console_script(name: &str) -> PathBuf {
 
 /// A script of the tests folder `dir` (tests/console, tests/xarm).
 pub fn test_script(dir: &str, name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(dir).join(name)
+    manifest_dir().join(dir).join(name)
 }
 
 /// Runs a script of the test tools' Python (`tests/<dir>/<name> ARGS`) and parses the JSON of
@@ -318,4 +318,11 @@ pub fn image_difference(a: &[u8], b: &[u8]) -> f64 {
         .map(|(x, y)| (f64::from(*x) - f64::from(*y)).abs())
         .sum::<f64>()
         / a.len() as f64
+}
+
+/// This crate's folder: cargo's run-time value (a shared target directory may hold a build
+/// made from another checkout, whose compile-time path is gone), else the compile-time one.
+pub fn manifest_dir() -> PathBuf {
+    std::env::var_os("CARGO_MANIFEST_DIR")
+        .map_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")), PathBuf::from)
 }

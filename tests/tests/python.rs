@@ -22,7 +22,7 @@ fn python() -> std::path::PathBuf {
 }
 
 fn repo() -> std::path::PathBuf {
-    std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+    system_tests::manifest_dir().join("..")
 }
 
 /// The struct's Rust layout: (size, align, [(field, offset)]).

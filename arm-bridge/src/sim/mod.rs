@@ -27,6 +27,8 @@ pub struct SimArm {
     gripper: Vec<f64>,
     steps_per_control: usize,
     renderer: Option<render::Renderer>,
+    /// The scene's id, as its published states carry it ([`scene::scene_id`]).
+    scene_id: u64,
 }
 
 impl SimArm {
@@ -56,6 +58,7 @@ impl SimArm {
             .collect();
         let steps = ((1.0 / config.control_hz) / sim.timestep()).round().max(1.0) as usize;
         let mut arm = Self {
+            scene_id: scene::scene_id(robot, kind),
             gripper: vec![0.0; sim.arms.len()],
             sim,
             controllers,
@@ -238,9 +241,6 @@ impl ArmBackend for SimArm {
     }
 
     fn scene(&self) -> Option<(u64, &[f64])> {
-        Some((
-            scene::scene_id(self.sim.robot, self.sim.kind),
-            self.sim.data.qpos(),
-        ))
+        Some((self.scene_id, self.sim.data.qpos()))
     }
 }
