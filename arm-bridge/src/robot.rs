@@ -429,10 +429,11 @@ pub const UR5E: Robot = Robot {
         joint("wrist_3_joint", "motor6", 28.0),
     ],
     ee_site: "grasp",
-    // between the finger pads' tips
+    // just beyond the finger pads' tips: the pads hold what is within 1-4 cm above it, and the
+    // palm stays clear of the top of a 5 cm cube held by its middle
     ee_site_added: Some(AddedSite {
         body: "robotiq_85_adapter_link",
-        pos_m: [0.0, 0.0, 0.14],
+        pos_m: [0.0, 0.0, 0.155],
         xyaxes: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0],
     }),
     no_contact: &[],
@@ -601,12 +602,13 @@ pub const SO100: Robot = Robot {
         joint("so_arm100_right/Wrist_Roll", "motor5", 2.9),
     ],
     ee_site: "grasp",
-    // beside the fixed jaw (1.5 cm from its pad: an object pushed against it is held), z
-    // along the jaws, y away from the fixed jaw (so that the wrist
-    // roll is near the middle of its range with the gripper down)
+    // in the jaws' opening, 3 cm from the fixed jaw's pad (the moving jaw pushes what it
+    // closes on against the fixed one; a site beside the fixed jaw put that jaw on top of an
+    // object approached a centimetre off), z along the jaws, y away from the fixed jaw (so
+    // that the wrist roll is near the middle of its range with the gripper down)
     ee_site_added: Some(AddedSite {
         body: "so_arm100_right/Fixed_Jaw",
-        pos_m: [-0.006, -0.085, 0.0],
+        pos_m: [-0.021, -0.085, 0.0],
         xyaxes: [0.0, 0.0, 1.0, -1.0, 0.0, 0.0],
     }),
     no_contact: &[("so_arm100_right", "so_arm100_right/Rotation_Pitch")],

@@ -31,7 +31,8 @@ fn demo_correspondence() -> stage_config::correspondence_settings::Config {
 }
 
 /// Where the simulated arm starts: just above and beside the cube (which is at (0.315, 0.02,
-/// -0.0875) in the arm's base frame); the correspondence continues from there.
+/// -0.0875) in the arm's base frame; both at the arm's task scale); the correspondence
+/// continues from there.
 pub const DEMO_START_EE_M: [f64; 3] = [0.264, -0.006, -0.0475];
 
 /// Countdown before each stroke in the demo, seconds (a person gets the default 3 s).
@@ -191,7 +192,12 @@ pub fn run(
             Duration::from_secs_f64(t.time_limit_s + 90.0)
         }
         None => {
-            config.arm.start_ee_m.get_or_insert(DEMO_START_EE_M);
+            // at the arm's scale (the small arm's scene is the large arms' scaled about its base)
+            let scale = config.arm.robot.task_scale();
+            config
+                .arm
+                .start_ee_m
+                .get_or_insert(DEMO_START_EE_M.map(|v| v * scale));
             DEMO_TIMEOUT
         }
     };

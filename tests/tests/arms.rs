@@ -1,8 +1,9 @@
 //! The four simulated arms (xArm7, UR5e with a Robotiq 2F-85, FR3 with the Franka Hand,
 //! SO-100), each from its vendor's model as the set-up installs it: `arm-bridge goto` reaches
 //! targets inside each arm's reach, the scripted pick lifts the cube with each gripper, inverse
-//! kinematics solves poses made by forward kinematics, and the whole pipeline moves the cube
-//! with the large arms.
+//! kinematics solves poses made by forward kinematics, the whole pipeline moves the cube with
+//! each new arm (the xArm7's demo is tests/demo.rs), and the scripted operator inserts the peg
+//! with the FR3.
 
 use std::process::Command;
 
@@ -105,10 +106,10 @@ fn inverse_kinematics_solves_poses_made_by_forward_kinematics_on_every_arm() {
 }
 
 #[test]
-fn the_whole_pipeline_moves_the_cube_with_the_ur5e_and_the_fr3() {
+fn the_whole_pipeline_moves_the_cube_with_the_ur5e_the_fr3_and_the_so100() {
     let _one = system_tests::one_pipeline_at_a_time();
     let dir = system_tests::scratch("arms_demo");
-    for robot in ["ur5e", "fr3"] {
+    for robot in ["ur5e", "fr3", "so100"] {
         let config = dir.join(format!("{robot}.toml"));
         std::fs::write(&config, format!("[supervisor]\ndomain = \"test_arms_{robot}\"\n")).unwrap();
         let record = dir.join(format!("{robot}.mcap"));
@@ -153,5 +154,45 @@ fn the_whole_pipeline_moves_the_cube_with_the_ur5e_and_the_fr3() {
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && err.contains("arm.robot"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn the_operator_inserts_the_peg_with_the_fr3_through_the_whole_pipeline() {
+    let _one = system_tests::one_pipeline_at_a_time();
+    let dir = system_tests::scratch("arms_fr3_peg");
+    let config = dir.join("fr3.toml");
+    std::fs::write(&config, "[supervisor]\ndomain = \"test_arms_fr3_peg\"\n").unwrap();
+    let json = dir.join("peg.json");
+    let out = Command::new(system_tests::binary("teleop"))
+        .args([
+            "demo",
+            "--robot",
+            "fr3",
+            "--task",
+            "peg-in-hole",
+            "--console",
+            "off",
+            "--no-images",
+        ])
+        .arg("--config")
+        .arg(&config)
+        .arg("--record")
+        .arg(dir.join("peg.mcap"))
+        .arg("--json")
+        .arg(&json)
+        .env("RUST_LOG", "warn")
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let task = &summary["task"];
+    assert_eq!(task["success"], true, "{summary:#}");
+    // judged by the simulation: the peg's bottom at least 2 cm inside the socket
+    assert!(
+        task["progress"]["insertion_m"].as_f64().unwrap() >= 0.02,
+        "{task:#}"
+    );
+    assert_eq!(summary["stage_deaths"], serde_json::json!([]), "{summary:#}");
     let _ = std::fs::remove_dir_all(&dir);
 }

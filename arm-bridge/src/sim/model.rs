@@ -517,7 +517,12 @@ pub fn ik_weights(robot: &Robot) -> IkWeights {
             ..full
         },
         6 => full,
-        _ => IkWeights { roll: 0.05, ..full },
+        // the position first: what orientation five joints cannot have must not pull it
+        _ => IkWeights {
+            tilt: 0.1,
+            roll: 0.02,
+            posture: None,
+        },
     }
 }
 
