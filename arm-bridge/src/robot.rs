@@ -54,8 +54,9 @@ pub struct GripperMotor {
 pub struct Gripper {
     /// Closed loops of its linkage (the model leaves them open).
     pub connects: &'static [Connect],
-    /// Joints that move as one (`joint1` follows `joint2`).
-    pub coupled: &'static [(&'static str, &'static str)],
+    /// Joints that move together: `joint1` = ratio x `joint2` (a closed linkage the model
+    /// leaves open, an MJCF joint equality).
+    pub coupled: &'static [(&'static str, &'static str, f64)],
     /// Its motors; a command of 1 closes it, -1 opens it.
     pub motors: &'static [GripperMotor],
     /// The joint whose position says how closed it is.
@@ -345,7 +346,7 @@ pub const XARM7: Robot = Robot {
                 anchor_m: [0.0, -0.035, 0.042],
             },
         ],
-        coupled: &[("left_inner_knuckle_joint", "right_inner_knuckle_joint")],
+        coupled: &[("left_inner_knuckle_joint", "right_inner_knuckle_joint", 1.0)],
         motors: &[
             GripperMotor {
                 name: "gripper_left",
@@ -439,7 +440,16 @@ pub const UR5E: Robot = Robot {
     no_contact: &[],
     gripper: Gripper {
         connects: &[],
-        coupled: &[],
+        // robosuite couples the linkage by soft tendons only; the 2F-85's four-bars keep the
+        // pads parallel: each inner knuckle turns with its outer knuckle, each inner finger
+        // against it
+        coupled: &[
+            ("left_inner_knuckle_joint", "finger_joint", 1.0),
+            ("left_inner_finger_joint", "finger_joint", -1.0),
+            ("right_outer_knuckle_joint", "finger_joint", 1.0),
+            ("right_inner_knuckle_joint", "finger_joint", 1.0),
+            ("right_inner_finger_joint", "finger_joint", -1.0),
+        ],
         motors: &[
             GripperMotor {
                 name: "gripper_left",

@@ -157,20 +157,24 @@ fn the_whole_pipeline_moves_the_cube_with_the_ur5e_the_fr3_and_the_so100() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-#[test]
-fn the_operator_inserts_the_peg_with_the_fr3_through_the_whole_pipeline() {
-    let _one = system_tests::one_pipeline_at_a_time();
-    let dir = system_tests::scratch("arms_fr3_peg");
-    let config = dir.join("fr3.toml");
-    std::fs::write(&config, "[supervisor]\ndomain = \"test_arms_fr3_peg\"\n").unwrap();
-    let json = dir.join("peg.json");
+/// `teleop demo --robot R --task T` through the whole pipeline with the scripted operator;
+/// its summary.
+fn task_through_the_pipeline(robot: &str, task: &str) -> serde_json::Value {
+    let dir = system_tests::scratch(&format!("arms_{robot}_{task}"));
+    let config = dir.join("config.toml");
+    std::fs::write(
+        &config,
+        format!("[supervisor]\ndomain = \"test_arms_{robot}_task\"\n"),
+    )
+    .unwrap();
+    let json = dir.join("summary.json");
     let out = Command::new(system_tests::binary("teleop"))
         .args([
             "demo",
             "--robot",
-            "fr3",
+            robot,
             "--task",
-            "peg-in-hole",
+            task,
             "--console",
             "off",
             "--no-images",
@@ -178,14 +182,27 @@ fn the_operator_inserts_the_peg_with_the_fr3_through_the_whole_pipeline() {
         .arg("--config")
         .arg(&config)
         .arg("--record")
-        .arg(dir.join("peg.mcap"))
+        .arg(dir.join("run.mcap"))
         .arg("--json")
         .arg(&json)
         .env("RUST_LOG", "warn")
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{robot} {task}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(summary["stage_deaths"], serde_json::json!([]), "{summary:#}");
+    let _ = std::fs::remove_dir_all(&dir);
+    summary
+}
+
+#[test]
+fn the_operator_inserts_the_peg_with_the_fr3_through_the_whole_pipeline() {
+    let _one = system_tests::one_pipeline_at_a_time();
+    let summary = task_through_the_pipeline("fr3", "peg-in-hole");
     let task = &summary["task"];
     assert_eq!(task["success"], true, "{summary:#}");
     // judged by the simulation: the peg's bottom at least 2 cm inside the socket
@@ -193,6 +210,13 @@ fn the_operator_inserts_the_peg_with_the_fr3_through_the_whole_pipeline() {
         task["progress"]["insertion_m"].as_f64().unwrap() >= 0.02,
         "{task:#}"
     );
-    assert_eq!(summary["stage_deaths"], serde_json::json!([]), "{summary:#}");
-    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn the_operator_carries_three_objects_into_their_zones_with_the_ur5e_through_the_whole_pipeline() {
+    let _one = system_tests::one_pipeline_at_a_time();
+    let summary = task_through_the_pipeline("ur5e", "pick-and-place");
+    let task = &summary["task"];
+    assert_eq!(task["success"], true, "{summary:#}");
+    assert_eq!(task["progress"]["objects_done"], 3, "{task:#}");
 }

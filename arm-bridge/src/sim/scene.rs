@@ -623,8 +623,10 @@ fn arm_drives(robot: &Robot, p: &ArmPlacement) -> (String, String, String) {
             fmt3(c.anchor_m),
         ));
     }
-    for (j1, j2) in g.coupled {
-        equality.push_str(&format!("<joint joint1=\"{n}{j1}\" joint2=\"{n}{j2}\"/>\n"));
+    for (j1, j2, ratio) in g.coupled {
+        equality.push_str(&format!(
+            "<joint joint1=\"{n}{j1}\" joint2=\"{n}{j2}\" polycoef=\"0 {ratio} 0 0 0\"/>\n"
+        ));
     }
     let mut actuators = String::new();
     for j in robot.joints {
