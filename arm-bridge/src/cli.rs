@@ -148,6 +148,12 @@ fn run_xarm(arm: ArmConfig, seconds: Option<f64>) -> Result<()> {
     {
         bail!("--dual, --task, --latency, --restore, --start-ee and --render are simulation options; a real xArm has its own state and cameras");
     }
+    if arm.robot != RobotKind::Xarm7 {
+        bail!(
+            "--backend xarm drives a UFACTORY xArm, not the {:?}: use --robot xarm7 (the UR, Franka and SO-100 protocols are not in yet)",
+            arm.robot
+        );
+    }
     let config = XArmConfig {
         host: arm.host.unwrap_or_default(),
         port_offset: arm.port_offset,

@@ -108,36 +108,9 @@ fn inverse_kinematics_solves_poses_made_by_forward_kinematics_on_every_arm() {
 #[test]
 fn the_whole_pipeline_moves_the_cube_with_the_ur5e_the_fr3_and_the_so100() {
     let _one = system_tests::one_pipeline_at_a_time();
-    let dir = system_tests::scratch("arms_demo");
     for robot in ["ur5e", "fr3", "so100"] {
-        let config = dir.join(format!("{robot}.toml"));
-        std::fs::write(&config, format!("[supervisor]\ndomain = \"test_arms_{robot}\"\n")).unwrap();
-        let record = dir.join(format!("{robot}.mcap"));
-        let json = dir.join(format!("{robot}.json"));
-        let out = Command::new(system_tests::binary("teleop"))
-            .args(["demo", "--robot", robot, "--console", "off", "--no-images"])
-            .arg("--config")
-            .arg(&config)
-            .arg("--record")
-            .arg(&record)
-            .arg("--json")
-            .arg(&json)
-            .env("RUST_LOG", "warn")
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{robot}: {}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let summary: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+        let summary = demo_through_the_pipeline(robot, None);
         assert_eq!(summary["cube_moved"], true, "{robot}: {summary:#}");
-        assert_eq!(
-            summary["stage_deaths"],
-            serde_json::json!([]),
-            "{robot}: {summary:#}"
-        );
     }
     // the small arm has the lift only: a task is refused up front, with what to do
     let out = Command::new(system_tests::binary("teleop"))
@@ -154,31 +127,18 @@ fn the_whole_pipeline_moves_the_cube_with_the_ur5e_the_fr3_and_the_so100() {
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && err.contains("arm.robot"), "{err}");
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// `teleop demo --robot R --task T` through the whole pipeline with the scripted operator;
-/// its summary.
-fn task_through_the_pipeline(robot: &str, task: &str) -> serde_json::Value {
-    let dir = system_tests::scratch(&format!("arms_{robot}_{task}"));
+/// `teleop demo --robot R [--task T]` through the whole pipeline with the scripted operator
+/// (no console, no images recorded); its summary, after checking that no stage died.
+fn demo_through_the_pipeline(robot: &str, task: Option<&str>) -> serde_json::Value {
+    let dir = system_tests::scratch(&format!("arms_{robot}_{}", task.unwrap_or("lift")));
     let config = dir.join("config.toml");
-    std::fs::write(
-        &config,
-        format!("[supervisor]\ndomain = \"test_arms_{robot}_task\"\n"),
-    )
-    .unwrap();
+    std::fs::write(&config, format!("[supervisor]\ndomain = \"test_arms_{robot}\"\n")).unwrap();
     let json = dir.join("summary.json");
     let out = Command::new(system_tests::binary("teleop"))
-        .args([
-            "demo",
-            "--robot",
-            robot,
-            "--task",
-            task,
-            "--console",
-            "off",
-            "--no-images",
-        ])
+        .args(["demo", "--robot", robot, "--console", "off", "--no-images"])
+        .args(task.map(|t| ["--task", t]).into_iter().flatten())
         .arg("--config")
         .arg(&config)
         .arg("--record")
@@ -190,7 +150,7 @@ fn task_through_the_pipeline(robot: &str, task: &str) -> serde_json::Value {
         .unwrap();
     assert!(
         out.status.success(),
-        "{robot} {task}: {}",
+        "{robot} {task:?}: {}",
         String::from_utf8_lossy(&out.stderr)
     );
     let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
@@ -202,7 +162,7 @@ fn task_through_the_pipeline(robot: &str, task: &str) -> serde_json::Value {
 #[test]
 fn the_operator_inserts_the_peg_with_the_fr3_through_the_whole_pipeline() {
     let _one = system_tests::one_pipeline_at_a_time();
-    let summary = task_through_the_pipeline("fr3", "peg-in-hole");
+    let summary = demo_through_the_pipeline("fr3", Some("peg-in-hole"));
     let task = &summary["task"];
     assert_eq!(task["success"], true, "{summary:#}");
     // judged by the simulation: the peg's bottom at least 2 cm inside the socket
@@ -215,7 +175,7 @@ fn the_operator_inserts_the_peg_with_the_fr3_through_the_whole_pipeline() {
 #[test]
 fn the_operator_carries_three_objects_into_their_zones_with_the_ur5e_through_the_whole_pipeline() {
     let _one = system_tests::one_pipeline_at_a_time();
-    let summary = task_through_the_pipeline("ur5e", "pick-and-place");
+    let summary = demo_through_the_pipeline("ur5e", Some("pick-and-place"));
     let task = &summary["task"];
     assert_eq!(task["success"], true, "{summary:#}");
     assert_eq!(task["progress"]["objects_done"], 3, "{task:#}");

@@ -448,17 +448,20 @@ fn arm_spec(robot: &Robot, detail: MeshDetail) -> Result<MjSpec, SceneError> {
     }
     strip_vendor_drives(&mut spec, files.drop_equalities).map_err(|e| model_error(e.to_string()))?;
     let missing = |what: &str, name: &str| model_error(format!("it has no {what} {name}"));
-    if let Some(d) = files.joint_dynamics {
-        for j in robot.joints {
-            let joint = spec.joint_mut(j.name).ok_or_else(|| missing("joint", j.name))?;
-            joint.set_armature(d.armature);
-            joint.damping_mut()[0] = d.damping;
-            joint.set_frictionloss(d.frictionloss);
-        }
-    }
-    if let Some(d) = robot.gripper.joint_dynamics {
-        for m in robot.gripper.motors {
-            let joint = spec.joint_mut(m.joint).ok_or_else(|| missing("joint", m.joint))?;
+    // our joint dynamics where the robot gives them: the arm's joints, the gripper's
+    let groups = [
+        (
+            files.joint_dynamics,
+            robot.joints.iter().map(|j| j.name).collect::<Vec<_>>(),
+        ),
+        (
+            robot.gripper.joint_dynamics,
+            robot.gripper.motors.iter().map(|m| m.joint).collect(),
+        ),
+    ];
+    for (d, names) in groups.into_iter().filter_map(|(d, names)| Some((d?, names))) {
+        for name in names {
+            let joint = spec.joint_mut(name).ok_or_else(|| missing("joint", name))?;
             joint.set_armature(d.armature);
             joint.damping_mut()[0] = d.damping;
             joint.set_frictionloss(d.frictionloss);
