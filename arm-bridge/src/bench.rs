@@ -323,7 +323,7 @@ pub fn ik(robot: &'static Robot, poses: usize, seed: u64) -> anyhow::Result<IkBe
     };
     let limits = kin.joint_limits();
     let n = robot.dof();
-    let ready: [f64; DOF] = std::array::from_fn(|j| robot.ready_rad.get(j).copied().unwrap_or(0.0));
+    let ready = robot.ready_q();
     let mut state = seed.max(1);
     let mut uniform = move || {
         // xorshift64*

@@ -216,6 +216,11 @@ impl Robot {
         self.joints.len()
     }
 
+    /// The ready pose in arrays of [`MAX_DOF`] joints (those past the arm's own at 0).
+    pub fn ready_q(&self) -> [f64; MAX_DOF] {
+        std::array::from_fn(|j| self.ready_rad.get(j).copied().unwrap_or(0.0))
+    }
+
     /// The gripper pointing down.
     pub fn gripper_down(&self) -> UnitQuaternion<f64> {
         let [r, p, y] = self.gripper_down_rpy;

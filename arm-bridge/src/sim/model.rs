@@ -510,10 +510,7 @@ pub fn ik_weights(robot: &Robot) -> IkWeights {
     let full = IkWeights::default();
     match robot.dof() {
         7.. => IkWeights {
-            posture: Some((
-                std::array::from_fn(|j| robot.ready_rad.get(j).copied().unwrap_or(0.0)),
-                0.01,
-            )),
+            posture: Some((robot.ready_q(), 0.01)),
             ..full
         },
         6 => full,
