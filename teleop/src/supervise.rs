@@ -78,19 +78,11 @@ impl Supervisor {
     ) -> anyhow::Result<Self> {
         crate::preflight::check(config)?;
         let lock = DomainLock::acquire(&config.supervisor.domain)?;
+        transport::remove_stuck_services(&config.supervisor.domain);
         let node = TeleopNode::in_domain("teleop", &config.supervisor.domain)?;
         let console = console.and_then(|addr| {
             match Console::start(addr, &config.supervisor.domain, 10.0, &config.console) {
-                Ok(c) => {
-                    let u = c.urls();
-                    tracing::info!("console on {} (look only: {})", u.url, u.viewer_url);
-                    if let Some(f) = &u.fingerprint {
-                        tracing::info!(
-                            "console certificate SHA-256 {f}: check that the browser shows this one"
-                        );
-                    }
-                    Some(c)
-                }
+                Ok(c) => Some(c),
                 Err(e) => {
                     tracing::warn!("{e}; running without it");
                     None
@@ -102,7 +94,7 @@ impl Supervisor {
         let monitor = Monitor::new(&node)?;
         let mut pipeline = Pipeline::new(config, run_dir)?;
         pipeline.start()?;
-        Ok(Self {
+        let mut supervisor = Self {
             node,
             pipeline,
             monitor,
@@ -114,7 +106,17 @@ impl Supervisor {
             console_state: ConsoleState::default(),
             wizard,
             _lock: lock,
-        })
+        };
+        // the console's address is given once it shows the stages, never an empty state
+        supervisor.serve_console(None)?;
+        if let Some(c) = &supervisor.console {
+            let u = c.urls();
+            tracing::info!("console on {} (look only: {})", u.url, u.viewer_url);
+            if let Some(f) = &u.fingerprint {
+                tracing::info!("console certificate SHA-256 {f}: check that the browser shows this one");
+            }
+        }
+        Ok(supervisor)
     }
 
     /// Seconds since the stages started.

@@ -243,3 +243,55 @@ impl TeleopNode {
         .map_err(|e| TransportError::service_open(&name, e))
     }
 }
+
+/// How long a service may stay in creation before it counts as stuck: iceoryx2 finishes one in
+/// well under its 1 s creation timeout.
+const STUCK_AFTER: std::time::Duration = std::time::Duration::from_secs(10);
+
+/// Removes the services of `domain` whose creator died while creating them (killed between
+/// writing a service's details and making them final): every later open fails with
+/// `HangsInCreation`, forever, and a dead node's cleanup does not reach them. Only the holder of
+/// the domain (the supervisor, under its lock, before it starts the stages) may call this: a
+/// service another live process is creating at that moment would otherwise be taken from it,
+/// which is also why only ones older than [`STUCK_AFTER`] go. Returns how many were removed.
+pub fn remove_stuck_services(domain: &str) -> usize {
+    use std::os::unix::fs::PermissionsExt;
+    let Ok(config) = domain_config(domain) else {
+        return 0;
+    };
+    let dir = std::path::PathBuf::from(config.global.service_dir().to_string());
+    let Ok(entries) = std::fs::read_dir(&dir) else {
+        return 0;
+    };
+    let prefix = format!("{domain}_");
+    let mut removed = 0;
+    for entry in entries.flatten() {
+        let name = entry.file_name();
+        // `<domain>_<40 hex digits of the service's hash>.service`: the hash's length keeps
+        // domain `a` off domain `a_b`'s services
+        let of_domain = name.to_string_lossy().strip_prefix(&prefix).is_some_and(|rest| {
+            rest.split_once('.')
+                .is_some_and(|(hash, _)| hash.len() == 40 && hash.bytes().all(|b| b.is_ascii_hexdigit()))
+        });
+        if !of_domain {
+            continue;
+        }
+        let Ok(meta) = entry.metadata() else { continue };
+        // iceoryx2 writes a service's details owner read-write and makes them read-only once
+        // the service is complete
+        let in_creation = meta.is_file() && meta.permissions().mode() & 0o777 == 0o600;
+        let old = meta
+            .modified()
+            .ok()
+            .and_then(|m| m.elapsed().ok())
+            .is_some_and(|age| age > STUCK_AFTER);
+        if in_creation && old && std::fs::remove_file(entry.path()).is_ok() {
+            tracing::warn!(
+                file = %entry.path().display(),
+                "removed a service whose creator died while creating it"
+            );
+            removed += 1;
+        }
+    }
+    removed
+}

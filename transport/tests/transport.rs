@@ -222,3 +222,74 @@ fn the_event_loop_wakes_on_data_and_on_ticks() {
     assert_eq!(data, vec![7]);
     assert_eq!(ticks, 3);
 }
+
+#[test]
+fn a_service_whose_creator_died_while_creating_it_is_removed_by_the_domain_holder() {
+    use std::os::unix::fs::PermissionsExt;
+    let domain = "test_stuck_service";
+    let service_dir = |d: &str| {
+        std::path::PathBuf::from(
+            transport::domain_config(d)
+                .unwrap()
+                .global
+                .service_dir()
+                .to_string(),
+        )
+    };
+    let ours = || -> Vec<std::path::PathBuf> {
+        std::fs::read_dir(service_dir(domain))
+            .unwrap()
+            .flatten()
+            .map(|e| e.path())
+            .filter(|p| {
+                p.file_name()
+                    .unwrap()
+                    .to_string_lossy()
+                    .starts_with(&format!("{domain}_"))
+            })
+            .collect()
+    };
+    // the service's details as iceoryx2 wrote them, then left half made: iceoryx2 writes them
+    // owner read-write and makes them read-only at the end, so a creator killed in between
+    // leaves this
+    // (the stream's data and its wake-up event)
+    let made: Vec<_> = {
+        let node = TeleopNode::in_domain("creator", domain).unwrap();
+        let _publisher = StreamPublisher::<HandPoses>::new(&node).unwrap();
+        ours()
+            .into_iter()
+            .map(|p| {
+                let d = std::fs::read(&p).unwrap();
+                (p, d)
+            })
+            .collect()
+    };
+    assert!(!made.is_empty());
+    let an_hour_ago = std::time::SystemTime::now() - Duration::from_secs(3600);
+    for (path, details) in &made {
+        assert!(!path.exists(), "the service outlived its only node");
+        std::fs::write(path, details).unwrap();
+        std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o600)).unwrap();
+    }
+    // just written: another process may be creating them right now
+    assert_eq!(transport::remove_stuck_services(domain), 0);
+    for (path, _) in &made {
+        std::fs::File::options()
+            .write(true)
+            .open(path)
+            .unwrap()
+            .set_modified(an_hour_ago)
+            .unwrap();
+    }
+    let node = TeleopNode::in_domain("successor", domain).unwrap();
+    let Err(err) = StreamSubscriber::<HandPoses>::new(&node) else {
+        panic!("a half-made service opened");
+    };
+    assert!(format!("{err:?}").contains("HangsInCreation"), "{err:?}");
+    // another domain's are not touched, not even one whose name begins like it
+    assert_eq!(transport::remove_stuck_services("test_stuck"), 0);
+    assert_eq!(transport::remove_stuck_services(domain), made.len());
+    assert!(ours().is_empty());
+    let subscriber = StreamSubscriber::<HandPoses>::new(&node).expect("the stream after the cleanup");
+    drop(subscriber);
+}
