@@ -3,6 +3,9 @@
 
 use crate::backend::ArmBackend;
 use crate::demos;
+use crate::feetech::calibration::Calibration;
+use crate::feetech::client::{So100, So100Config};
+use crate::feetech::server::SimSo100;
 use crate::gate::GateConfig;
 use crate::joint_controller::ControllerConfig;
 use crate::robot::Robot;
@@ -58,9 +61,19 @@ pub enum Command {
         /// Gripper 0 (open) .. 1 (closed).
         #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
         gripper: f64,
-        /// Give up after this many simulated seconds.
+        /// Give up after this many seconds (simulated, or the real arm's).
         #[arg(long, default_value_t = 2.0, allow_hyphen_values = true)]
         timeout: f64,
+        /// Which arm: the simulation, or an SO-100 over its servo bus (`--port`,
+        /// `--calibration`; the robot is then so100).
+        #[arg(long, value_enum, default_value = "sim")]
+        backend: ArmBackendKind,
+        /// so100: the servo bus's serial device.
+        #[arg(long = "port", value_name = "DEVICE", required_if_eq("backend", "so100"))]
+        serial_port: Option<PathBuf>,
+        /// so100: the arm's LeRobot calibration file.
+        #[arg(long, value_name = "FILE", required_if_eq("backend", "so100"))]
+        calibration: Option<PathBuf>,
     },
     /// A scripted pick-and-place with no operator.
     PickDemo {
@@ -115,6 +128,28 @@ pub enum Command {
         #[arg(long, allow_hyphen_values = true)]
         seconds: Option<f64>,
     },
+    /// Serve the simulated SO-100 behind six simulated STS3215 servos on a pseudo-terminal
+    /// (Feetech's protocol, the servos' control table), so Feetech's SDK, LeRobot or `run
+    /// --backend so100` can drive it as they would drive the arm. Prints the device's path.
+    ServeSo100 {
+        /// Also make this path a link to the device (a name that stays the same).
+        #[arg(long, value_name = "PATH")]
+        link: Option<PathBuf>,
+        /// Write the LeRobot calibration of the simulated arm here (what `lerobot-calibrate`
+        /// would write for it), for `--calibration`.
+        #[arg(long, value_name = "FILE")]
+        write_calibration: Option<PathBuf>,
+        /// Start with the end effector at x,y,z (base frame, metres; gripper down).
+        #[arg(long, allow_hyphen_values = true, value_parser = stage_config::parse_point)]
+        start_ee: Option<Vector3<f64>>,
+        /// Write what happened (goal writes taken, where the arm and the objects ended) as
+        /// JSON here on exit.
+        #[arg(long)]
+        json: Option<PathBuf>,
+        /// Stop after this many seconds.
+        #[arg(long, allow_hyphen_values = true)]
+        seconds: Option<f64>,
+    },
     /// Cost of one control period and the real-time factor, the rendered cameras' cost and
     /// the controller's response; with --ik, inverse kinematics' share solved and its time.
     Bench {
@@ -150,7 +185,7 @@ fn run_xarm(arm: ArmConfig, seconds: Option<f64>) -> Result<()> {
     }
     if arm.robot != RobotKind::Xarm7 {
         bail!(
-            "--backend xarm drives a UFACTORY xArm, not the {:?}: use --robot xarm7 (the UR, Franka and SO-100 protocols are not in yet)",
+            "--backend xarm drives a UFACTORY xArm, not the {:?}: use --robot xarm7 (an SO-100 is `--backend so100`; the UR and Franka protocols are not in yet)",
             arm.robot
         );
     }
@@ -161,6 +196,46 @@ fn run_xarm(arm: ArmConfig, seconds: Option<f64>) -> Result<()> {
     };
     let xarm = XArm::connect(config)?;
     let mut bridge = crate::bridge::Bridge::new(xarm, GateConfig::default());
+    let node = transport::TeleopNode::new("arm-bridge")?;
+    crate::node::run(&node, &mut bridge, seconds, None)?;
+    Ok(())
+}
+
+/// The SO-100 driver on `port` with the calibration in `calibration`.
+fn so100(port: Option<PathBuf>, calibration: Option<PathBuf>) -> Result<So100> {
+    let (Some(port), Some(calibration)) = (port, calibration) else {
+        bail!(
+            "--backend so100 needs --port DEVICE and --calibration FILE (LeRobot's calibration of the arm)"
+        );
+    };
+    let calibration = Calibration::load(&calibration)?;
+    Ok(So100::connect(So100Config {
+        port,
+        calibration,
+        control_hz: 100.0,
+        timeout: std::time::Duration::from_millis(20),
+    })?)
+}
+
+/// `run --backend so100`: an SO-100/SO-101 (or `serve-so100`) behind the command gate.
+fn run_so100(arm: ArmConfig, seconds: Option<f64>) -> Result<()> {
+    if arm.dual
+        || arm.task.is_some()
+        || arm.latency_s != 0.0
+        || arm.restore.is_some()
+        || arm.start_ee_m.is_some()
+        || arm.render
+    {
+        bail!("--dual, --task, --latency, --restore, --start-ee and --render are simulation options; a real SO-100 has its own state and cameras");
+    }
+    if arm.robot != RobotKind::So100 {
+        bail!(
+            "--backend so100 drives an SO-100/SO-101, not the {:?}: use --robot so100",
+            arm.robot
+        );
+    }
+    let driver = so100(arm.serial_port, arm.calibration)?;
+    let mut bridge = crate::bridge::Bridge::new(driver, Robot::of(RobotKind::So100).gate_config());
     let node = transport::TeleopNode::new("arm-bridge")?;
     crate::node::run(&node, &mut bridge, seconds, None)?;
     Ok(())
@@ -267,6 +342,9 @@ pub fn run(cli: Cli) -> Result<()> {
             quat,
             gripper,
             timeout,
+            backend,
+            serial_port,
+            calibration,
         } => {
             if ![x, y, z, gripper, timeout].iter().all(|v| v.is_finite()) || !(0.0..=60.0).contains(&timeout)
             {
@@ -277,9 +355,30 @@ pub fn run(cli: Cli) -> Result<()> {
                 .map(parse_quat)
                 .transpose()?
                 .unwrap_or_else(demos::down);
-            let mut arm =
-                demos::sim_bridge(Robot::of(robot), SceneKind::Single, ControllerConfig::default())?;
-            let result = demos::goto(&mut arm, Vector3::new(x, y, z), r, gripper, timeout);
+            let target = Vector3::new(x, y, z);
+            let result = match backend {
+                ArmBackendKind::Sim => {
+                    let mut arm =
+                        demos::sim_bridge(Robot::of(robot), SceneKind::Single, ControllerConfig::default())?;
+                    demos::goto(&mut arm, target, r, gripper, timeout)
+                }
+                ArmBackendKind::So100 => {
+                    let so100_robot = Robot::of(RobotKind::So100);
+                    let r = quat
+                        .as_deref()
+                        .map(parse_quat)
+                        .transpose()?
+                        .unwrap_or_else(|| so100_robot.gripper_down());
+                    let mut arm = crate::bridge::Bridge::new(
+                        so100(serial_port, calibration)?,
+                        so100_robot.gate_config(),
+                    );
+                    demos::goto(&mut arm, target, r, gripper, timeout)
+                }
+                ArmBackendKind::Xarm => {
+                    bail!("goto drives the simulation or an SO-100; drive an xArm with `run --backend xarm`")
+                }
+            };
             println!("{}", serde_json::to_string(&result)?);
         }
         Command::TaskDemo { robot, task } => {
@@ -307,6 +406,7 @@ pub fn run(cli: Cli) -> Result<()> {
             check_seconds(seconds)?;
             match arm.backend {
                 ArmBackendKind::Xarm => run_xarm(arm, seconds)?,
+                ArmBackendKind::So100 => run_so100(arm, seconds)?,
                 ArmBackendKind::Sim => run_sim(arm, seconds)?,
             }
         }
@@ -352,6 +452,65 @@ pub fn run(cli: Cli) -> Result<()> {
                 "gripper": s.gripper,
                 "cube_moved_m": cube.zip(cube0).map(|(a, b)| (a - b).norm()),
                 "unknown_registers": c.unknown_registers(),
+            });
+            println!("{summary}");
+            if let Some(path) = json {
+                std::fs::write(&path, format!("{summary}\n"))
+                    .with_context(|| format!("cannot write {}", path.display()))?;
+            }
+        }
+        Command::ServeSo100 {
+            link,
+            write_calibration,
+            start_ee,
+            json,
+            seconds,
+        } => {
+            check_seconds(seconds)?;
+            let robot = Robot::of(RobotKind::So100);
+            let mut arm =
+                crate::sim::SimArm::with_robot(robot, SceneKind::Single, ControllerConfig::default())?;
+            if let Some(p) = start_ee {
+                let miss = arm.start_at(0, p);
+                anyhow::ensure!(
+                    miss < 0.01,
+                    "--start-ee {p:?} is {:.0} mm beyond the arm's reach",
+                    miss * 1e3
+                );
+            }
+            let cube0 = arm.sim.cube();
+            let sim = SimSo100::new(arm);
+            if let Some(path) = &write_calibration {
+                std::fs::write(path, sim.calibration().to_json())
+                    .with_context(|| format!("cannot write {}", path.display()))?;
+            }
+            let node = transport::TeleopNode::new("serve-so100")?;
+            let start = std::time::Instant::now();
+            let done = crate::feetech::server::serve(
+                sim,
+                link.as_deref(),
+                |path| {
+                    println!(
+                        "serve-so100: the simulated SO-100's servo bus is {}",
+                        path.display()
+                    );
+                    use std::io::Write;
+                    let _ = std::io::stdout().flush();
+                },
+                || {
+                    node.raw().wait(std::time::Duration::ZERO).is_ok()
+                        && seconds.is_none_or(|s| start.elapsed().as_secs_f64() < s)
+                },
+            )?;
+            let c = done.lock().unwrap_or_else(|p| p.into_inner());
+            let s = c.arm.state(0);
+            let cube = c.arm.sim.cube();
+            let summary = serde_json::json!({
+                "bus": c.bus.counts,
+                "ee_m": [s.ee.position.x, s.ee.position.y, s.ee.position.z],
+                "gripper": s.gripper,
+                "joints_rad": &s.joints[..s.joint_count],
+                "cube_moved_m": cube.zip(cube0).map(|(a, b)| (a - b).norm()),
             });
             println!("{summary}");
             if let Some(path) = json {

@@ -59,8 +59,8 @@ pub fn sim_bridge(
 
 /// Drives arm 0 of `arm` to (`p`, `r`) with a command every control period (as a 100 Hz
 /// streaming client would) until it has stayed within 5 mm for 0.1 s, or `timeout_s`.
-pub fn goto(
-    arm: &mut Bridge<SimArm>,
+pub fn goto<B: crate::backend::ArmBackend>(
+    arm: &mut Bridge<B>,
     p: Vector3<f64>,
     r: UnitQuaternion<f64>,
     gripper: f64,

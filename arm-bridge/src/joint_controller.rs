@@ -149,6 +149,22 @@ impl JointController {
         }
     }
 
+    /// Sends the arm to joint positions `q` directly (a position servo's goal, no inverse
+    /// kinematics), approached within the speed and acceleration limits; a later setpoint
+    /// takes over from wherever the arm then is.
+    pub fn set_joint_goal(&mut self, q: [f64; DOF], here: Target) {
+        self.q_goal = q;
+        self.from = here;
+        self.to = here;
+        self.duration = 0.0;
+        self.motion = Motion::Holding;
+    }
+
+    /// The joint command of the last period (what a position servo is sent).
+    pub fn joint_command(&self) -> [f64; DOF] {
+        self.q_cmd
+    }
+
     /// One control period at `now`, end effector at `ee_now`: the interpolated target through
     /// inverse kinematics into a joint goal, approached within the speed and acceleration limits.
     pub fn control(&mut self, kin: &mut dyn Kinematics, ee_now: &nalgebra::Vector3<f64>, now: f64) {

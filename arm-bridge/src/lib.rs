@@ -13,6 +13,7 @@ pub mod bench;
 pub mod bridge;
 pub mod cli;
 pub mod demos;
+pub mod feetech;
 pub mod gate;
 pub mod ik;
 pub mod joint_controller;

@@ -32,6 +32,8 @@ pub enum ArmBackendKind {
     Sim,
     /// A UFACTORY xArm (or `arm-bridge serve-xarm`) over its controller's TCP protocol.
     Xarm,
+    /// An SO-100/SO-101 follower (or `arm-bridge serve-so100`) over its Feetech servo bus.
+    So100,
 }
 
 /// Which robot arm: the simulated model, and the arm a real backend drives.

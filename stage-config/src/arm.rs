@@ -15,8 +15,8 @@ pub const RENDER_MAX_FACES: usize = 1500;
 #[derive(Debug, Clone, PartialEq, Args, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ArmConfig {
-    /// Which arm: the MuJoCo simulation, or a UFACTORY xArm over its controller's TCP
-    /// protocol (servo mode; the same command gate as the simulation).
+    /// Which arm: the MuJoCo simulation, a UFACTORY xArm over its controller's TCP protocol
+    /// (servo mode), or an SO-100/SO-101 over its Feetech bus; the same command gate for all.
     #[arg(long, value_enum, default_value = "sim")]
     pub backend: ArmBackendKind,
     /// Which robot: its simulated model (xarm7, ur5e with a Robotiq 2F-85, fr3 with the Franka
@@ -29,6 +29,13 @@ pub struct ArmConfig {
     /// xArm: added to the vendor's ports (502, 30001-30003); 0 for a real arm.
     #[arg(long, default_value_t = 0)]
     pub port_offset: u16,
+    /// SO-100: the servo bus's serial device (/dev/ttyACM0, a /dev/serial/by-id/ name, or
+    /// what `serve-so100` printed).
+    #[arg(long = "port", value_name = "DEVICE", required_if_eq("backend", "so100"))]
+    pub serial_port: Option<PathBuf>,
+    /// SO-100: the arm's LeRobot calibration file (what `lerobot-calibrate` wrote).
+    #[arg(long, value_name = "FILE", required_if_eq("backend", "so100"))]
+    pub calibration: Option<PathBuf>,
     /// Two arms and a large container (the paper's two-arm task; simulation only): the
     /// scene of `--task dual-arm`.
     #[arg(long, conflicts_with = "task")]

@@ -98,8 +98,8 @@ pub struct CorrespondenceConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ArmConfig {
-    /// Which arm: "sim" (the MuJoCo simulation) or "xarm" (a UFACTORY xArm over its TCP
-    /// protocol).
+    /// Which arm: "sim" (the MuJoCo simulation), "xarm" (a UFACTORY xArm over its TCP
+    /// protocol) or "so100" (an SO-100/SO-101 over its Feetech servo bus).
     pub backend: ArmBackendKind,
     /// Which robot: "xarm7", "ur5e" (with a Robotiq 2F-85), "fr3" (with the Franka Hand) or
     /// "so100" (its scenes and the hand's motion at half size; the lift only).
@@ -109,6 +109,12 @@ pub struct ArmConfig {
     /// xarm: added to the vendor's ports (502, 30001-30003); 0 for a real arm, another value
     /// for `arm-bridge serve-xarm --port-offset`.
     pub xarm_port_offset: u16,
+    /// so100: the servo bus's serial device (e.g. "/dev/ttyACM0", a /dev/serial/by-id/ name,
+    /// or what `arm-bridge serve-so100` printed).
+    pub serial_port: Option<std::path::PathBuf>,
+    /// so100: the arm's LeRobot calibration file (what `lerobot-calibrate` wrote, e.g.
+    /// ~/.cache/huggingface/lerobot/calibration/robots/so100_follower/<id>.json).
+    pub calibration: Option<std::path::PathBuf>,
     /// Model a slow vendor controller, seconds to reach a pose (0 = responsive).
     pub latency_s: f64,
     /// Simulation: start with the end effector here (base frame, metres; gripper down)
@@ -129,6 +135,8 @@ impl Default for ArmConfig {
             robot: RobotKind::Xarm7,
             xarm_host: None,
             xarm_port_offset: 0,
+            serial_port: None,
+            calibration: None,
             latency_s: 0.0,
             start_ee_m: None,
             render: true,
@@ -477,6 +485,29 @@ impl TeleopConfig {
                     "correspondence.dual_arm",
                     true,
                     "false with arm.backend = \"xarm\" (one xArm per arm-bridge)",
+                ));
+            }
+        }
+        if self.arm.backend == ArmBackendKind::So100 {
+            if self.arm.robot != RobotKind::So100 {
+                return Err(value(
+                    "arm.robot",
+                    self.arm.robot,
+                    "so100 with arm.backend = \"so100\"",
+                ));
+            }
+            if self.arm.serial_port.is_none() {
+                return Err(value(
+                    "arm.serial_port",
+                    "(none)",
+                    "the servo bus's device, e.g. \"/dev/ttyACM0\"",
+                ));
+            }
+            if self.arm.calibration.is_none() {
+                return Err(value(
+                    "arm.calibration",
+                    "(none)",
+                    "the arm's LeRobot calibration file (`lerobot-calibrate` writes it)",
                 ));
             }
         }

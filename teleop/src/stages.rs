@@ -163,6 +163,13 @@ pub fn stage_settings(stage: Stage, c: &TeleopConfig, state: &RunState) -> Stage
             port_offset: c.arm.xarm_port_offset,
             ..Default::default()
         }),
+        Stage::Arm if c.arm.backend == ArmBackendKind::So100 => StageSettings::Arm(stage_config::ArmConfig {
+            backend: c.arm.backend,
+            robot: c.arm.robot,
+            serial_port: c.arm.serial_port.clone(),
+            calibration: c.arm.calibration.clone(),
+            ..Default::default()
+        }),
         Stage::Arm => {
             let [w, h] = c.arm.render_size;
             StageSettings::Arm(stage_config::ArmConfig {

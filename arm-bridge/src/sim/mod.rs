@@ -161,6 +161,25 @@ impl SimArm {
     }
 }
 
+impl SimArm {
+    /// Sends arm `arm`'s joints to `q` (radians, joint order) and its gripper to `gripper`
+    /// (0 open .. 1 closed): what position servos are told (`serve-so100`).
+    pub fn set_joint_goal(&mut self, arm: usize, q: &[f64], gripper: f64) {
+        let mut goal = self.sim.q(arm);
+        for (g, v) in goal.iter_mut().zip(q) {
+            *g = *v;
+        }
+        let (position, rotation) = self.sim.ee_pose(arm);
+        self.controllers[arm].set_joint_goal(goal, Target { position, rotation });
+        self.gripper[arm] = gripper.clamp(0.0, 1.0);
+    }
+
+    /// Arm `arm`'s joint limits, radians (joint order).
+    pub fn joint_limits(&self, arm: usize) -> [[f64; 2]; DOF] {
+        self.sim.arms[arm].range
+    }
+}
+
 impl ArmBackend for SimArm {
     fn name(&self) -> &'static str {
         "sim"
