@@ -394,3 +394,63 @@ pub fn ik(robot: &'static Robot, poses: usize, seed: u64) -> anyhow::Result<IkBe
         rotation_error_p50_deg: quantile(&mut rot, 0.5),
     })
 }
+
+/// What the SO-100's bus sustains.
+#[derive(Debug, Clone, Serialize)]
+pub struct BusBench {
+    /// Bus cycles (a sync read of six positions, then a sync write of six goals) run.
+    pub cycles: u64,
+    /// Cycles per second measured on the device.
+    pub cycles_per_s: f64,
+    /// One cycle's wall time, p50 and p99, ms.
+    pub cycle_p50_ms: f64,
+    /// 99th percentile.
+    pub cycle_p99_ms: f64,
+    /// Bytes a cycle puts on the wire, both ways.
+    pub bytes_per_cycle: usize,
+    /// The cycles per second 1 Mbaud allows (10 bits a byte, the servos answering at once),
+    /// before the USB adapter's own latency.
+    pub wire_limit_per_s: f64,
+}
+
+/// Runs bus cycles on `port` for `seconds` as fast as they go, with torque as it is (the goals
+/// written are the positions read: nothing moves).
+pub fn so100_bus(port: &std::path::Path, seconds: f64) -> anyhow::Result<BusBench> {
+    use crate::feetech::bus::{Bus, BAUD};
+    use crate::feetech::protocol::{self as p, reg};
+    let ids = crate::feetech::server::IDS;
+    let mut bus = Bus::open(port, BAUD, std::time::Duration::from_millis(20))?;
+    let mut costs = Vec::new();
+    let start = std::time::Instant::now();
+    while start.elapsed().as_secs_f64() < seconds {
+        let t = std::time::Instant::now();
+        let answers = bus.sync_read(reg::PRESENT_POSITION, &ids)?;
+        let goals: Vec<(u8, u16)> = answers
+            .iter()
+            .zip(ids)
+            .filter_map(|(a, id)| {
+                a.as_ref()
+                    .ok()
+                    .map(|(_, d)| (id, u16::from_le_bytes([d[0], d[1]])))
+            })
+            .collect();
+        anyhow::ensure!(goals.len() == ids.len(), "a servo did not answer: {answers:?}");
+        bus.sync_write(reg::GOAL_POSITION, &goals)?;
+        costs.push(t.elapsed().as_secs_f64() * 1e3);
+    }
+    let wall = start.elapsed().as_secs_f64();
+    let words: Vec<(u8, [u8; 2])> = ids.iter().map(|&i| (i, [0, 0])).collect();
+    let data: Vec<(u8, &[u8])> = words.iter().map(|(i, w)| (*i, &w[..])).collect();
+    let bytes = p::sync_read(reg::PRESENT_POSITION.0, 2, &ids).len()
+        + ids.len() * p::status(1, 0, &[0, 0]).len()
+        + p::sync_write(reg::GOAL_POSITION.0, &data).len();
+    let pct = metrics::stats::Percentiles::of(&costs);
+    Ok(BusBench {
+        cycles: costs.len() as u64,
+        cycles_per_s: costs.len() as f64 / wall,
+        cycle_p50_ms: pct.map_or(f64::NAN, |p| p.p50),
+        cycle_p99_ms: pct.map_or(f64::NAN, |p| p.p99),
+        bytes_per_cycle: bytes,
+        wire_limit_per_s: f64::from(BAUD) / 10.0 / bytes as f64,
+    })
+}

@@ -149,6 +149,10 @@ pub enum Command {
         /// Stop after this many seconds.
         #[arg(long, allow_hyphen_values = true)]
         seconds: Option<f64>,
+        /// Take servo ID off the bus from FROM to UNTIL seconds after the start (a cable
+        /// pulled and pushed back: to test a driver), as ID,FROM,UNTIL.
+        #[arg(long, value_name = "ID,FROM,UNTIL", value_parser = parse_silence)]
+        silence: Option<crate::feetech::server::Silence>,
     },
     /// Cost of one control period and the real-time factor, the rendered cameras' cost and
     /// the controller's response; with --ik, inverse kinematics' share solved and its time.
@@ -163,6 +167,10 @@ pub enum Command {
         /// Poses for --ik.
         #[arg(long, default_value_t = 1000)]
         poses: usize,
+        /// Benchmark an SO-100's servo bus only (this device, servos 1..6; e.g. what
+        /// `serve-so100` printed): bus cycles (sync read, sync write) per second for 3 s.
+        #[arg(long, value_name = "DEVICE")]
+        so100_bus: Option<PathBuf>,
         /// Control periods to time.
         #[arg(long, default_value_t = 2000)]
         periods: usize,
@@ -172,8 +180,9 @@ pub enum Command {
     },
 }
 
-/// `run --backend xarm`: a real xArm (or `serve-xarm`) behind the command gate.
-fn run_xarm(arm: ArmConfig, seconds: Option<f64>) -> Result<()> {
+/// A real arm's backend (`what` names it) refuses what only the simulation has, and any
+/// robot but `robot`.
+fn check_real_arm(arm: &ArmConfig, what: &str, robot: RobotKind) -> Result<()> {
     if arm.dual
         || arm.task.is_some()
         || arm.latency_s != 0.0
@@ -181,24 +190,36 @@ fn run_xarm(arm: ArmConfig, seconds: Option<f64>) -> Result<()> {
         || arm.start_ee_m.is_some()
         || arm.render
     {
-        bail!("--dual, --task, --latency, --restore, --start-ee and --render are simulation options; a real xArm has its own state and cameras");
+        bail!("--dual, --task, --latency, --restore, --start-ee and --render are simulation options; a real {what} has its own state and cameras");
     }
-    if arm.robot != RobotKind::Xarm7 {
+    if arm.robot != robot {
         bail!(
-            "--backend xarm drives a UFACTORY xArm, not the {:?}: use --robot xarm7 (an SO-100 is `--backend so100`; the UR and Franka protocols are not in yet)",
-            arm.robot
+            "--backend {} drives a {what}, not the {:?}: use --robot {} (the UR and Franka protocols are not in yet)",
+            shared_types::config::value_name(&arm.backend),
+            arm.robot,
+            shared_types::config::value_name(&robot)
         );
     }
+    Ok(())
+}
+
+/// Streams `backend` behind the command gate until `seconds` or a stop.
+fn run_real<B: ArmBackend>(backend: B, gate: GateConfig, seconds: Option<f64>) -> Result<()> {
+    let mut bridge = crate::bridge::Bridge::new(backend, gate);
+    let node = transport::TeleopNode::new("arm-bridge")?;
+    crate::node::run(&node, &mut bridge, seconds, None)?;
+    Ok(())
+}
+
+/// `run --backend xarm`: a real xArm (or `serve-xarm`) behind the command gate.
+fn run_xarm(arm: ArmConfig, seconds: Option<f64>) -> Result<()> {
+    check_real_arm(&arm, "UFACTORY xArm", RobotKind::Xarm7)?;
     let config = XArmConfig {
         host: arm.host.unwrap_or_default(),
         port_offset: arm.port_offset,
         ..Default::default()
     };
-    let xarm = XArm::connect(config)?;
-    let mut bridge = crate::bridge::Bridge::new(xarm, GateConfig::default());
-    let node = transport::TeleopNode::new("arm-bridge")?;
-    crate::node::run(&node, &mut bridge, seconds, None)?;
-    Ok(())
+    run_real(XArm::connect(config)?, GateConfig::default(), seconds)
 }
 
 /// The SO-100 driver on `port` with the calibration in `calibration`.
@@ -219,26 +240,9 @@ fn so100(port: Option<PathBuf>, calibration: Option<PathBuf>) -> Result<So100> {
 
 /// `run --backend so100`: an SO-100/SO-101 (or `serve-so100`) behind the command gate.
 fn run_so100(arm: ArmConfig, seconds: Option<f64>) -> Result<()> {
-    if arm.dual
-        || arm.task.is_some()
-        || arm.latency_s != 0.0
-        || arm.restore.is_some()
-        || arm.start_ee_m.is_some()
-        || arm.render
-    {
-        bail!("--dual, --task, --latency, --restore, --start-ee and --render are simulation options; a real SO-100 has its own state and cameras");
-    }
-    if arm.robot != RobotKind::So100 {
-        bail!(
-            "--backend so100 drives an SO-100/SO-101, not the {:?}: use --robot so100",
-            arm.robot
-        );
-    }
+    check_real_arm(&arm, "SO-100/SO-101", RobotKind::So100)?;
     let driver = so100(arm.serial_port, arm.calibration)?;
-    let mut bridge = crate::bridge::Bridge::new(driver, Robot::of(RobotKind::So100).gate_config());
-    let node = transport::TeleopNode::new("arm-bridge")?;
-    crate::node::run(&node, &mut bridge, seconds, None)?;
-    Ok(())
+    run_real(driver, Robot::of(RobotKind::So100).gate_config(), seconds)
 }
 
 /// `run` in simulation: the scene of the task, continued from a saved state or started at a
@@ -308,6 +312,27 @@ fn run_sim(arm: ArmConfig, seconds: Option<f64>) -> Result<()> {
     let node = transport::TeleopNode::new("arm-bridge")?;
     crate::node::run(&node, &mut bridge, seconds, scene_hz)?;
     Ok(())
+}
+
+fn parse_silence(s: &str) -> std::result::Result<crate::feetech::server::Silence, String> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    let bad = || format!("expected ID,FROM,UNTIL (a servo id, then seconds), got {s:?}");
+    let [id, from, until] = parts[..] else {
+        return Err(bad());
+    };
+    let servo: u8 = id.parse().map_err(|_| bad())?;
+    let (from_s, until_s): (f64, f64) = (
+        from.parse().map_err(|_| bad())?,
+        until.parse().map_err(|_| bad())?,
+    );
+    if !(from_s.is_finite() && until_s.is_finite() && from_s >= 0.0 && until_s > from_s) {
+        return Err(bad());
+    }
+    Ok(crate::feetech::server::Silence {
+        servo,
+        from_s,
+        until_s,
+    })
 }
 
 fn parse_quat(s: &str) -> Result<UnitQuaternion<f64>> {
@@ -465,6 +490,7 @@ pub fn run(cli: Cli) -> Result<()> {
             start_ee,
             json,
             seconds,
+            silence,
         } => {
             check_seconds(seconds)?;
             let robot = Robot::of(RobotKind::So100);
@@ -489,6 +515,7 @@ pub fn run(cli: Cli) -> Result<()> {
             let done = crate::feetech::server::serve(
                 sim,
                 link.as_deref(),
+                silence,
                 |path| {
                     println!(
                         "serve-so100: the simulated SO-100's servo bus is {}",
@@ -522,10 +549,37 @@ pub fn run(cli: Cli) -> Result<()> {
             robot,
             ik,
             poses,
+            so100_bus,
             periods,
             json,
         } => {
             let robot = Robot::of(robot);
+            if let Some(port) = so100_bus {
+                let b = crate::bench::so100_bus(&port, 3.0)?;
+                println!(
+                    "{:>8} {:>10} {:>14} {:>14} {:>15} {:>22}",
+                    "cycles",
+                    "cycles/s",
+                    "cycle p50 ms",
+                    "cycle p99 ms",
+                    "bytes/cycle",
+                    "1 Mbaud limit cycles/s"
+                );
+                println!(
+                    "{:>8} {:>10.0} {:>14.3} {:>14.3} {:>15} {:>22.0}",
+                    b.cycles,
+                    b.cycles_per_s,
+                    b.cycle_p50_ms,
+                    b.cycle_p99_ms,
+                    b.bytes_per_cycle,
+                    b.wire_limit_per_s
+                );
+                if let Some(path) = json {
+                    std::fs::write(&path, serde_json::to_string_pretty(&b)? + "\n")
+                        .with_context(|| format!("cannot write {}", path.display()))?;
+                }
+                return Ok(());
+            }
             if ik {
                 let b = crate::bench::ik(robot, poses.max(1), 1)?;
                 println!(

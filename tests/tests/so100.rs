@@ -211,6 +211,29 @@ fn the_so100_backend_drives_serve_so100_to_targets() {
     assert!(summary["bus"]["goal_writes"].as_u64().unwrap() > 50, "{summary}");
 }
 
+#[test]
+fn the_bus_benchmark_runs_cycles_on_serve_so100() {
+    let served = Served::start("bench", &[]);
+    let json = served.json.with_file_name("bench.json");
+    let out = Command::new(binary("arm-bridge"))
+        .args(["bench", "--so100-bus"])
+        .arg(&served.link)
+        .arg("--json")
+        .arg(&json)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let b: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    // a sync read of six positions (14 + 6 x 8 bytes) and a sync write of six goals (26)
+    assert_eq!(b["bytes_per_cycle"], 88, "{b}");
+    assert!(b["cycles"].as_u64().unwrap() > 100, "{b}");
+    let summary = served.stop();
+    assert!(
+        summary["bus"]["sync_reads"].as_u64().unwrap() >= b["cycles"].as_u64().unwrap(),
+        "{summary} {b}"
+    );
+}
+
 fn run_with_calibration(calibration: &Path, port: &Path) -> std::process::Output {
     Command::new(binary("arm-bridge"))
         .args([
@@ -305,4 +328,41 @@ fn teleop_demo_drives_serve_so100_through_the_so100_backend() {
         "the cube moved {cube:.3} m in the simulated arm: {summary}\n{demo:#}"
     );
     assert!(started.elapsed() < Duration::from_secs(300));
+}
+
+#[test]
+fn a_servo_that_stops_answering_is_named_the_arm_holds_and_it_is_taken_back() {
+    let served = Served::start("silent", &["--silence", "3,2.5,4.5"]);
+    let out = Command::new(binary("arm-bridge"))
+        .args([
+            "run",
+            "--backend",
+            "so100",
+            "--robot",
+            "so100",
+            "--seconds",
+            "7",
+            "--port",
+        ])
+        .arg(&served.link)
+        .arg("--calibration")
+        .arg(&served.calibration)
+        .env("RGBD_TELEOP_DOMAIN", "test_so100_silent")
+        .env("RUST_LOG", "info")
+        .output()
+        .unwrap();
+    let log = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{log}");
+    let lost = log
+        .lines()
+        .find(|l| l.contains("stopped answering"))
+        .unwrap_or_else(|| panic!("no servo reported silent:\n{log}"));
+    assert!(lost.contains("servo=3") && lost.contains("elbow_flex"), "{lost}");
+    assert!(
+        log.lines()
+            .any(|l| l.contains("answers again") && l.contains("servo=3")),
+        "servo 3 was not taken back:\n{log}"
+    );
+    assert!(log.contains("torque off"), "{log}");
+    drop(served);
 }

@@ -137,7 +137,17 @@ impl So100 {
                 (reg::D_COEFFICIENT, 32),
                 (reg::ACCELERATION, 254),
             ];
-            for (r, v) in writes {
+            // the jaw as LeRobot limits it: half torque, and a quarter once it grips hard,
+            // so it does not burn out holding something
+            let jaw: &[(reg::Reg, u16)] = match j {
+                5 => &[
+                    (reg::MAX_TORQUE_LIMIT, 500),
+                    (reg::PROTECTION_CURRENT, 250),
+                    (reg::OVERLOAD_TORQUE, 25),
+                ],
+                _ => &[],
+            };
+            for &(r, v) in writes.iter().chain(jaw) {
                 bus.write(id, r, v)
                     .map_err(|e| err(format!("setting up {} (servo {id}): {e}", MOTORS[j])))?;
             }

@@ -79,6 +79,10 @@ pub mod reg {
     pub const MAX_POSITION_LIMIT: Reg = (11, 2);
     /// Torque limit at power-on, 0.1 %.
     pub const MAX_TORQUE_LIMIT: Reg = (16, 2);
+    /// Current at which the servo protects itself, 6.5 mA units.
+    pub const PROTECTION_CURRENT: Reg = (28, 2);
+    /// Torque (%) the servo drops to once overloaded.
+    pub const OVERLOAD_TORQUE: Reg = (36, 1);
     /// Position loop P gain.
     pub const P_COEFFICIENT: Reg = (21, 1);
     /// Position loop D gain.

@@ -147,6 +147,18 @@ impl SimSo100 {
     }
 }
 
+/// A servo taken off the bus for a while (for tests of a driver: a cable pulled and pushed
+/// back).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Silence {
+    /// The servo's id.
+    pub servo: u8,
+    /// From this many seconds after the start...
+    pub from_s: f64,
+    /// ...until this many.
+    pub until_s: f64,
+}
+
 /// A pseudo-terminal whose other end is the servos' bus.
 struct Pty {
     master: std::fs::File,
@@ -224,6 +236,7 @@ fn serve_bus(mut master: std::fs::File, sim: Arc<Mutex<SimSo100>>) {
 pub fn serve(
     sim: SimSo100,
     link: Option<&Path>,
+    silence: Option<Silence>,
     ready: impl FnOnce(&Path),
     mut running: impl FnMut() -> bool,
 ) -> Result<Arc<Mutex<SimSo100>>, ServeError> {
@@ -246,6 +259,19 @@ pub fn serve(
     let start = Instant::now();
     let mut ticks = 0u64;
     while running() {
+        if let Some(q) = &silence {
+            let t = start.elapsed().as_secs_f64();
+            let silent = (q.from_s..q.until_s).contains(&t).then_some(q.servo);
+            let mut s = lock(&sim);
+            if s.bus.silent != silent {
+                tracing::warn!(
+                    servo = q.servo,
+                    silent = silent.is_some(),
+                    "serve-so100: servo silenced (test)"
+                );
+                s.bus.silent = silent;
+            }
+        }
         lock(&sim).step()?;
         ticks += 1;
         if ticks.is_multiple_of(1000) {
@@ -268,6 +294,7 @@ pub fn serve(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::feetech::protocol::reg;
     use crate::joint_controller::ControllerConfig;
     use crate::sim::scene::SceneKind;
 
@@ -282,22 +309,22 @@ mod tests {
         let sim = SimSo100::new(arm);
         let cal = sim.calibration();
         let cal = Calibration::parse(&cal.to_json(), "generated").unwrap();
-        for j in 0..6 {
-            let mut servo = sim.bus.servos[j].clone();
-            // the homing offset as the driver writes it
+        for (j, servo) in sim.bus.servos.iter().enumerate() {
+            // the homing offset written as the driver writes it
             let offset = super::super::protocol::encode_sign_magnitude(cal.motors[j].homing_offset, 11);
-            let mut bus = ServoBus {
-                servos: vec![servo.clone()],
-                counts: Default::default(),
-            };
-            for (addr, data) in [(55u8, vec![0u8]), (31, offset.to_le_bytes().to_vec())] {
+            let mut bus = ServoBus::new(&[]);
+            bus.servos.push(servo.clone());
+            for (addr, data) in [
+                (reg::LOCK.0, vec![0u8]),
+                (reg::HOMING_OFFSET.0, offset.to_le_bytes().to_vec()),
+            ] {
                 bus.handle(&crate::feetech::protocol::Packet {
-                    id: IDS[j],
-                    code: 3,
+                    id: servo.id(),
+                    code: crate::feetech::protocol::instruction::WRITE,
                     params: [vec![addr], data].concat(),
                 });
             }
-            servo = bus.servos[0].clone();
+            let servo = &bus.servos[0];
             let read = sim.map.to_model(j, cal.degrees(j, servo.position()));
             assert!(
                 (read - sim.joint_rad(j)).abs() < 0.003,

@@ -161,6 +161,8 @@ pub struct ServoBus {
     pub servos: Vec<Servo>,
     /// What happened.
     pub counts: BusCounts,
+    /// A servo that neither hears nor answers (its cable pulled): for tests of the driver.
+    pub silent: Option<u8>,
 }
 
 impl ServoBus {
@@ -169,11 +171,15 @@ impl ServoBus {
         Self {
             servos: ids.iter().map(|&id| Servo::new(id)).collect(),
             counts: BusCounts::default(),
+            silent: None,
         }
     }
 
     fn servo_mut(&mut self, id: u8) -> Option<&mut Servo> {
-        self.servos.iter_mut().find(|s| s.id() == id)
+        let silent = self.silent;
+        self.servos
+            .iter_mut()
+            .find(|s| s.id() == id && Some(id) != silent)
     }
 
     /// Answers one instruction packet: the bytes the servos send back (none for a broadcast
@@ -198,7 +204,7 @@ impl ServoBus {
                     if let Some(data) = self
                         .servos
                         .iter()
-                        .find(|s| s.id() == *id)
+                        .find(|s| s.id() == *id && Some(*id) != self.silent)
                         .and_then(|s| s.read(*addr, *len))
                     {
                         out.extend(status(*id, 0, &data));
