@@ -18,6 +18,7 @@ pub mod gate;
 pub mod ik;
 pub mod joint_controller;
 pub mod kinematics;
+pub mod mujoco_log;
 pub mod node;
 pub mod render_node;
 pub mod robot;

@@ -3,10 +3,9 @@
 use clap::Parser;
 
 fn main() {
-    // MuJoCo's messages into this stage's log (through `log`, which the logging set-up bridges
-    // to tracing) instead of a MUJOCO_LOG.TXT in whatever folder the stage was started from.
+    // MuJoCo's messages into this process's log, not a MUJOCO_LOG.TXT where it was started.
     // SAFETY: no thread uses MuJoCo yet.
-    unsafe { mujoco_rs::logging::install_logging_hook() };
+    unsafe { arm_bridge::mujoco_log::install() };
     stage_runtime::cli::run_main("arm-bridge", "warn", || {
         arm_bridge::cli::run(arm_bridge::cli::Cli::parse())
     });

@@ -146,6 +146,17 @@ pub fn check(config: &TeleopConfig) -> Result<(), PreflightError> {
     if let Some(f) = &config.camera.file {
         exists("camera.file", f)?;
     }
+    if config.arm.backend == shared_types::config::ArmBackendKind::So100 {
+        // (arm-bridge reads the calibration itself and names what is wrong in it)
+        for (key, path) in [
+            ("arm.serial_port", &config.arm.serial_port),
+            ("arm.calibration", &config.arm.calibration),
+        ] {
+            if let Some(p) = path {
+                exists(key, p)?;
+            }
+        }
+    }
     if config.camera.source == CameraSource::Realsense {
         let script = stage_runtime::paths::repo_scripts_dir().join("realsense-camera");
         if !script.is_file() {

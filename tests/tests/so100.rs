@@ -366,3 +366,42 @@ fn a_servo_that_stops_answering_is_named_the_arm_holds_and_it_is_taken_back() {
     assert!(log.contains("torque off"), "{log}");
     drop(served);
 }
+
+#[test]
+fn teleop_refuses_an_so100_configuration_whose_device_is_not_there_before_starting_anything() {
+    let dir = system_tests::scratch("so100_preflight");
+    let config = dir.join("so100.toml");
+    let calibration = dir.join("calibration.json");
+    std::fs::write(&calibration, "{}").unwrap();
+    std::fs::write(
+        &config,
+        format!(
+            "[supervisor]\ndomain = \"test_so100_preflight\"\n[arm]\nrobot = \"so100\"\nbackend = \"so100\"\nserial_port = \"/dev/ttyACM97\"\ncalibration = \"{}\"\n",
+            calibration.display()
+        ),
+    )
+    .unwrap();
+    let out = Command::new(binary("teleop"))
+        .args(["run", "--seconds", "5", "--config"])
+        .arg(&config)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("`arm.serial_port` names /dev/ttyACM97, which does not exist"),
+        "{stderr}"
+    );
+    // and without the keys at all, the configuration says which is missing
+    std::fs::write(&config, "[arm]\nrobot = \"so100\"\nbackend = \"so100\"\n").unwrap();
+    let out = Command::new(binary("teleop"))
+        .args(["run", "--seconds", "5", "--config"])
+        .arg(&config)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && stderr.contains("arm.serial_port"),
+        "{stderr}"
+    );
+}

@@ -4,9 +4,9 @@
 use clap::Parser;
 
 fn main() {
-    // MuJoCo's messages into this process's log, as arm-bridge does.
+    // MuJoCo's messages into this process's log, not a MUJOCO_LOG.TXT where it was started.
     // SAFETY: no thread uses MuJoCo yet.
-    unsafe { mujoco_rs::logging::install_logging_hook() };
+    unsafe { arm_bridge::mujoco_log::install() };
     stage_runtime::cli::run_main("render-node", "warn", || {
         arm_bridge::render_node::run(arm_bridge::render_node::Cli::parse())
     });

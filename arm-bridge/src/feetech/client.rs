@@ -197,9 +197,23 @@ impl So100 {
             torque_on: false,
             calibration: config.calibration,
         };
-        arm.read_positions()?;
-        if arm.state.error_code != 0 {
-            return Err(err("a servo stopped answering while the arm was set up"));
+        for (j, &id) in ids.iter().enumerate() {
+            let d = arm
+                .bus
+                .read(id, reg::PRESENT_POSITION)
+                .map_err(|e| err(format!("reading {} (servo {id}): {e}", MOTORS[j])))?;
+            let ticks = u16::from_le_bytes([d[0], d[1]]);
+            let m = &arm.calibration.motors[j];
+            if !(m.range_min..=m.range_max).contains(&ticks) {
+                tracing::warn!(
+                    motor = MOTORS[j],
+                    servo = id,
+                    ticks,
+                    range = format!("{}..{}", m.range_min, m.range_max),
+                    "so100: the joint is outside its calibrated range (is the calibration this arm's?): it will be driven back into it"
+                );
+            }
+            arm.take_position(j, ticks);
         }
         let (p, r, _) = ArmKinematics {
             sim: &mut arm.kin,
@@ -237,6 +251,16 @@ impl So100 {
         &self.calibration
     }
 
+    /// Takes motor `j`'s position, ticks.
+    fn take_position(&mut self, j: usize, ticks: u16) {
+        let rad = self.map.to_model(j, self.calibration.degrees(j, ticks));
+        if j < 5 {
+            self.q[j] = rad;
+        } else {
+            self.jaw_rad = rad;
+        }
+    }
+
     fn read_positions(&mut self) -> Result<(), BackendError> {
         let answers = match self.bus.sync_read(reg::PRESENT_POSITION, &self.ids) {
             Ok(a) => a,
@@ -254,13 +278,7 @@ impl So100 {
                         tracing::warn!(servo = id, motor = MOTORS[j], errors = ?error_names(error), "so100: servo status");
                     }
                     self.servo_errors[j] = error;
-                    let ticks = u16::from_le_bytes([data[0], data[1]]);
-                    let rad = self.map.to_model(j, self.calibration.degrees(j, ticks));
-                    if j < 5 {
-                        self.q[j] = rad;
-                    } else {
-                        self.jaw_rad = rad;
-                    }
+                    self.take_position(j, u16::from_le_bytes([data[0], data[1]]));
                 }
                 Err(e) => {
                     self.misses[j] += 1;
