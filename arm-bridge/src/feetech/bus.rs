@@ -49,6 +49,29 @@ pub enum BusError {
     },
 }
 
+/// FTDI adapters (ttyUSB*) hold received bytes up to their latency timer, 16 ms by default:
+/// every answer then waits for it, and the bus runs at a fraction of its rate.
+fn warn_of_latency_timer(path: &Path) {
+    let Some(name) = std::fs::canonicalize(path)
+        .ok()
+        .and_then(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
+    else {
+        return;
+    };
+    let timer = format!("/sys/bus/usb-serial/devices/{name}/latency_timer");
+    if let Some(ms) = std::fs::read_to_string(&timer)
+        .ok()
+        .and_then(|t| t.trim().parse::<u32>().ok())
+    {
+        if ms > 1 {
+            tracing::warn!(
+                latency_timer_ms = ms,
+                "so100: the adapter holds each answer up to {ms} ms: `echo 1 | sudo tee {timer}` (or a udev rule setting ATTR{{latency_timer}}=\"1\")"
+            );
+        }
+    }
+}
+
 /// One servo's answer to a sync read: its error byte and the bytes asked for.
 pub type SyncAnswer = Result<(u8, Vec<u8>), BusError>;
 
@@ -97,6 +120,7 @@ impl Bus {
             Ok(())
         };
         setup().map_err(|e| open_err(e, "not a serial device?"))?;
+        warn_of_latency_timer(path);
         let _ = rustix::termios::tcflush(port.as_fd(), rustix::termios::QueueSelector::IFlush);
         Ok(Self {
             port,
