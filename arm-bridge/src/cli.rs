@@ -203,10 +203,16 @@ fn check_real_arm(arm: &ArmConfig, what: &str, robot: RobotKind) -> Result<()> {
     Ok(())
 }
 
-/// Streams `backend` behind the command gate until `seconds` or a stop.
-fn run_real<B: ArmBackend>(backend: B, gate: GateConfig, seconds: Option<f64>) -> Result<()> {
-    let mut bridge = crate::bridge::Bridge::new(backend, gate);
+/// Connects with `connect` and streams the backend behind the command gate until `seconds`
+/// or a stop. The node comes first: from then on SIGTERM ends the stream and the backend's
+/// clean-up runs (a real arm is stopped), even during the connection.
+fn run_real<B: ArmBackend>(
+    connect: impl FnOnce() -> Result<B>,
+    gate: GateConfig,
+    seconds: Option<f64>,
+) -> Result<()> {
     let node = transport::TeleopNode::new("arm-bridge")?;
+    let mut bridge = crate::bridge::Bridge::new(connect()?, gate);
     crate::node::run(&node, &mut bridge, seconds, None)?;
     Ok(())
 }
@@ -219,7 +225,7 @@ fn run_xarm(arm: ArmConfig, seconds: Option<f64>) -> Result<()> {
         port_offset: arm.port_offset,
         ..Default::default()
     };
-    run_real(XArm::connect(config)?, GateConfig::default(), seconds)
+    run_real(|| Ok(XArm::connect(config)?), GateConfig::default(), seconds)
 }
 
 /// The SO-100 driver on `port` with the calibration in `calibration`.
@@ -241,8 +247,11 @@ fn so100(port: Option<PathBuf>, calibration: Option<PathBuf>) -> Result<So100> {
 /// `run --backend so100`: an SO-100/SO-101 (or `serve-so100`) behind the command gate.
 fn run_so100(arm: ArmConfig, seconds: Option<f64>) -> Result<()> {
     check_real_arm(&arm, "SO-100/SO-101", RobotKind::So100)?;
-    let driver = so100(arm.serial_port, arm.calibration)?;
-    run_real(driver, Robot::of(RobotKind::So100).gate_config(), seconds)
+    run_real(
+        || so100(arm.serial_port, arm.calibration),
+        Robot::of(RobotKind::So100).gate_config(),
+        seconds,
+    )
 }
 
 /// `run` in simulation: the scene of the task, continued from a saved state or started at a

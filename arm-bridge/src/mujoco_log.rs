@@ -19,7 +19,8 @@ fn handler(message: &MjLogMessage) {
             tracing::debug!(target: "mujoco", "{subject}")
         }
         mjtLogLevel::mjLOG_WARNING => tracing::warn!(target: "mujoco", "{subject} {body}"),
-        mjtLogLevel::mjLOG_INFO => tracing::info!(target: "mujoco", "{subject} {body}"),
+        // (its info is the compiler's timing table)
+        mjtLogLevel::mjLOG_INFO => tracing::debug!(target: "mujoco", "{subject} {body}"),
         mjtLogLevel::mjLOG_DEBUG => tracing::debug!(target: "mujoco", "{subject} {body}"),
     }
 }

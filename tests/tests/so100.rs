@@ -405,3 +405,53 @@ fn teleop_refuses_an_so100_configuration_whose_device_is_not_there_before_starti
         "{stderr}"
     );
 }
+
+#[test]
+fn a_bridge_restarted_while_the_arm_holds_keeps_its_torque_on() {
+    let served = Served::start("restart", &[]);
+    let bridge = || {
+        Command::new(binary("arm-bridge"))
+            .args([
+                "run",
+                "--backend",
+                "so100",
+                "--robot",
+                "so100",
+                "--seconds",
+                "20",
+                "--port",
+            ])
+            .arg(&served.link)
+            .arg("--calibration")
+            .arg(&served.calibration)
+            .env("RGBD_TELEOP_DOMAIN", "test_so100_restart")
+            .env("RUST_LOG", "info")
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    let wait_for_torque = |child: &mut Child| {
+        let mut lines = BufReader::new(child.stderr.take().unwrap()).lines();
+        let held = lines
+            .by_ref()
+            .map_while(Result::ok)
+            .find(|l| l.contains("torque on, holding"));
+        assert!(held.is_some(), "the bridge never held the arm");
+        std::thread::spawn(move || lines.for_each(drop));
+    };
+    // the first bridge sets the servos up, then dies without a word (SIGKILL: torque stays on)
+    let mut first = bridge();
+    wait_for_torque(&mut first);
+    kill(first.id(), rustix::process::Signal::KILL);
+    let _ = first.wait();
+    // its successor finds them set up and takes over without turning the torque off
+    let mut second = bridge();
+    wait_for_torque(&mut second);
+    kill(second.id(), rustix::process::Signal::TERM);
+    let status = second.wait().unwrap();
+    assert!(status.success(), "the successor ended with {status}");
+    let summary = served.stop();
+    // the only torque drops: the successor's six at its exit
+    assert_eq!(summary["bus"]["torque_drops"], 6, "{summary}");
+}

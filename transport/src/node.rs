@@ -170,6 +170,12 @@ impl TeleopNode {
         };
         owner_only(domain);
         this.cleanup_dead_nodes();
+        // iceoryx2 installs its SIGINT/SIGTERM handler at a node's first wait: until then a
+        // SIGTERM kills the process outright, without the stage's clean-up (an arm's torque
+        // turned off, a recording closed). Waiting once here installs it now.
+        if let Err(NodeWaitFailure::TerminationRequest) = this.node.wait(std::time::Duration::ZERO) {
+            TERMINATION_REQUESTED.store(true, Ordering::SeqCst);
+        }
         Ok(this)
     }
 

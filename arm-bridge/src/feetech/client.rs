@@ -57,6 +57,16 @@ fn bus_err(e: BusError) -> BackendError {
     err(e.to_string())
 }
 
+/// Register `r` of servo `id` as a number (words little-endian).
+fn read_value(bus: &mut Bus, id: u8, r: reg::Reg) -> Result<u16, BusError> {
+    let d = bus.read(id, r)?;
+    Ok(match d[..] {
+        [lo, hi] => u16::from_le_bytes([lo, hi]),
+        [b] => u16::from(b),
+        _ => 0,
+    })
+}
+
 /// A servo's health, as last read.
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
 pub struct ServoHealth {
@@ -117,13 +127,12 @@ impl So100 {
             }
         }
         tracing::info!(port = %config.port.display(), ?ids, "so100: six STS3215 servos answer");
-        // LeRobot's set-up: torque off and unlocked to write the EEPROM, then its calibration
-        // and position-servo settings
+        // LeRobot's set-up; a servo already set up so (the bridge restarted while the arm
+        // held) keeps its torque: turning it off to write what is already there would drop
+        // the arm
         for (j, &id) in ids.iter().enumerate() {
             let m = &config.calibration.motors[j];
-            let writes = [
-                (reg::TORQUE_ENABLE, 0),
-                (reg::LOCK, 0),
+            let eeprom = [
                 (reg::RETURN_DELAY, 0),
                 (
                     reg::HOMING_OFFSET,
@@ -147,10 +156,25 @@ impl So100 {
                 ],
                 _ => &[],
             };
-            for &(r, v) in writes.iter().chain(jaw) {
-                bus.write(id, r, v)
-                    .map_err(|e| err(format!("setting up {} (servo {id}): {e}", MOTORS[j])))?;
+            let setup_err = |e: BusError| err(format!("setting up {} (servo {id}): {e}", MOTORS[j]));
+            let mut differs = false;
+            for &(r, v) in eeprom.iter().chain(jaw) {
+                differs |= read_value(&mut bus, id, r).map_err(setup_err)? != v;
             }
+            if !differs {
+                continue;
+            }
+            for (r, v) in [(reg::TORQUE_ENABLE, 0), (reg::LOCK, 0)] {
+                bus.write(id, r, v).map_err(setup_err)?;
+            }
+            for &(r, v) in eeprom.iter().chain(jaw) {
+                bus.write(id, r, v).map_err(setup_err)?;
+            }
+            tracing::info!(
+                servo = id,
+                motor = MOTORS[j],
+                "so100: calibration and servo settings written"
+            );
         }
         let kin = Sim::new(robot, SceneKind::Single).map_err(|e| err(e.to_string()))?;
         let map = JointMap::new(&kin.arms[0].range, &robot.gripper);

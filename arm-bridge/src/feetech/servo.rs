@@ -115,7 +115,9 @@ impl Servo {
         self.put(reg::PRESENT_POSITION, p);
     }
 
-    fn write(&mut self, addr: u8, data: &[u8]) {
+    /// Writes `data` at `addr`; returns whether that turned the torque off.
+    fn write(&mut self, addr: u8, data: &[u8]) -> bool {
+        let was_on = self.torque_enabled();
         let locked = self.get(reg::LOCK) != 0;
         for (i, b) in data.iter().enumerate() {
             let a = addr.saturating_add(i as u8);
@@ -133,6 +135,7 @@ impl Servo {
             self.put(reg::GOAL_POSITION, p);
         }
         self.refresh();
+        was_on && !self.torque_enabled()
     }
 
     fn read(&self, addr: u8, len: u8) -> Option<Vec<u8>> {
@@ -152,6 +155,8 @@ pub struct BusCounts {
     pub sync_reads: u64,
     /// Packets for ids no servo has, or instructions it does not know.
     pub ignored: u64,
+    /// Times a servo holding its goal had its torque turned off (the arm would drop there).
+    pub torque_drops: u64,
 }
 
 /// The servos on one bus.
@@ -192,11 +197,13 @@ impl ServoBus {
                 if *addr == reg::GOAL_POSITION.0 {
                     self.counts.goal_writes += 1;
                 }
+                let mut drops = 0;
                 for chunk in rest.chunks_exact(usize::from(*len) + 1) {
                     if let Some(s) = self.servo_mut(chunk[0]) {
-                        s.write(*addr, &chunk[1..]);
+                        drops += u64::from(s.write(*addr, &chunk[1..]));
                     }
                 }
+                self.counts.torque_drops += drops;
             }
             (BROADCAST_ID, instruction::SYNC_READ, [addr, len, ids @ ..]) => {
                 self.counts.sync_reads += 1;
@@ -224,9 +231,10 @@ impl ServoBus {
                         }
                     }
                     (instruction::WRITE, [addr, data @ ..]) => {
-                        s.write(*addr, data);
+                        let dropped = s.write(*addr, data);
                         // a new id answers under it
                         out = status(s.id(), 0, &[]);
+                        self.counts.torque_drops += u64::from(dropped);
                     }
                     _ => self.counts.ignored += 1,
                 }
