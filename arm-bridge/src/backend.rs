@@ -52,6 +52,10 @@ pub trait ArmBackend {
     fn step(&mut self) -> Result<(), BackendError>;
     /// An arm's state after the last period.
     fn state(&self, arm: usize) -> BackendState;
+    /// What a real arm's controller reports as wrong, by name (empty when nothing is).
+    fn fault(&self, _arm: usize) -> String {
+        String::new()
+    }
     /// Controller time, seconds.
     fn time(&self) -> f64;
     /// Control period, seconds.

@@ -147,6 +147,7 @@ impl<B: ArmBackend> Bridge<B> {
                 .unwrap_or_default(),
         );
         msg.backend = Text::new(self.backend.name());
+        msg.fault = Text::new(&self.backend.fault(0));
         msg
     }
 }

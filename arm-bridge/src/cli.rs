@@ -6,6 +6,7 @@ use crate::demos;
 use crate::feetech::calibration::Calibration;
 use crate::feetech::client::{So100, So100Config};
 use crate::feetech::server::SimSo100;
+use crate::franka::client::{Franka, FrankaConfig};
 use crate::gate::GateConfig;
 use crate::joint_controller::ControllerConfig;
 use crate::robot::Robot;
@@ -64,10 +65,14 @@ pub enum Command {
         /// Give up after this many seconds (simulated, or the real arm's).
         #[arg(long, default_value_t = 2.0, allow_hyphen_values = true)]
         timeout: f64,
-        /// Which arm: the simulation, or an SO-100 over its servo bus (`--port`,
-        /// `--calibration`; the robot is then so100).
+        /// Which arm: the simulation, an SO-100 over its servo bus (`--port`,
+        /// `--calibration`; the robot is then so100) or a Franka FR3 over the FCI (`--host`;
+        /// the robot is then fr3, the pose libfranka's O_T_EE).
         #[arg(long, value_enum, default_value = "sim")]
         backend: ArmBackendKind,
+        /// franka: the robot's FCI address (127.0.0.1 for franky-sim).
+        #[arg(long, required_if_eq("backend", "franka"))]
+        host: Option<String>,
         /// so100: the servo bus's serial device.
         #[arg(long = "port", value_name = "DEVICE", required_if_eq("backend", "so100"))]
         serial_port: Option<PathBuf>,
@@ -194,7 +199,7 @@ fn check_real_arm(arm: &ArmConfig, what: &str, robot: RobotKind) -> Result<()> {
     }
     if arm.robot != robot {
         bail!(
-            "--backend {} drives a {what}, not the {:?}: use --robot {} (the UR and Franka protocols are not in yet)",
+            "--backend {} drives a {what}, not the {:?}: use --robot {} (the UR protocol is not in yet)",
             shared_types::config::value_name(&arm.backend),
             arm.robot,
             shared_types::config::value_name(&robot)
@@ -226,6 +231,27 @@ fn run_xarm(arm: ArmConfig, seconds: Option<f64>) -> Result<()> {
         ..Default::default()
     };
     run_real(|| Ok(XArm::connect(config)?), GateConfig::default(), seconds)
+}
+
+/// The Franka driver for the robot at `host`.
+fn franka(host: Option<String>) -> Result<Franka> {
+    let Some(host) = host.filter(|h| !h.trim().is_empty()) else {
+        bail!("--backend franka needs --host ADDRESS (the robot's FCI address, as in Desk)");
+    };
+    Ok(Franka::connect(FrankaConfig {
+        host,
+        ..Default::default()
+    })?)
+}
+
+/// `run --backend franka`: a Franka FR3 (or franky-sim) behind the command gate.
+fn run_franka(arm: ArmConfig, seconds: Option<f64>) -> Result<()> {
+    check_real_arm(&arm, "Franka FR3", RobotKind::Fr3)?;
+    run_real(
+        || franka(arm.host),
+        Robot::of(RobotKind::Fr3).gate_config(),
+        seconds,
+    )
 }
 
 /// The SO-100 driver on `port` with the calibration in `calibration`.
@@ -377,6 +403,7 @@ pub fn run(cli: Cli) -> Result<()> {
             gripper,
             timeout,
             backend,
+            host,
             serial_port,
             calibration,
         } => {
@@ -409,8 +436,19 @@ pub fn run(cli: Cli) -> Result<()> {
                     );
                     demos::goto(&mut arm, target, r, gripper, timeout)
                 }
+                ArmBackendKind::Franka => {
+                    let fr3 = Robot::of(RobotKind::Fr3);
+                    let r = quat
+                        .as_deref()
+                        .map(parse_quat)
+                        .transpose()?
+                        .unwrap_or_else(|| fr3.gripper_down());
+                    let mut arm = crate::bridge::Bridge::new(franka(host)?, fr3.gate_config());
+                    // settled within 2 mm: the robot's own tracking leaves that much or less
+                    demos::goto_within(&mut arm, target, r, gripper, timeout, 0.002)
+                }
                 ArmBackendKind::Xarm => {
-                    bail!("goto drives the simulation or an SO-100; drive an xArm with `run --backend xarm`")
+                    bail!("goto drives the simulation, an SO-100 or a Franka; drive an xArm with `run --backend xarm`")
                 }
             };
             println!("{}", serde_json::to_string(&result)?);
@@ -441,6 +479,7 @@ pub fn run(cli: Cli) -> Result<()> {
             match arm.backend {
                 ArmBackendKind::Xarm => run_xarm(arm, seconds)?,
                 ArmBackendKind::So100 => run_so100(arm, seconds)?,
+                ArmBackendKind::Franka => run_franka(arm, seconds)?,
                 ArmBackendKind::Sim => run_sim(arm, seconds)?,
             }
         }

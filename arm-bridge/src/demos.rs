@@ -33,7 +33,7 @@ pub fn track(p: Vector3<f64>, r: UnitQuaternion<f64>, gripper: f64) -> ArmComman
 /// What `goto` reports.
 #[derive(Debug, Clone, Serialize)]
 pub struct GotoResult {
-    /// Settled within 5 mm before the timeout.
+    /// Settled (within 5 mm; a Franka within 2 mm) before the timeout.
     pub reached: bool,
     /// End-effector position, base frame.
     pub ee_pos: [f64; 3],
@@ -66,6 +66,18 @@ pub fn goto<B: crate::backend::ArmBackend>(
     gripper: f64,
     timeout_s: f64,
 ) -> GotoResult {
+    goto_within(arm, p, r, gripper, timeout_s, 0.005)
+}
+
+/// [`goto`], settled once within `tolerance_m` of the target for 0.1 s.
+pub fn goto_within<B: crate::backend::ArmBackend>(
+    arm: &mut Bridge<B>,
+    p: Vector3<f64>,
+    r: UnitQuaternion<f64>,
+    gripper: f64,
+    timeout_s: f64,
+    tolerance_m: f64,
+) -> GotoResult {
     let start = arm.backend.time();
     let mut settled_since = None;
     let cmd = track(p, r, gripper);
@@ -75,7 +87,7 @@ pub fn goto<B: crate::backend::ArmBackend>(
         let ee = arm.ee(0).position;
         let err = (ee - p).norm();
         let now = arm.backend.time();
-        if err < 0.005 {
+        if err < tolerance_m {
             let since = *settled_since.get_or_insert(now);
             if now - since >= 0.1 {
                 return GotoResult {

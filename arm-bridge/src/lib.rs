@@ -14,6 +14,7 @@ pub mod bridge;
 pub mod cli;
 pub mod demos;
 pub mod feetech;
+pub mod franka;
 pub mod gate;
 pub mod ik;
 pub mod joint_controller;

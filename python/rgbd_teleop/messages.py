@@ -138,11 +138,12 @@ class ArmStates(ctypes.Structure):
         ("counts", CommandCounts),
         ("last_rejection", ctypes.c_uint8 * 96),
         ("backend", ctypes.c_uint8 * 16),
+        ("fault", ctypes.c_uint8 * 96),
     ]
 
     @staticmethod
     def type_name():
-        return "rgbd_teleop::ArmStates::v2"
+        return "rgbd_teleop::ArmStates::v3"
 
 
 class SupervisorRequest(ctypes.Structure):

@@ -332,6 +332,7 @@ impl McapWriter {
                 "counts": s.counts,
                 "last_rejection": s.last_rejection.as_str(),
                 "backend": s.backend.as_str(),
+                "fault": s.fault.as_str(),
             }),
         )?;
         let a = s.arms[0];

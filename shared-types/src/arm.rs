@@ -189,9 +189,12 @@ pub struct ArmStates {
     pub last_rejection: Text<96>,
     /// Which backend drives the arm ("sim", "xarm").
     pub backend: Text<16>,
+    /// What a real arm's controller reports as wrong, by name (a reflex's errors, a lost
+    /// connection); empty when nothing is.
+    pub fault: Text<96>,
 }
 
-zero_copy_send!(ArmStates { header, controller_time_ns, arm_count, object_count, arms, objects, counts, last_rejection, backend } as "rgbd_teleop::ArmStates::v2");
+zero_copy_send!(ArmStates { header, controller_time_ns, arm_count, object_count, arms, objects, counts, last_rejection, backend, fault } as "rgbd_teleop::ArmStates::v3");
 
 impl ArmStates {
     /// Checks version, counts and tags.

@@ -34,6 +34,9 @@ pub enum ArmBackendKind {
     Xarm,
     /// An SO-100/SO-101 follower (or `arm-bridge serve-so100`) over its Feetech servo bus.
     So100,
+    /// A Franka Research 3 (or franky-sim) over the Franka Control Interface (libfranka's
+    /// protocol, robot server version 10).
+    Franka,
 }
 
 /// Which robot arm: the simulated model, and the arm a real backend drives.

@@ -16,15 +16,17 @@ pub const RENDER_MAX_FACES: usize = 1500;
 #[serde(deny_unknown_fields, default)]
 pub struct ArmConfig {
     /// Which arm: the MuJoCo simulation, a UFACTORY xArm over its controller's TCP protocol
-    /// (servo mode), or an SO-100/SO-101 over its Feetech bus; the same command gate for all.
+    /// (servo mode), an SO-100/SO-101 over its Feetech bus, or a Franka FR3 over the Franka
+    /// Control Interface; the same command gate for all.
     #[arg(long, value_enum, default_value = "sim")]
     pub backend: ArmBackendKind,
     /// Which robot: its simulated model (xarm7, ur5e with a Robotiq 2F-85, fr3 with the Franka
     /// Hand, so100), its limits, its inverse kinematics.
     #[arg(long, value_enum, default_value = "xarm7")]
     pub robot: RobotKind,
-    /// xArm: the controller's address (its IP in UFACTORY Studio).
-    #[arg(long, required_if_eq("backend", "xarm"))]
+    /// xArm: the controller's address (its IP in UFACTORY Studio); Franka: the robot's FCI
+    /// address (as in Desk; 127.0.0.1 for franky-sim).
+    #[arg(long, required_if_eq_any([("backend", "xarm"), ("backend", "franka")]))]
     pub host: Option<String>,
     /// xArm: added to the vendor's ports (502, 30001-30003); 0 for a real arm.
     #[arg(long, default_value_t = 0)]

@@ -99,7 +99,8 @@ pub struct CorrespondenceConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct ArmConfig {
     /// Which arm: "sim" (the MuJoCo simulation), "xarm" (a UFACTORY xArm over its TCP
-    /// protocol) or "so100" (an SO-100/SO-101 over its Feetech servo bus).
+    /// protocol), "so100" (an SO-100/SO-101 over its Feetech servo bus) or "franka" (a Franka
+    /// FR3 over the Franka Control Interface).
     pub backend: ArmBackendKind,
     /// Which robot: "xarm7", "ur5e" (with a Robotiq 2F-85), "fr3" (with the Franka Hand) or
     /// "so100" (its scenes and the hand's motion at half size; the lift only).
@@ -109,6 +110,9 @@ pub struct ArmConfig {
     /// xarm: added to the vendor's ports (502, 30001-30003); 0 for a real arm, another value
     /// for `arm-bridge serve-xarm --port-offset`.
     pub xarm_port_offset: u16,
+    /// franka: the robot's FCI address (as in Desk, e.g. "172.16.0.2"; "127.0.0.1" for
+    /// franky-sim).
+    pub franka_host: Option<String>,
     /// so100: the servo bus's serial device (e.g. "/dev/ttyACM0", a /dev/serial/by-id/ name,
     /// or what `arm-bridge serve-so100` printed).
     pub serial_port: Option<std::path::PathBuf>,
@@ -135,6 +139,7 @@ impl Default for ArmConfig {
             robot: RobotKind::Xarm7,
             xarm_host: None,
             xarm_port_offset: 0,
+            franka_host: None,
             serial_port: None,
             calibration: None,
             latency_s: 0.0,
@@ -485,6 +490,34 @@ impl TeleopConfig {
                     "correspondence.dual_arm",
                     true,
                     "false with arm.backend = \"xarm\" (one xArm per arm-bridge)",
+                ));
+            }
+        }
+        if self.arm.backend == ArmBackendKind::Franka {
+            if self.arm.robot != RobotKind::Fr3 {
+                return Err(value(
+                    "arm.robot",
+                    self.arm.robot,
+                    "fr3 with arm.backend = \"franka\"",
+                ));
+            }
+            if self
+                .arm
+                .franka_host
+                .as_deref()
+                .is_none_or(|h| h.trim().is_empty())
+            {
+                return Err(value(
+                    "arm.franka_host",
+                    "(none)",
+                    "the robot's FCI address, e.g. \"172.16.0.2\" (127.0.0.1 for franky-sim)",
+                ));
+            }
+            if self.correspondence.dual_arm {
+                return Err(value(
+                    "correspondence.dual_arm",
+                    true,
+                    "false with arm.backend = \"franka\" (one robot per arm-bridge)",
                 ));
             }
         }

@@ -163,6 +163,14 @@ pub fn stage_settings(stage: Stage, c: &TeleopConfig, state: &RunState) -> Stage
             port_offset: c.arm.xarm_port_offset,
             ..Default::default()
         }),
+        Stage::Arm if c.arm.backend == ArmBackendKind::Franka => {
+            StageSettings::Arm(stage_config::ArmConfig {
+                backend: c.arm.backend,
+                robot: c.arm.robot,
+                host: c.arm.franka_host.clone(),
+                ..Default::default()
+            })
+        }
         Stage::Arm if c.arm.backend == ArmBackendKind::So100 => StageSettings::Arm(stage_config::ArmConfig {
             backend: c.arm.backend,
             robot: c.arm.robot,

@@ -81,6 +81,8 @@ pub struct StatusReport {
     pub last_rejection: String,
     /// What arm 0 is doing (tracking, holding, clamped, unreachable, rejected, fault).
     pub arm_status: String,
+    /// What a real arm's controller reports as wrong, by name (empty when nothing is).
+    pub arm_fault: String,
     /// Capture -> applied, this period.
     pub end_to_end_ms: Option<P50P99>,
     /// Per stage latency, this period.
@@ -185,6 +187,7 @@ impl StatusReport {
             last_rejection: state
                 .map(|s| s.last_rejection.as_str().to_owned())
                 .unwrap_or_default(),
+            arm_fault: state.map(|s| s.fault.as_str().to_owned()).unwrap_or_default(),
             arm_status: state
                 .and_then(|s| s.arms[0].status().ok())
                 .map_or("unknown", |s| s.name())
@@ -249,6 +252,9 @@ impl StatusReport {
             if self.right_hand_tracked { "tracked" } else { "lost" },
             self.calibration_id,
         );
+        if !self.arm_fault.is_empty() {
+            line.push_str(&format!(" | arm fault: {}", self.arm_fault));
+        }
         if self.arm_rejected_hz > 0.0 && !self.last_rejection.is_empty() {
             line.push_str(&format!(" | last rejection: {}", self.last_rejection));
         }
