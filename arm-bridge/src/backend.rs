@@ -37,6 +37,17 @@ pub struct BackendError {
     pub message: String,
 }
 
+/// The first address of `host`:`port`, for a real arm's driver (`backend` names it).
+pub fn resolve(backend: &'static str, host: &str, port: u16) -> Result<std::net::SocketAddr, BackendError> {
+    use std::net::ToSocketAddrs;
+    let err = |message: String| BackendError { backend, message };
+    (host, port)
+        .to_socket_addrs()
+        .map_err(|e| err(format!("cannot resolve {host}: {e}")))?
+        .next()
+        .ok_or_else(|| err(format!("{host} resolves to no address")))
+}
+
 /// An arm (or two) the bridge can drive.
 pub trait ArmBackend {
     /// The backend's name in the status ("sim", "xarm").

@@ -29,7 +29,6 @@ const FR3_J: f64 = 4500.0;
 struct Franky {
     child: Child,
     status: PathBuf,
-    host: String,
 }
 
 impl Franky {
@@ -51,11 +50,7 @@ impl Franky {
             .read_line(&mut line)
             .unwrap();
         assert!(line.contains("serving an FR3"), "franky-sim said {line:?}");
-        let f = Self {
-            child,
-            status,
-            host: host.to_owned(),
-        };
+        let f = Self { child, status };
         f.wait_status(|_| true);
         f
     }
@@ -245,8 +240,11 @@ fn the_bridge_holds_and_reconnects_when_franky_sim_is_killed_and_started_again()
     let mut seq = 0;
     stream(&mut arm, 1.0, |_| track([p.x, p.y, p.z], 0.0), &mut seq);
     franky.kill();
-    // the connection is lost: the arm's state says so, by name
-    stream(&mut arm, 1.0, |_| track([p.x, p.y, p.z], 0.0), &mut seq);
+    // the connection is lost (no state for a second): the arm's state says so, by name
+    let killed = Instant::now();
+    while arm.backend.state(0).error_code == 0 && killed.elapsed() < Duration::from_secs(5) {
+        stream(&mut arm, 0.1, |_| track([p.x, p.y, p.z], 0.0), &mut seq);
+    }
     assert_eq!(arm.backend.state(0).error_code, ERROR_CONNECTION_LOST);
     assert_eq!(arm.status(0), shared_types::arm::ArmStatus::Fault);
     let msg = arm.states_message(shared_types::MessageHeader::unframed(), 0);

@@ -31,7 +31,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 use shared_types::arm::MAX_JOINTS;
 use stage_runtime::time::monotonic_ns;
 use std::io::{Read, Write};
-use std::net::{SocketAddr, TcpStream, ToSocketAddrs, UdpSocket};
+use std::net::{SocketAddr, TcpStream, UdpSocket};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc;
 use std::sync::Arc;
@@ -100,11 +100,13 @@ const MODE_TRACK: f64 = 1.0;
 const MODE_FINISH: f64 = 2.0;
 
 /// What the control loop and the bridge's thread share.
-#[derive(Debug, Default)]
+#[derive(Debug)]
 struct Shared {
     target: TargetSlot,
     state: StateSlot,
     periods: Periods,
+    /// Each cycle's own time: a state in to its command out (1 µs bins).
+    costs: Periods,
     /// The loop ended: no state for [`LOST_AFTER`] (or the socket failed).
     lost: AtomicBool,
     /// The loop ended the motion as asked.
@@ -155,8 +157,26 @@ impl Correction {
     }
 }
 
-/// No state for this long: the connection is lost.
-const LOST_AFTER: Duration = Duration::from_millis(100);
+impl Default for Shared {
+    fn default() -> Self {
+        Self {
+            target: TargetSlot::default(),
+            state: StateSlot::default(),
+            periods: Periods::default(),
+            costs: Periods::with_bins_of(1.0),
+            lost: AtomicBool::new(false),
+            finished: AtomicBool::new(false),
+            taken_write: AtomicU64::new(0),
+            taken_ns: AtomicU64::new(0),
+            commands: AtomicU64::new(0),
+            quit: AtomicBool::new(false),
+        }
+    }
+}
+
+/// No state for this long: the connection is lost (the robot itself stops long before, after
+/// 20 commands missed; a simulation on a busy machine can pause for a few hundred ms).
+const LOST_AFTER: Duration = Duration::from_secs(1);
 /// A lost connection is retried this often.
 const RECONNECT_EVERY: Duration = Duration::from_secs(1);
 
@@ -240,6 +260,7 @@ fn control_loop(udp: UdpSocket, shared: Arc<Shared>, config: GeneratorConfig, st
         if udp.send_to(&command, from).is_err() {
             break;
         }
+        shared.costs.add(now.elapsed().as_nanos() as u64);
         shared.commands.fetch_add(1, Ordering::Relaxed);
         if finished {
             shared.finished.store(true, Ordering::Release);
@@ -279,11 +300,7 @@ struct Connection {
 }
 
 fn resolve(host: &str, port: u16) -> Result<SocketAddr, BackendError> {
-    (host, port)
-        .to_socket_addrs()
-        .map_err(|e| err(format!("cannot resolve {host}: {e}")))?
-        .next()
-        .ok_or_else(|| err(format!("{host} resolves to no address")))
+    crate::backend::resolve("franka", host, port)
 }
 
 impl Connection {
@@ -652,6 +669,11 @@ impl Franka {
         self.shared.periods.stats()
     }
 
+    /// The 1 kHz loop's own cost per cycle (a state in, its command out) so far.
+    pub fn cycle_costs(&self) -> PeriodStats {
+        self.shared.costs.stats()
+    }
+
     /// Commands the loop has sent.
     pub fn commands_sent(&self) -> u64 {
         self.shared.commands.load(Ordering::Relaxed)
@@ -751,6 +773,8 @@ impl Franka {
             period_p50_ms = format!("{:.3}", periods.p50_ms),
             period_p99_ms = format!("{:.3}", periods.p99_ms),
             period_max_ms = format!("{:.3}", periods.max_ms),
+            cycle_cost_p99_ms = format!("{:.3}", self.cycle_costs().p99_ms),
+            cycle_cost_max_ms = format!("{:.3}", self.cycle_costs().max_ms),
             capture_to_motion_command_p50_ms = format!("{:.1}", lat.map_or(f64::NAN, |p| p.p50)),
             capture_to_motion_command_p99_ms = format!("{:.1}", lat.map_or(f64::NAN, |p| p.p99)),
             "franka"
@@ -766,13 +790,16 @@ impl Drop for Franka {
             c.finish();
         }
         self.hand.stop();
-        let s = self.periods();
+        let (s, c) = (self.periods(), self.cycle_costs());
         tracing::info!(
             periods = s.count,
             p50_ms = format!("{:.3}", s.p50_ms),
             p99_ms = format!("{:.3}", s.p99_ms),
             max_ms = format!("{:.3}", s.max_ms),
-            "franka: the 1 kHz loop's periods"
+            cycle_cost_p50_ms = format!("{:.4}", c.p50_ms),
+            cycle_cost_p99_ms = format!("{:.4}", c.p99_ms),
+            cycle_cost_max_ms = format!("{:.4}", c.max_ms),
+            "franka: the 1 kHz loop's periods (the robot's pace) and its own cost per cycle"
         );
     }
 }

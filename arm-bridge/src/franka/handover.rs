@@ -53,25 +53,23 @@ impl<const N: usize> Slot<N> {
     }
 }
 
-/// Bins of [`Periods`]: 10 µs wide, up to 20 ms (longer ones go in the last).
+/// Bins of [`Periods`] (longer durations go in the last).
 const BINS: usize = 2000;
-const BIN_US: f64 = 10.0;
 
-/// The control loop's periods (time between two states from the robot), as a histogram.
+/// Durations of the control loop (the time between two states from the robot, or one
+/// cycle's own cost), as a histogram filled without allocating.
 #[derive(Debug)]
 pub struct Periods {
     bins: Box<[AtomicU32; BINS]>,
+    bin_us: f64,
     max_ns: AtomicU64,
     count: AtomicU64,
 }
 
 impl Default for Periods {
+    /// 10 µs bins, up to 20 ms.
     fn default() -> Self {
-        Self {
-            bins: Box::new(std::array::from_fn(|_| AtomicU32::new(0))),
-            max_ns: AtomicU64::new(0),
-            count: AtomicU64::new(0),
-        }
+        Self::with_bins_of(10.0)
     }
 }
 
@@ -89,9 +87,19 @@ pub struct PeriodStats {
 }
 
 impl Periods {
-    /// Counts one period.
+    /// Bins `bin_us` microseconds wide (2000 of them).
+    pub fn with_bins_of(bin_us: f64) -> Self {
+        Self {
+            bins: Box::new(std::array::from_fn(|_| AtomicU32::new(0))),
+            bin_us,
+            max_ns: AtomicU64::new(0),
+            count: AtomicU64::new(0),
+        }
+    }
+
+    /// Counts one duration.
     pub fn add(&self, ns: u64) {
-        let bin = ((ns as f64 / 1e3 / BIN_US) as usize).min(BINS - 1);
+        let bin = ((ns as f64 / 1e3 / self.bin_us) as usize).min(BINS - 1);
         self.bins[bin].fetch_add(1, Ordering::Relaxed);
         self.max_ns.fetch_max(ns, Ordering::Relaxed);
         self.count.fetch_add(1, Ordering::Relaxed);
@@ -107,7 +115,7 @@ impl Periods {
             for (i, &c) in counts.iter().enumerate() {
                 seen += u64::from(c);
                 if seen >= want {
-                    return (i as f64 + 0.5) * BIN_US / 1e3;
+                    return (i as f64 + 0.5) * self.bin_us / 1e3;
                 }
             }
             0.0

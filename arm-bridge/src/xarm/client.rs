@@ -17,7 +17,7 @@ use crate::gate::{Setpoint, Target};
 use metrics::stats::Percentiles;
 use shared_types::arm::MAX_JOINTS;
 use std::io::{Read, Write};
-use std::net::{SocketAddr, TcpStream, ToSocketAddrs};
+use std::net::{SocketAddr, TcpStream};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -92,11 +92,7 @@ pub struct XArm {
 }
 
 fn resolve(host: &str, port: u16) -> Result<SocketAddr, BackendError> {
-    (host, port)
-        .to_socket_addrs()
-        .map_err(|e| err(format!("cannot resolve {host}: {e}")))?
-        .next()
-        .ok_or_else(|| err(format!("{host} resolves to no address")))
+    crate::backend::resolve("xarm", host, port)
 }
 
 fn spawn_report_reader(
