@@ -126,7 +126,8 @@ fn the_python_mirrors_match_the_rust_messages_field_by_field() {
                 objects,
                 counts,
                 last_rejection,
-                backend
+                backend,
+                fault
             ]
         ),
         layout!(SupervisorRequest, [header, kind, stage, reserved, request_id]),
