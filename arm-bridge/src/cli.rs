@@ -12,6 +12,7 @@ use crate::joint_controller::ControllerConfig;
 use crate::robot::Robot;
 use crate::sim::render::RenderConfig;
 use crate::sim::scene::SceneKind;
+use crate::ur::client::{Ur, UrConfig};
 use crate::xarm::client::{XArm, XArmConfig};
 use crate::xarm::controller::SimController;
 use crate::xarm::server::ServeConfig;
@@ -70,8 +71,8 @@ pub enum Command {
         /// the robot is then fr3, the pose libfranka's O_T_EE).
         #[arg(long, value_enum, default_value = "sim")]
         backend: ArmBackendKind,
-        /// franka: the robot's FCI address (127.0.0.1 for franky-sim).
-        #[arg(long, required_if_eq("backend", "franka"))]
+        /// franka: the robot's FCI address (127.0.0.1 for franky-sim); ur: the controller's.
+        #[arg(long, required_if_eq_any([("backend", "franka"), ("backend", "ur")]))]
         host: Option<String>,
         /// so100: the servo bus's serial device.
         #[arg(long = "port", value_name = "DEVICE", required_if_eq("backend", "so100"))]
@@ -159,6 +160,25 @@ pub enum Command {
         #[arg(long, value_name = "ID,FROM,UNTIL", value_parser = parse_silence)]
         silence: Option<crate::feetech::server::Silence>,
     },
+    /// Serve the simulated UR5e behind a UR controller's ports (dashboard 29999, RTDE 30004,
+    /// the script ports 30001-30003), so ur-rtde's clients can drive it as they would drive
+    /// the robot. It runs ur-rtde's control script and the bridge's follower by their meaning
+    /// (no URScript interpreter).
+    ServeUr {
+        /// Address to listen on (loopback by default).
+        #[arg(long, default_value = "127.0.0.1")]
+        bind: String,
+        /// Start with the end effector at x,y,z (base frame, metres; gripper down).
+        #[arg(long, allow_hyphen_values = true, value_parser = stage_config::parse_point)]
+        start_ee: Option<Vector3<f64>>,
+        /// Write what happened (programs run, RTDE inputs taken, where the arm and the objects
+        /// ended) as JSON here on exit.
+        #[arg(long)]
+        json: Option<PathBuf>,
+        /// Stop after this many seconds.
+        #[arg(long, allow_hyphen_values = true)]
+        seconds: Option<f64>,
+    },
     /// Cost of one control period and the real-time factor, the rendered cameras' cost and
     /// the controller's response; with --ik, inverse kinematics' share solved and its time.
     Bench {
@@ -199,7 +219,7 @@ fn check_real_arm(arm: &ArmConfig, what: &str, robot: RobotKind) -> Result<()> {
     }
     if arm.robot != robot {
         bail!(
-            "--backend {} drives a {what}, not the {:?}: use --robot {} (the UR protocol is not in yet)",
+            "--backend {} drives a {what}, not the {:?}: use --robot {}",
             shared_types::config::value_name(&arm.backend),
             arm.robot,
             shared_types::config::value_name(&robot)
@@ -252,6 +272,23 @@ fn run_franka(arm: ArmConfig, seconds: Option<f64>) -> Result<()> {
         Robot::of(RobotKind::Fr3).gate_config(),
         seconds,
     )
+}
+
+/// The UR driver for the controller at `host`.
+fn ur(host: Option<String>) -> Result<Ur> {
+    let Some(host) = host.filter(|h| !h.trim().is_empty()) else {
+        bail!("--backend ur needs --host ADDRESS (the controller's IP, in PolyScope's network settings)");
+    };
+    Ok(Ur::connect(UrConfig {
+        host,
+        ..Default::default()
+    })?)
+}
+
+/// `run --backend ur`: a UR5e (or `serve-ur`) behind the command gate.
+fn run_ur(arm: ArmConfig, seconds: Option<f64>) -> Result<()> {
+    check_real_arm(&arm, "Universal Robots UR5e", RobotKind::Ur5e)?;
+    run_real(|| ur(arm.host), Robot::of(RobotKind::Ur5e).gate_config(), seconds)
 }
 
 /// The SO-100 driver on `port` with the calibration in `calibration`.
@@ -447,8 +484,18 @@ pub fn run(cli: Cli) -> Result<()> {
                     // settled within 2 mm: the robot's own tracking leaves that much or less
                     demos::goto_within(&mut arm, target, r, gripper, timeout, 0.002)
                 }
+                ArmBackendKind::Ur => {
+                    let ur5e = Robot::of(RobotKind::Ur5e);
+                    let r = quat
+                        .as_deref()
+                        .map(parse_quat)
+                        .transpose()?
+                        .unwrap_or_else(|| ur5e.gripper_down());
+                    let mut arm = crate::bridge::Bridge::new(ur(host)?, ur5e.gate_config());
+                    demos::goto_within(&mut arm, target, r, gripper, timeout, 0.002)
+                }
                 ArmBackendKind::Xarm => {
-                    bail!("goto drives the simulation, an SO-100 or a Franka; drive an xArm with `run --backend xarm`")
+                    bail!("goto drives the simulation, an SO-100, a Franka or a UR; drive an xArm with `run --backend xarm`")
                 }
             };
             println!("{}", serde_json::to_string(&result)?);
@@ -480,6 +527,7 @@ pub fn run(cli: Cli) -> Result<()> {
                 ArmBackendKind::Xarm => run_xarm(arm, seconds)?,
                 ArmBackendKind::So100 => run_so100(arm, seconds)?,
                 ArmBackendKind::Franka => run_franka(arm, seconds)?,
+                ArmBackendKind::Ur => run_ur(arm, seconds)?,
                 ArmBackendKind::Sim => run_sim(arm, seconds)?,
             }
         }
@@ -525,6 +573,52 @@ pub fn run(cli: Cli) -> Result<()> {
                 "gripper": s.gripper,
                 "cube_moved_m": cube.zip(cube0).map(|(a, b)| (a - b).norm()),
                 "unknown_registers": c.unknown_registers(),
+            });
+            println!("{summary}");
+            if let Some(path) = json {
+                std::fs::write(&path, format!("{summary}\n"))
+                    .with_context(|| format!("cannot write {}", path.display()))?;
+            }
+        }
+        Command::ServeUr {
+            bind,
+            start_ee,
+            json,
+            seconds,
+        } => {
+            check_seconds(seconds)?;
+            let robot = Robot::of(RobotKind::Ur5e);
+            let mut arm =
+                crate::sim::SimArm::with_robot(robot, SceneKind::Single, ControllerConfig::default())?;
+            if let Some(p) = start_ee {
+                let miss = arm.start_at(0, p);
+                anyhow::ensure!(
+                    miss < 0.01,
+                    "--start-ee {p:?} is {:.0} mm beyond the arm's reach",
+                    miss * 1e3
+                );
+            }
+            let cube0 = arm.sim.cube();
+            let node = transport::TeleopNode::new("serve-ur")?;
+            let start = std::time::Instant::now();
+            let done = crate::ur::server::serve(
+                crate::ur::server::UrController::new(arm),
+                &crate::ur::server::ServeConfig { bind },
+                || {
+                    node.raw().wait(std::time::Duration::ZERO).is_ok()
+                        && seconds.is_none_or(|s| start.elapsed().as_secs_f64() < s)
+                },
+            )?;
+            let c = done.lock().unwrap_or_else(|p| p.into_inner());
+            let s = c.arm.state(0);
+            let cube = c.arm.sim.cube();
+            let summary = serde_json::json!({
+                "scripts": c.scripts,
+                "rtde_inputs_taken": c.inputs_taken,
+                "ee_m": [s.ee.position.x, s.ee.position.y, s.ee.position.z],
+                "gripper": s.gripper,
+                "joints_rad": &s.joints[..s.joint_count],
+                "cube_moved_m": cube.zip(cube0).map(|(a, b)| (a - b).norm()),
             });
             println!("{summary}");
             if let Some(path) = json {

@@ -24,4 +24,5 @@ pub mod node;
 pub mod render_node;
 pub mod robot;
 pub mod sim;
+pub mod ur;
 pub mod xarm;

@@ -37,6 +37,8 @@ pub enum ArmBackendKind {
     /// A Franka Research 3 (or franky-sim) over the Franka Control Interface (libfranka's
     /// protocol, robot server version 10).
     Franka,
+    /// A Universal Robots arm (or `arm-bridge serve-ur`) over RTDE and a URScript follower.
+    Ur,
 }
 
 /// Which robot arm: the simulated model, and the arm a real backend drives.

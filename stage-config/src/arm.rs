@@ -25,8 +25,8 @@ pub struct ArmConfig {
     #[arg(long, value_enum, default_value = "xarm7")]
     pub robot: RobotKind,
     /// xArm: the controller's address (its IP in UFACTORY Studio); Franka: the robot's FCI
-    /// address (as in Desk; 127.0.0.1 for franky-sim).
-    #[arg(long, required_if_eq_any([("backend", "xarm"), ("backend", "franka")]))]
+    /// address (as in Desk; 127.0.0.1 for franky-sim); UR: the controller's address.
+    #[arg(long, required_if_eq_any([("backend", "xarm"), ("backend", "franka"), ("backend", "ur")]))]
     pub host: Option<String>,
     /// xArm: added to the vendor's ports (502, 30001-30003); 0 for a real arm.
     #[arg(long, default_value_t = 0)]

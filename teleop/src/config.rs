@@ -110,6 +110,9 @@ pub struct ArmConfig {
     /// xarm: added to the vendor's ports (502, 30001-30003); 0 for a real arm, another value
     /// for `arm-bridge serve-xarm --port-offset`.
     pub xarm_port_offset: u16,
+    /// ur: the controller's address (PolyScope's network settings; "127.0.0.1" for
+    /// `arm-bridge serve-ur`).
+    pub ur_host: Option<String>,
     /// franka: the robot's FCI address (as in Desk, e.g. "172.16.0.2"; "127.0.0.1" for
     /// franky-sim).
     pub franka_host: Option<String>,
@@ -140,6 +143,7 @@ impl Default for ArmConfig {
             xarm_host: None,
             xarm_port_offset: 0,
             franka_host: None,
+            ur_host: None,
             serial_port: None,
             calibration: None,
             latency_s: 0.0,
@@ -490,6 +494,29 @@ impl TeleopConfig {
                     "correspondence.dual_arm",
                     true,
                     "false with arm.backend = \"xarm\" (one xArm per arm-bridge)",
+                ));
+            }
+        }
+        if self.arm.backend == ArmBackendKind::Ur {
+            if self.arm.robot != RobotKind::Ur5e {
+                return Err(value(
+                    "arm.robot",
+                    self.arm.robot,
+                    "ur5e with arm.backend = \"ur\"",
+                ));
+            }
+            if self.arm.ur_host.as_deref().is_none_or(|h| h.trim().is_empty()) {
+                return Err(value(
+                    "arm.ur_host",
+                    "(none)",
+                    "the controller's address, e.g. \"192.168.1.100\" (127.0.0.1 for serve-ur)",
+                ));
+            }
+            if self.correspondence.dual_arm {
+                return Err(value(
+                    "correspondence.dual_arm",
+                    true,
+                    "false with arm.backend = \"ur\" (one robot per arm-bridge)",
                 ));
             }
         }

@@ -163,6 +163,12 @@ pub fn stage_settings(stage: Stage, c: &TeleopConfig, state: &RunState) -> Stage
             port_offset: c.arm.xarm_port_offset,
             ..Default::default()
         }),
+        Stage::Arm if c.arm.backend == ArmBackendKind::Ur => StageSettings::Arm(stage_config::ArmConfig {
+            backend: c.arm.backend,
+            robot: c.arm.robot,
+            host: c.arm.ur_host.clone(),
+            ..Default::default()
+        }),
         Stage::Arm if c.arm.backend == ArmBackendKind::Franka => {
             StageSettings::Arm(stage_config::ArmConfig {
                 backend: c.arm.backend,
