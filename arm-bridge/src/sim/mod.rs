@@ -174,6 +174,11 @@ impl SimArm {
         self.gripper[arm] = gripper.clamp(0.0, 1.0);
     }
 
+    /// Sends arm `arm`'s gripper to `gripper` (0 open .. 1 closed), its motion unchanged.
+    pub fn set_gripper(&mut self, arm: usize, gripper: f64) {
+        self.gripper[arm] = gripper.clamp(0.0, 1.0);
+    }
+
     /// Arm `arm`'s joint limits, radians (joint order).
     pub fn joint_limits(&self, arm: usize) -> [[f64; 2]; DOF] {
         self.sim.arms[arm].range

@@ -208,6 +208,13 @@ pub struct Ur {
     last_unlock: Option<Instant>,
     /// The follower has run once (before, its absence is not a fault to report).
     started: bool,
+    robotiq: super::robotiq::Robotiq,
+    pending_capture_ns: Option<u64>,
+    latencies_ms: Vec<f64>,
+    last_log: Instant,
+    received_at_last_log: u64,
+    writes: u64,
+    writes_at_last_log: u64,
 }
 
 fn rtde_call(
@@ -335,6 +342,7 @@ impl Ur {
                 .map_err(|e| err(e.to_string()))?;
         }
         let now = Instant::now();
+        let config_host = config.host.clone();
         let mut ur = Self {
             period: Duration::from_secs_f64(1.0 / config.control_hz),
             config,
@@ -363,6 +371,13 @@ impl Ur {
             frequency,
             last_unlock: None,
             started: false,
+            robotiq: super::robotiq::Robotiq::start(&config_host, Duration::from_secs(1)),
+            pending_capture_ns: None,
+            latencies_ms: Vec::with_capacity(1024),
+            last_log: now,
+            received_at_last_log: 0,
+            writes: 0,
+            writes_at_last_log: 0,
         };
         // the first state, then the follower from where the arm is
         let deadline = Instant::now() + ur.config.timeout;
@@ -412,7 +427,37 @@ impl Ur {
         values.push([f64::from(self.counter), 0.0, 0.0, 0.0, 0.0, 0.0]);
         values.push([f64::from(mode), 0.0, 0.0, 0.0, 0.0, 0.0]);
         let bytes = self.input.encode(1, &values);
-        self.rtde.write_all(&bytes).map_err(|e| err(format!("RTDE: {e}")))
+        self.rtde
+            .write_all(&bytes)
+            .map_err(|e| err(format!("RTDE: {e}")))?;
+        self.writes += 1;
+        if let Some(capture) = self.pending_capture_ns.take() {
+            let now = stage_runtime::time::monotonic_ns();
+            if now > capture && self.latencies_ms.len() < 100_000 {
+                self.latencies_ms.push((now - capture) as f64 / 1e6);
+            }
+        }
+        Ok(())
+    }
+
+    fn log_stats(&mut self) {
+        let wall = self.last_log.elapsed().as_secs_f64();
+        if wall < 5.0 {
+            return;
+        }
+        let received = self.lock_outputs().received;
+        let l = std::mem::take(&mut self.latencies_ms);
+        let p = metrics::stats::Percentiles::of(&l);
+        tracing::info!(
+            rtde_states_hz = format!("{:.0}", (received - self.received_at_last_log) as f64 / wall),
+            rtde_inputs_hz = format!("{:.0}", (self.writes - self.writes_at_last_log) as f64 / wall),
+            capture_to_rtde_input_p50_ms = format!("{:.1}", p.map_or(f64::NAN, |p| p.p50)),
+            capture_to_rtde_input_p99_ms = format!("{:.1}", p.map_or(f64::NAN, |p| p.p99)),
+            "ur"
+        );
+        self.last_log = Instant::now();
+        self.received_at_last_log = received;
+        self.writes_at_last_log = self.writes;
     }
 
     fn take_state(&mut self) {
@@ -510,6 +555,17 @@ impl ArmBackend for Ur {
     fn set(&mut self, _arm: usize, setpoint: Setpoint, gripper: f64) {
         self.setpoint = setpoint;
         self.gripper = gripper.clamp(0.0, 1.0);
+        self.robotiq.set(self.gripper);
+        // a new target leaves at once, not at the next period
+        if let (Setpoint::Track(_), 0) = (setpoint, self.state.error_code) {
+            if let Err(e) = self.write_inputs(FOLLOW_TRACK) {
+                tracing::warn!(error = %e, "ur: could not write the target");
+            }
+        }
+    }
+
+    fn command_captured(&mut self, capture_ns: u64) {
+        self.pending_capture_ns = Some(capture_ns);
     }
 
     fn step(&mut self) -> Result<(), BackendError> {
@@ -540,7 +596,9 @@ impl ArmBackend for Ur {
             (Setpoint::Track(_), 0) => FOLLOW_TRACK,
             _ => FOLLOW_HOLD,
         };
-        self.write_inputs(mode)
+        self.write_inputs(mode)?;
+        self.log_stats();
+        Ok(())
     }
 
     fn state(&self, _arm: usize) -> BackendState {

@@ -6,11 +6,12 @@
 pub mod client;
 pub mod pose;
 pub mod program;
+pub mod robotiq;
 pub mod rtde;
 pub mod server;
 
 /// The follower's registers start here (the upper range, so ur-rtde's lower range stays free):
-/// input doubles `+0..+5` the target pose, `+6` the gripper (0 open .. 1 closed); input ints
+/// input doubles `+0..+5` the target pose, `+6` the gripper (0 open .. 1 closed; for the record: the gripper itself goes through the Robotiq URCap's socket); input ints
 /// `+0` the watchdog counter (the bridge changes it every period), `+1` the mode; output int
 /// `+0` is 1 while the watchdog has expired.
 pub const FOLLOWER_REGISTERS: usize = 24;

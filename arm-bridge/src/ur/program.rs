@@ -139,23 +139,23 @@ impl Program {
             cmd::NO_CMD => c.output_int[off] = READY,
             cmd::STOP_SCRIPT => {
                 c.output_int[off] = 0;
-                c.arm.set(0, Setpoint::Hold, c.arm.state(0).gripper);
+                c.arm.set(0, Setpoint::Hold, c.gripper_cmd);
                 return false;
             }
             cmd::SERVOL => {
                 if let Some(t) = from_ur(&args[..6]) {
-                    c.arm.set(0, Setpoint::Track(t), c.arm.state(0).gripper);
+                    c.arm.set(0, Setpoint::Track(t), c.gripper_cmd);
                 }
                 c.output_int[off] = READY;
             }
             cmd::SERVOJ => {
-                let g = c.arm.state(0).gripper;
+                let g = c.gripper_cmd;
                 c.arm.set_joint_goal(0, &args[..6], g);
                 c.output_int[off] = READY;
             }
             cmd::MOVEL | cmd::MOVEJ_IK => match from_ur(&args[..6]) {
                 Some(target) => {
-                    c.arm.set(0, Setpoint::Track(target), c.arm.state(0).gripper);
+                    c.arm.set(0, Setpoint::Track(target), c.gripper_cmd);
                     self.executing = Some(Some(Move {
                         target,
                         deadline: Instant::now() + Duration::from_secs(10),
@@ -167,7 +167,7 @@ impl Program {
                 }
             },
             cmd::SERVO_STOP | cmd::SPEED_STOP | cmd::STOPL | cmd::STOPJ => {
-                c.arm.set(0, Setpoint::Hold, c.arm.state(0).gripper);
+                c.arm.set(0, Setpoint::Hold, c.gripper_cmd);
                 self.executing = Some(None);
                 c.output_int[off] = DONE;
             }
@@ -200,17 +200,14 @@ impl Program {
             super::FOLLOW_TRACK => {
                 let p: [f64; 6] = std::array::from_fn(|i| c.input_double[o + i]);
                 if let Some(t) = from_ur(&p) {
-                    let g = c.input_double[o + 6].clamp(0.0, 1.0);
-                    c.arm.set(0, Setpoint::Track(t), g);
+                    c.arm.set(0, Setpoint::Track(t), c.gripper_cmd);
                 }
             }
             super::FOLLOW_STOP => {
-                c.arm.set(0, Setpoint::Hold, c.arm.state(0).gripper);
+                c.arm.set(0, Setpoint::Hold, c.gripper_cmd);
                 return false;
             }
-            _ => c
-                .arm
-                .set(0, Setpoint::Hold, c.input_double[o + 6].clamp(0.0, 1.0)),
+            _ => c.arm.set(0, Setpoint::Hold, c.gripper_cmd),
         }
         true
     }
@@ -239,7 +236,7 @@ impl Program {
                         "serve-ur: the follower's watchdog expired (the bridge went quiet): holding"
                     );
                     self.watchdog_tripped = true;
-                    c.arm.set(0, Setpoint::Hold, c.arm.state(0).gripper);
+                    c.arm.set(0, Setpoint::Hold, c.gripper_cmd);
                 }
                 c.output_int[o] = i32::from(self.watchdog_tripped);
             }

@@ -64,6 +64,10 @@ pub struct UrController {
     pub scripts: Vec<String>,
     /// RTDE data packages taken from clients.
     pub inputs_taken: u64,
+    /// The Robotiq's position through the URCap's socket (0 open .. 255 closed).
+    pub robotiq: u8,
+    /// The gripper's command, 0 open .. 1 closed (from the Robotiq socket).
+    pub gripper_cmd: f64,
     /// Which client holds each input variable (by connection number).
     owners: std::collections::HashMap<String, u64>,
     t0: Instant,
@@ -83,6 +87,8 @@ impl UrController {
             program: None,
             scripts: Vec::new(),
             inputs_taken: 0,
+            robotiq: 0,
+            gripper_cmd: 0.0,
             owners: Default::default(),
             t0: Instant::now(),
         }
@@ -313,6 +319,31 @@ fn serve_dashboard(stream: TcpStream, c: Arc<Mutex<UrController>>) {
     }
 }
 
+fn serve_robotiq(stream: TcpStream, c: Arc<Mutex<UrController>>) {
+    let mut w = match stream.try_clone() {
+        Ok(s) => s,
+        Err(_) => return,
+    };
+    for line in BufReader::new(stream).lines() {
+        let Ok(line) = line else { break };
+        let answer = {
+            let mut g = lock(&c);
+            let mut p = g.robotiq;
+            let a = super::robotiq::answer(&line, &mut p);
+            if p != g.robotiq {
+                g.robotiq = p;
+                g.gripper_cmd = f64::from(p) / 255.0;
+                let cmd = g.gripper_cmd;
+                g.arm.set_gripper(0, cmd);
+            }
+            a
+        };
+        if w.write_all(format!("{answer}\n").as_bytes()).is_err() {
+            break;
+        }
+    }
+}
+
 fn serve_script(mut stream: TcpStream, c: Arc<Mutex<UrController>>) {
     // a script is sent whole, then the sender waits or closes: take what arrives until a
     // pause of 50 ms after a complete program
@@ -523,6 +554,16 @@ pub fn serve(
     let c = Arc::new(Mutex::new(controller));
     let dashboard = listen(&format!("{}:{DASHBOARD_PORT}", config.bind))?;
     let rtde_listener = listen(&format!("{}:{}", config.bind, rtde::PORT))?;
+    let robotiq = listen(&format!("{}:{}", config.bind, super::robotiq::PORT))?;
+    {
+        let c = c.clone();
+        std::thread::spawn(move || {
+            for s in robotiq.incoming().flatten() {
+                let c = c.clone();
+                std::thread::spawn(move || serve_robotiq(s, c));
+            }
+        });
+    }
     let mut scripts = Vec::new();
     for p in SCRIPT_PORTS {
         scripts.push(listen(&format!("{}:{p}", config.bind))?);
@@ -554,7 +595,7 @@ pub fn serve(
             }
         });
     }
-    tracing::info!(bind = %config.bind, "serve-ur: the simulated UR5e is listening (dashboard 29999, RTDE 30004, scripts 30001-30003)");
+    tracing::info!(bind = %config.bind, "serve-ur: the simulated UR5e is listening (dashboard 29999, RTDE 30004, scripts 30001-30003, the Robotiq URCap 63352)");
     let start = Instant::now();
     let mut ticks = 0u64;
     while running() {
