@@ -37,6 +37,16 @@ pub struct BackendError {
     pub message: String,
 }
 
+/// Sleeps until the next period starts (a real arm's driver paces itself with it); after a
+/// long stall the schedule starts again from now rather than catching up in a burst.
+pub fn wait_for_tick(next_tick: &mut std::time::Instant, period: std::time::Duration) {
+    let now = std::time::Instant::now();
+    if *next_tick > now {
+        std::thread::sleep(*next_tick - now);
+    }
+    *next_tick = (*next_tick + period).max(std::time::Instant::now() - period);
+}
+
 /// The first address of `host`:`port`, for a real arm's driver (`backend` names it).
 pub fn resolve(backend: &'static str, host: &str, port: u16) -> Result<std::net::SocketAddr, BackendError> {
     use std::net::ToSocketAddrs;

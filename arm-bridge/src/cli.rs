@@ -386,6 +386,31 @@ fn run_sim(arm: ArmConfig, seconds: Option<f64>) -> Result<()> {
     Ok(())
 }
 
+/// The simulated `robot` a `serve-*` command serves, its end effector at `start_ee` when given.
+fn served_arm(robot: RobotKind, start_ee: Option<Vector3<f64>>) -> Result<crate::sim::SimArm> {
+    let mut arm =
+        crate::sim::SimArm::with_robot(Robot::of(robot), SceneKind::Single, ControllerConfig::default())?;
+    if let Some(p) = start_ee {
+        let miss = arm.start_at(0, p);
+        anyhow::ensure!(
+            miss < 0.01,
+            "--start-ee {p:?} is {:.0} mm beyond the arm's reach",
+            miss * 1e3
+        );
+    }
+    Ok(arm)
+}
+
+/// Prints a `serve-*` command's summary, and writes it to `json` when given.
+fn write_summary(summary: &serde_json::Value, json: Option<&std::path::Path>) -> Result<()> {
+    println!("{summary}");
+    if let Some(path) = json {
+        std::fs::write(path, format!("{summary}\n"))
+            .with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    Ok(())
+}
+
 fn parse_silence(s: &str) -> std::result::Result<crate::feetech::server::Silence, String> {
     let parts: Vec<&str> = s.split(',').map(str::trim).collect();
     let bad = || format!("expected ID,FROM,UNTIL (a servo id, then seconds), got {s:?}");
@@ -587,17 +612,7 @@ pub fn run(cli: Cli) -> Result<()> {
             seconds,
         } => {
             check_seconds(seconds)?;
-            let robot = Robot::of(RobotKind::Ur5e);
-            let mut arm =
-                crate::sim::SimArm::with_robot(robot, SceneKind::Single, ControllerConfig::default())?;
-            if let Some(p) = start_ee {
-                let miss = arm.start_at(0, p);
-                anyhow::ensure!(
-                    miss < 0.01,
-                    "--start-ee {p:?} is {:.0} mm beyond the arm's reach",
-                    miss * 1e3
-                );
-            }
+            let arm = served_arm(RobotKind::Ur5e, start_ee)?;
             let cube0 = arm.sim.cube();
             let node = transport::TeleopNode::new("serve-ur")?;
             let start = std::time::Instant::now();
@@ -620,11 +635,7 @@ pub fn run(cli: Cli) -> Result<()> {
                 "joints_rad": &s.joints[..s.joint_count],
                 "cube_moved_m": cube.zip(cube0).map(|(a, b)| (a - b).norm()),
             });
-            println!("{summary}");
-            if let Some(path) = json {
-                std::fs::write(&path, format!("{summary}\n"))
-                    .with_context(|| format!("cannot write {}", path.display()))?;
-            }
+            write_summary(&summary, json.as_deref())?;
         }
         Command::ServeSo100 {
             link,
@@ -635,17 +646,7 @@ pub fn run(cli: Cli) -> Result<()> {
             silence,
         } => {
             check_seconds(seconds)?;
-            let robot = Robot::of(RobotKind::So100);
-            let mut arm =
-                crate::sim::SimArm::with_robot(robot, SceneKind::Single, ControllerConfig::default())?;
-            if let Some(p) = start_ee {
-                let miss = arm.start_at(0, p);
-                anyhow::ensure!(
-                    miss < 0.01,
-                    "--start-ee {p:?} is {:.0} mm beyond the arm's reach",
-                    miss * 1e3
-                );
-            }
+            let arm = served_arm(RobotKind::So100, start_ee)?;
             let cube0 = arm.sim.cube();
             let sim = SimSo100::new(arm);
             if let Some(path) = &write_calibration {
@@ -681,11 +682,7 @@ pub fn run(cli: Cli) -> Result<()> {
                 "joints_rad": &s.joints[..s.joint_count],
                 "cube_moved_m": cube.zip(cube0).map(|(a, b)| (a - b).norm()),
             });
-            println!("{summary}");
-            if let Some(path) = json {
-                std::fs::write(&path, format!("{summary}\n"))
-                    .with_context(|| format!("cannot write {}", path.display()))?;
-            }
+            write_summary(&summary, json.as_deref())?;
         }
         Command::Bench {
             robot,

@@ -20,26 +20,7 @@ fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
 #[test]
 fn ur_rtdes_own_clients_read_and_drive_serve_ur() {
     let _one = one_controller();
-    let dir = system_tests::scratch("serve_ur_rtde");
-    let summary = dir.join("summary.json");
-    let mut served = Command::new(binary("arm-bridge"))
-        .args(["serve-ur", "--bind", "127.0.0.1", "--json"])
-        .arg(&summary)
-        .env("RUST_LOG", "info")
-        .env("RGBD_TELEOP_DOMAIN", "test_serve_ur")
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("serve-ur starts");
-    let mut lines = BufReader::new(served.stderr.take().unwrap()).lines();
-    assert!(
-        lines
-            .by_ref()
-            .map_while(Result::ok)
-            .any(|l| l.contains("is listening")),
-        "serve-ur did not start"
-    );
-    std::thread::spawn(move || lines.for_each(drop));
+    let served = Served::start("rtde", &["--bind", "127.0.0.1"]);
     let target = [0.45, 0.05, 0.35];
     let out = run_tools_script(
         "ur",
@@ -51,10 +32,7 @@ fn ur_rtdes_own_clients_read_and_drive_serve_ur() {
             &target[2].to_string(),
         ],
     );
-    kill(served.id(), rustix::process::Signal::TERM);
-    let status = served.wait().unwrap();
-    assert!(status.success(), "serve-ur ended with {status}");
-    let sim: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    let sim = served.stop();
     // the receive interface: the controller's 500 Hz, the modes of a robot ready to run
     let rate = out["states_per_s"].as_f64().unwrap();
     assert!(rate > 300.0, "{rate} states/s: {out}");
@@ -87,7 +65,6 @@ fn ur_rtdes_own_clients_read_and_drive_serve_ur() {
             .any(|s| s == "rtde_control"),
         "{sim}"
     );
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// `arm-bridge serve-ur` on 127.0.0.1 with `extra` arguments; its summary on exit.

@@ -458,11 +458,7 @@ impl ArmBackend for So100 {
 
     fn step(&mut self) -> Result<(), BackendError> {
         // paced by the wall clock: one bus cycle a period
-        let now = Instant::now();
-        if self.next_tick > now {
-            std::thread::sleep(self.next_tick - now);
-        }
-        self.next_tick = (self.next_tick + self.period).max(Instant::now() - self.period);
+        crate::backend::wait_for_tick(&mut self.next_tick, self.period);
         self.read_positions()?;
         if self.ticks.is_multiple_of(HEALTH_EVERY) {
             self.read_health()?;

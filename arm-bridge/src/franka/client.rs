@@ -834,11 +834,7 @@ impl ArmBackend for Franka {
     }
 
     fn step(&mut self) -> Result<(), BackendError> {
-        let now = Instant::now();
-        if self.next_tick > now {
-            std::thread::sleep(self.next_tick - now);
-        }
-        self.next_tick = (self.next_tick + self.period).max(Instant::now() - self.period);
+        crate::backend::wait_for_tick(&mut self.next_tick, self.period);
         if let Some(c) = &mut self.connection {
             c.poll_replies();
             if c.shared.lost.load(Ordering::Acquire) {

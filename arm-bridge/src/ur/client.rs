@@ -569,11 +569,7 @@ impl ArmBackend for Ur {
     }
 
     fn step(&mut self) -> Result<(), BackendError> {
-        let now = Instant::now();
-        if self.next_tick > now {
-            std::thread::sleep(self.next_tick - now);
-        }
-        self.next_tick = (self.next_tick + self.period).max(Instant::now() - self.period);
+        crate::backend::wait_for_tick(&mut self.next_tick, self.period);
         self.take_state();
         if self.state.error_code / 0x100 == ERROR_SAFETY / 0x100
             && self.state.error_code == ERROR_SAFETY + 3
