@@ -274,13 +274,16 @@ fn run_franka(arm: ArmConfig, seconds: Option<f64>) -> Result<()> {
     )
 }
 
-/// The UR driver for the controller at `host`.
-fn ur(host: Option<String>) -> Result<Ur> {
+/// The UR driver for the controller at `host`; `power_on` and `unlock` let it use the
+/// dashboard server for those.
+fn ur(host: Option<String>, power_on: bool, unlock: bool) -> Result<Ur> {
     let Some(host) = host.filter(|h| !h.trim().is_empty()) else {
         bail!("--backend ur needs --host ADDRESS (the controller's IP, in PolyScope's network settings)");
     };
     Ok(Ur::connect(UrConfig {
         host,
+        power_on,
+        unlock_protective_stop: unlock,
         ..Default::default()
     })?)
 }
@@ -288,7 +291,11 @@ fn ur(host: Option<String>) -> Result<Ur> {
 /// `run --backend ur`: a UR5e (or `serve-ur`) behind the command gate.
 fn run_ur(arm: ArmConfig, seconds: Option<f64>) -> Result<()> {
     check_real_arm(&arm, "Universal Robots UR5e", RobotKind::Ur5e)?;
-    run_real(|| ur(arm.host), Robot::of(RobotKind::Ur5e).gate_config(), seconds)
+    run_real(
+        || ur(arm.host, arm.power_on, arm.unlock_protective_stop),
+        Robot::of(RobotKind::Ur5e).gate_config(),
+        seconds,
+    )
 }
 
 /// The SO-100 driver on `port` with the calibration in `calibration`.
@@ -516,7 +523,7 @@ pub fn run(cli: Cli) -> Result<()> {
                         .map(parse_quat)
                         .transpose()?
                         .unwrap_or_else(|| ur5e.gripper_down());
-                    let mut arm = crate::bridge::Bridge::new(ur(host)?, ur5e.gate_config());
+                    let mut arm = crate::bridge::Bridge::new(ur(host, false, false)?, ur5e.gate_config());
                     demos::goto_within(&mut arm, target, r, gripper, timeout, 0.002)
                 }
                 ArmBackendKind::Xarm => {

@@ -38,6 +38,14 @@ pub struct ArmConfig {
     /// SO-100: the arm's LeRobot calibration file (what `lerobot-calibrate` wrote).
     #[arg(long, value_name = "FILE", required_if_eq("backend", "so100"))]
     pub calibration: Option<PathBuf>,
+    /// UR: power the arm on and release its brakes through the dashboard server when it is
+    /// off (otherwise the bridge waits for PolyScope).
+    #[arg(long)]
+    pub power_on: bool,
+    /// UR: unlock a protective stop through the dashboard server (after the 5 s the
+    /// controller demands) once the arm holds, instead of waiting for PolyScope.
+    #[arg(long)]
+    pub unlock_protective_stop: bool,
     /// Two arms and a large container (the paper's two-arm task; simulation only): the
     /// scene of `--task dual-arm`.
     #[arg(long, conflicts_with = "task")]

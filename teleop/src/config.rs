@@ -113,6 +113,11 @@ pub struct ArmConfig {
     /// ur: the controller's address (PolyScope's network settings; "127.0.0.1" for
     /// `arm-bridge serve-ur`).
     pub ur_host: Option<String>,
+    /// ur: power the arm on and release its brakes through the dashboard when it is off.
+    pub ur_power_on: bool,
+    /// ur: unlock a protective stop through the dashboard once the arm holds (after the 5 s
+    /// the controller demands).
+    pub ur_unlock_protective_stop: bool,
     /// franka: the robot's FCI address (as in Desk, e.g. "172.16.0.2"; "127.0.0.1" for
     /// franky-sim).
     pub franka_host: Option<String>,
@@ -144,6 +149,8 @@ impl Default for ArmConfig {
             xarm_port_offset: 0,
             franka_host: None,
             ur_host: None,
+            ur_power_on: false,
+            ur_unlock_protective_stop: false,
             serial_port: None,
             calibration: None,
             latency_s: 0.0,

@@ -167,6 +167,8 @@ pub fn stage_settings(stage: Stage, c: &TeleopConfig, state: &RunState) -> Stage
             backend: c.arm.backend,
             robot: c.arm.robot,
             host: c.arm.ur_host.clone(),
+            power_on: c.arm.ur_power_on,
+            unlock_protective_stop: c.arm.ur_unlock_protective_stop,
             ..Default::default()
         }),
         Stage::Arm if c.arm.backend == ArmBackendKind::Franka => {

@@ -124,7 +124,8 @@ fn one_controller() -> std::sync::MutexGuard<'static, ()> {
 fn the_ur_backend_drives_serve_ur_to_targets_through_its_follower() {
     let _one = one_controller();
     let served = Served::start("goto", &[]);
-    let targets = [[0.45, 0.10, 0.30], [0.50, -0.12, 0.25], [0.40, 0.0, 0.40]];
+    // ur-rtde's moveL target and its servoL path's end (the test above), then another
+    let targets = [[0.45, 0.05, 0.35], [0.45, 0.10, 0.35], [0.40, 0.0, 0.40]];
     for t in targets {
         let out = Command::new(binary("arm-bridge"))
             .args([

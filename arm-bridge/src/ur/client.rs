@@ -206,6 +206,7 @@ pub struct Ur {
     t0: Instant,
     frequency: f64,
     last_unlock: Option<Instant>,
+    protective_since: Option<Instant>,
     /// The follower has run once (before, its absence is not a fault to report).
     started: bool,
     robotiq: super::robotiq::Robotiq,
@@ -370,6 +371,7 @@ impl Ur {
             t0: now,
             frequency,
             last_unlock: None,
+            protective_since: None,
             started: false,
             robotiq: super::robotiq::Robotiq::start(&config_host, Duration::from_secs(1)),
             pending_capture_ns: None,
@@ -571,9 +573,17 @@ impl ArmBackend for Ur {
     fn step(&mut self) -> Result<(), BackendError> {
         crate::backend::wait_for_tick(&mut self.next_tick, self.period);
         self.take_state();
-        if self.state.error_code / 0x100 == ERROR_SAFETY / 0x100
-            && self.state.error_code == ERROR_SAFETY + 3
-            && self.config.unlock_protective_stop
+        // a protective stop (safety mode 3): unlocked when asked, once the controller allows
+        // it (5 s after the stop), at most every 6 s
+        if self.state.error_code == ERROR_SAFETY + 3 {
+            self.protective_since.get_or_insert_with(Instant::now);
+        } else {
+            self.protective_since = None;
+        }
+        if self.config.unlock_protective_stop
+            && self
+                .protective_since
+                .is_some_and(|t| t.elapsed() > Duration::from_secs(5))
             && self
                 .last_unlock
                 .is_none_or(|t| t.elapsed() > Duration::from_secs(6))
