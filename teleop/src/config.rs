@@ -481,78 +481,43 @@ impl TeleopConfig {
                 "xarm7, ur5e or fr3 for a task or two arms (the SO-100's scenes are the lift only so far: the scripted operator and the scoring plan at the large arms' scale)",
             ));
         }
-        if self.arm.backend == ArmBackendKind::Xarm && self.arm.robot != RobotKind::Xarm7 {
-            return Err(value(
-                "arm.robot",
-                self.arm.robot,
+        // the real arms reached over the network: their robot, their address, one arm each
+        let networked = match self.arm.backend {
+            ArmBackendKind::Xarm => Some((
+                RobotKind::Xarm7,
                 "xarm7 with arm.backend = \"xarm\"",
-            ));
-        }
-        if self.arm.backend == ArmBackendKind::Xarm {
-            if self.arm.xarm_host.as_deref().is_none_or(|h| h.trim().is_empty()) {
-                return Err(value(
-                    "arm.xarm_host",
-                    "(none)",
-                    "the xArm controller's address, e.g. \"192.168.1.222\"",
-                ));
+                "arm.xarm_host",
+                &self.arm.xarm_host,
+                "the xArm controller's address, e.g. \"192.168.1.222\"",
+                "false with arm.backend = \"xarm\" (one xArm per arm-bridge)",
+            )),
+            ArmBackendKind::Ur => Some((
+                RobotKind::Ur5e,
+                "ur5e with arm.backend = \"ur\"",
+                "arm.ur_host",
+                &self.arm.ur_host,
+                "the controller's address, e.g. \"192.168.1.100\" (127.0.0.1 for serve-ur)",
+                "false with arm.backend = \"ur\" (one robot per arm-bridge)",
+            )),
+            ArmBackendKind::Franka => Some((
+                RobotKind::Fr3,
+                "fr3 with arm.backend = \"franka\"",
+                "arm.franka_host",
+                &self.arm.franka_host,
+                "the robot's FCI address, e.g. \"172.16.0.2\" (127.0.0.1 for franky-sim)",
+                "false with arm.backend = \"franka\" (one robot per arm-bridge)",
+            )),
+            ArmBackendKind::Sim | ArmBackendKind::So100 => None,
+        };
+        if let Some((robot, robot_expected, host_key, host, host_expected, dual_expected)) = networked {
+            if self.arm.robot != robot {
+                return Err(value("arm.robot", self.arm.robot, robot_expected));
+            }
+            if host.as_deref().is_none_or(|h| h.trim().is_empty()) {
+                return Err(value(host_key, "(none)", host_expected));
             }
             if self.correspondence.dual_arm {
-                return Err(value(
-                    "correspondence.dual_arm",
-                    true,
-                    "false with arm.backend = \"xarm\" (one xArm per arm-bridge)",
-                ));
-            }
-        }
-        if self.arm.backend == ArmBackendKind::Ur {
-            if self.arm.robot != RobotKind::Ur5e {
-                return Err(value(
-                    "arm.robot",
-                    self.arm.robot,
-                    "ur5e with arm.backend = \"ur\"",
-                ));
-            }
-            if self.arm.ur_host.as_deref().is_none_or(|h| h.trim().is_empty()) {
-                return Err(value(
-                    "arm.ur_host",
-                    "(none)",
-                    "the controller's address, e.g. \"192.168.1.100\" (127.0.0.1 for serve-ur)",
-                ));
-            }
-            if self.correspondence.dual_arm {
-                return Err(value(
-                    "correspondence.dual_arm",
-                    true,
-                    "false with arm.backend = \"ur\" (one robot per arm-bridge)",
-                ));
-            }
-        }
-        if self.arm.backend == ArmBackendKind::Franka {
-            if self.arm.robot != RobotKind::Fr3 {
-                return Err(value(
-                    "arm.robot",
-                    self.arm.robot,
-                    "fr3 with arm.backend = \"franka\"",
-                ));
-            }
-            if self
-                .arm
-                .franka_host
-                .as_deref()
-                .is_none_or(|h| h.trim().is_empty())
-            {
-                return Err(value(
-                    "arm.franka_host",
-                    "(none)",
-                    "the robot's FCI address, e.g. \"172.16.0.2\" (127.0.0.1 for franky-sim)",
-                ));
-            }
-            if self.correspondence.dual_arm {
-                return Err(value(
-                    "correspondence.dual_arm",
-                    true,
-                    "false with arm.backend = \"franka\" (one robot per arm-bridge)",
-                ));
+                return Err(value("correspondence.dual_arm", true, dual_expected));
             }
         }
         if self.arm.backend == ArmBackendKind::So100 {
