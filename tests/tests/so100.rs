@@ -431,26 +431,36 @@ fn a_bridge_restarted_while_the_arm_holds_keeps_its_torque_on() {
             .spawn()
             .unwrap()
     };
+    // waits for the bridge to hold the arm; the rest of its log is kept for the failure message
     let wait_for_torque = |child: &mut Child| {
         let mut lines = BufReader::new(child.stderr.take().unwrap()).lines();
-        let held = lines
-            .by_ref()
-            .map_while(Result::ok)
-            .find(|l| l.contains("torque on, holding"));
-        assert!(held.is_some(), "the bridge never held the arm");
-        std::thread::spawn(move || lines.for_each(drop));
+        let mut log = Vec::new();
+        let held = lines.by_ref().map_while(Result::ok).find(|l| {
+            log.push(l.clone());
+            l.contains("torque on, holding")
+        });
+        assert!(
+            held.is_some(),
+            "the bridge never held the arm:\n{}",
+            log.join("\n")
+        );
+        std::thread::spawn(move || {
+            log.extend(lines.map_while(Result::ok));
+            log.join("\n")
+        })
     };
     // the first bridge sets the servos up, then dies without a word (SIGKILL: torque stays on)
     let mut first = bridge();
-    wait_for_torque(&mut first);
+    drop(wait_for_torque(&mut first));
     kill(first.id(), rustix::process::Signal::KILL);
     let _ = first.wait();
     // its successor finds them set up and takes over without turning the torque off
     let mut second = bridge();
-    wait_for_torque(&mut second);
+    let log = wait_for_torque(&mut second);
     kill(second.id(), rustix::process::Signal::TERM);
     let status = second.wait().unwrap();
-    assert!(status.success(), "the successor ended with {status}");
+    let log = log.join().unwrap_or_default();
+    assert!(status.success(), "the successor ended with {status}:\n{log}");
     let summary = served.stop();
     // the only torque drops: the successor's six at its exit
     assert_eq!(summary["bus"]["torque_drops"], 6, "{summary}");

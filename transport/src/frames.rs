@@ -38,6 +38,7 @@ fn open_service(
 > {
     let name = node.service_name(service)?;
     super::node::open_retrying(
+        node.domain(),
         || {
             node.raw()
                 .service_builder(&name)
@@ -51,7 +52,7 @@ fn open_service(
                 .enable_safe_overflow(true)
                 .open_or_create()
         },
-        super::node::pubsub_transient,
+        super::node::pubsub_failure,
     )
     .map_err(|e| TransportError::service_open(service, e))
 }

@@ -84,42 +84,82 @@ pub fn owner_only(domain: &str) {
     }
 }
 
-/// Opens (or creates) a service with `open`, trying again for up to a second while the service
-/// is in transition: the previous owner's copy still being removed (a stage restarted, a
-/// pipeline started again at once) or another process creating it at the same moment. A
-/// service that "hangs in creation" is not waited for: its creator died, and a restart (after
-/// the dead node's cleanup) gets past it sooner (the reliability test's recoveries were 0.3-0.5
-/// s slower when it was).
-pub(crate) fn open_retrying<T, E>(
+/// Why an open (or create) of a service failed, as [`open_retrying`] treats it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum OpenFailure {
+    /// For good: a wrong layout, no permission, no memory.
+    Lasting,
+    /// The service is in transition: the previous owner's copy still being removed (a stage
+    /// restarted, a pipeline started again at once) or another process creating it right now.
+    InFlux,
+    /// Its details are half written: another process is creating it, or died while creating
+    /// it (killed between writing them and making them final).
+    HalfMade,
+}
+
+/// How long [`open_retrying`] tries again while a service is in flux.
+const IN_FLUX_FOR: std::time::Duration = std::time::Duration::from_secs(1);
+
+/// Opens (or creates) a service of `domain` with `open`, trying again for up to a second while
+/// the service is in flux, and up to [`STUCK_AFTER`] and a second more while it is half made: a
+/// creator that died at it (a stage killed with SIGKILL while it started) would otherwise block
+/// every later open of that service, forever. Once half made for longer than [`STUCK_AFTER`]
+/// the service is removed ([`remove_stuck_services`]) and made anew.
+pub(crate) fn open_retrying<T, E: std::fmt::Debug>(
+    domain: &str,
     mut open: impl FnMut() -> Result<T, E>,
-    transient: impl Fn(&E) -> bool,
+    failure: impl Fn(&E) -> OpenFailure,
 ) -> Result<T, E> {
-    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(1);
+    let start = std::time::Instant::now();
+    let mut warned = false;
     loop {
-        match open() {
-            Err(e) if transient(&e) && std::time::Instant::now() < deadline => {
-                std::thread::sleep(std::time::Duration::from_millis(20));
+        let e = match open() {
+            Ok(service) => return Ok(service),
+            Err(e) => e,
+        };
+        let waited = start.elapsed();
+        match failure(&e) {
+            OpenFailure::InFlux if waited < IN_FLUX_FOR => {}
+            OpenFailure::HalfMade if waited < STUCK_AFTER + IN_FLUX_FOR => {
+                if !warned {
+                    tracing::warn!(
+                        error = ?e,
+                        "a service is half made: another process is creating it or died while \
+                         creating it; waiting up to {} s before it counts as stuck",
+                        STUCK_AFTER.as_secs()
+                    );
+                    warned = true;
+                }
+                remove_stuck_services(domain);
             }
-            other => return other,
+            _ => return Err(e),
         }
+        std::thread::sleep(std::time::Duration::from_millis(20));
     }
 }
 
-/// Whether a publish-subscribe open failed for a reason that passes.
-pub(crate) fn pubsub_transient(
+/// How a publish-subscribe open failed.
+pub(crate) fn pubsub_failure(
     e: &iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenOrCreateError,
-) -> bool {
+) -> OpenFailure {
     use iceoryx2::service::builder::publish_subscribe::{
-        PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError as E,
+        PublishSubscribeOpenError as Open, PublishSubscribeOpenOrCreateError as E,
     };
-    matches!(
-        e,
-        E::SystemInFlux
-            | E::PublishSubscribeOpenError(
-                PublishSubscribeOpenError::IsMarkedForDestruction
-                    | PublishSubscribeOpenError::HangsInCreation
-            )
-    )
+    match e {
+        E::SystemInFlux | E::PublishSubscribeOpenError(Open::IsMarkedForDestruction) => OpenFailure::InFlux,
+        E::PublishSubscribeOpenError(Open::HangsInCreation) => OpenFailure::HalfMade,
+        _ => OpenFailure::Lasting,
+    }
+}
+
+/// How an event open failed.
+fn event_failure(e: &iceoryx2::service::builder::event::EventOpenOrCreateError) -> OpenFailure {
+    use iceoryx2::service::builder::event::{EventOpenError as Open, EventOpenOrCreateError as E};
+    match e {
+        E::SystemInFlux | E::EventOpenError(Open::IsMarkedForDestruction) => OpenFailure::InFlux,
+        E::EventOpenError(Open::HangsInCreation) => OpenFailure::HalfMade,
+        _ => OpenFailure::Lasting,
+    }
 }
 
 /// A process's handle on the transport.
@@ -227,10 +267,10 @@ impl TeleopNode {
         &self,
         stream: &str,
     ) -> Result<iceoryx2::service::port_factory::event::PortFactory<Ipc>, TransportError> {
-        use iceoryx2::service::builder::event::{EventOpenError, EventOpenOrCreateError as E};
         let name = format!("{stream}{}", super::services::EVENT_SUFFIX);
         let service_name = self.service_name(&name)?;
         open_retrying(
+            &self.domain,
             || {
                 self.node
                     .service_builder(&service_name)
@@ -239,27 +279,23 @@ impl TeleopNode {
                     .max_listeners(super::services::MAX_SUBSCRIBERS)
                     .open_or_create()
             },
-            |e| {
-                matches!(
-                    e,
-                    E::SystemInFlux | E::EventOpenError(EventOpenError::IsMarkedForDestruction)
-                )
-            },
+            event_failure,
         )
         .map_err(|e| TransportError::service_open(&name, e))
     }
 }
 
-/// How long a service may stay in creation before it counts as stuck: iceoryx2 finishes one in
-/// well under its 1 s creation timeout.
-const STUCK_AFTER: std::time::Duration = std::time::Duration::from_secs(10);
+/// How long a service may stay half made before it counts as stuck: iceoryx2 finishes one in
+/// milliseconds, and every other process gives up opening it after its 1 s creation timeout.
+const STUCK_AFTER: std::time::Duration = std::time::Duration::from_secs(3);
 
 /// Removes the services of `domain` whose creator died while creating them (killed between
 /// writing a service's details and making them final): every later open fails with
-/// `HangsInCreation`, forever, and a dead node's cleanup does not reach them. Only the holder of
-/// the domain (the supervisor, under its lock, before it starts the stages) may call this: a
-/// service another live process is creating at that moment would otherwise be taken from it,
-/// which is also why only ones older than [`STUCK_AFTER`] go. Returns how many were removed.
+/// `HangsInCreation`, forever, and a dead node's cleanup does not reach them. Only ones half
+/// made for longer than [`STUCK_AFTER`] go, so that a service another live process is creating
+/// at that moment is not taken from it. The supervisor calls this before it starts the stages;
+/// every stage's open of a service calls it when the service stays half made. Returns how many
+/// were removed.
 pub fn remove_stuck_services(domain: &str) -> usize {
     use std::os::unix::fs::PermissionsExt;
     let Ok(config) = domain_config(domain) else {

@@ -58,6 +58,7 @@ fn open_service<T: Stream>(
 ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>, TransportError> {
     let name = node.service_name(T::SERVICE)?;
     super::node::open_retrying(
+        node.domain(),
         || {
             node.raw()
                 .service_builder(&name)
@@ -69,7 +70,7 @@ fn open_service<T: Stream>(
                 .enable_safe_overflow(true)
                 .open_or_create()
         },
-        super::node::pubsub_transient,
+        super::node::pubsub_failure,
     )
     .map_err(|e| TransportError::service_open(T::SERVICE, e))
 }

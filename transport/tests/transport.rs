@@ -224,7 +224,7 @@ fn the_event_loop_wakes_on_data_and_on_ticks() {
 }
 
 #[test]
-fn a_service_whose_creator_died_while_creating_it_is_removed_by_the_domain_holder() {
+fn a_service_whose_creator_died_while_creating_it_is_removed_and_made_anew() {
     use std::os::unix::fs::PermissionsExt;
     let domain = "test_stuck_service";
     let service_dir = |d: &str| {
@@ -265,14 +265,19 @@ fn a_service_whose_creator_died_while_creating_it_is_removed_by_the_domain_holde
             .collect()
     };
     assert!(!made.is_empty());
-    let an_hour_ago = std::time::SystemTime::now() - Duration::from_secs(3600);
-    for (path, details) in &made {
-        assert!(!path.exists(), "the service outlived its only node");
-        std::fs::write(path, details).unwrap();
-        std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o600)).unwrap();
-    }
+    let half_make = || {
+        for (path, details) in &made {
+            assert!(!path.exists(), "the service outlived its only node");
+            std::fs::write(path, details).unwrap();
+            std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o600)).unwrap();
+        }
+    };
+    let read_only =
+        |path: &std::path::Path| std::fs::metadata(path).unwrap().permissions().mode() & 0o777 == 0o400;
+    half_make();
     // just written: another process may be creating them right now
     assert_eq!(transport::remove_stuck_services(domain), 0);
+    let an_hour_ago = std::time::SystemTime::now() - Duration::from_secs(3600);
     for (path, _) in &made {
         std::fs::File::options()
             .write(true)
@@ -281,15 +286,20 @@ fn a_service_whose_creator_died_while_creating_it_is_removed_by_the_domain_holde
             .set_modified(an_hour_ago)
             .unwrap();
     }
-    let node = TeleopNode::in_domain("successor", domain).unwrap();
-    let Err(err) = StreamSubscriber::<HandPoses>::new(&node) else {
-        panic!("a half-made service opened");
-    };
-    assert!(format!("{err:?}").contains("HangsInCreation"), "{err:?}");
     // another domain's are not touched, not even one whose name begins like it
     assert_eq!(transport::remove_stuck_services("test_stuck"), 0);
+    assert!(made.iter().all(|(p, _)| p.exists()));
+    // the supervisor's sweep before it starts the stages
     assert_eq!(transport::remove_stuck_services(domain), made.len());
     assert!(ours().is_empty());
-    let subscriber = StreamSubscriber::<HandPoses>::new(&node).expect("the stream after the cleanup");
+    // a stage started on its own (restarted by hand) meets one just left half made: it waits
+    // until the service counts as stuck, then makes it anew
+    half_make();
+    let node = TeleopNode::in_domain("successor", domain).unwrap();
+    let subscriber =
+        StreamSubscriber::<HandPoses>::new(&node).expect("the stream once the half-made one is stuck");
+    for (path, _) in &made {
+        assert!(read_only(path), "{} was not made anew", path.display());
+    }
     drop(subscriber);
 }
