@@ -4,6 +4,7 @@
 //! picture was taken), the second streams the pictures into the encoders, so memory stays at
 //! one picture per camera whatever the recording's length.
 
+use crate::episodes::{self, FrameMeta};
 use crate::stats::{vector_stats, ImageStats};
 use crate::tables::{
     write_episodes, write_frames, write_tasks, EpisodeRow, FrameRow, TableError, GRIPPER_COMMAND,
@@ -11,8 +12,9 @@ use crate::tables::{
 use crate::timeline::{action_names, state_names, ActionSample, StateSample, Timeline, TimelineError};
 use crate::video::{VideoError, VideoWriter};
 use prost::Message;
+use recording::codec::{schemas, ColorDecoder};
 use recording::topics::{
-    CAMERA_COLOR, HAND_RIGHT, ROBOT_STATE, ROBOT_TRIPOD_COLOR, ROBOT_WRIST_COLOR, TELEOP_STATE,
+    CAMERA_COLOR, EPISODE, HAND_RIGHT, ROBOT_STATE, ROBOT_TRIPOD_COLOR, ROBOT_WRIST_COLOR, TELEOP_STATE,
 };
 use recording::{ReadError, RecordingReader};
 use serde_json::{json, Value};
@@ -127,6 +129,16 @@ struct Scan {
     /// Per camera name: image size.
     sizes: BTreeMap<String, (u32, u32)>,
     joints: usize,
+    /// Episode marks, (log time, mark).
+    marks: Vec<(u64, Value)>,
+    /// Per camera name: its frames, when the camera is H.264 (else absent).
+    h264: BTreeMap<String, Vec<FrameMeta>>,
+}
+
+/// One dataset episode of a recording: the sample times and the task.
+struct Take {
+    times: Vec<u64>,
+    task: String,
 }
 
 fn bad(path: &Path, topic: &str, t_ns: u64, why: impl Into<String>) -> ExportError {
@@ -213,27 +225,8 @@ fn camera_of(topic: &str) -> Option<&'static str> {
     CAMERAS.iter().find(|(_, t)| *t == topic).map(|(n, _)| *n)
 }
 
-fn decode_image(
-    path: &Path,
-    m: &recording::RecordedMessage,
-) -> Result<foxglove::messages::RawImage, ExportError> {
-    let img = foxglove::messages::RawImage::decode(m.data.as_slice())
-        .map_err(|e| bad(path, &m.topic, m.log_time_ns, e.to_string()))?;
-    if img.encoding != "rgb8" || img.data.len() != img.width as usize * img.height as usize * 3 {
-        return Err(bad(
-            path,
-            &m.topic,
-            m.log_time_ns,
-            format!(
-                "{} image {}x{} of {} bytes (rgb8 expected)",
-                img.encoding,
-                img.width,
-                img.height,
-                img.data.len()
-            ),
-        ));
-    }
-    Ok(img)
+fn codec(path: &Path, m: &recording::RecordedMessage, e: recording::codec::CodecError) -> ExportError {
+    bad(path, &m.topic, m.log_time_ns, e.to_string())
 }
 
 fn scan(path: &Path) -> Result<Scan, ExportError> {
@@ -242,7 +235,10 @@ fn scan(path: &Path) -> Result<Scan, ExportError> {
         timeline: Timeline::default(),
         sizes: BTreeMap::new(),
         joints: 0,
+        marks: Vec::new(),
+        h264: BTreeMap::new(),
     };
+    let mut decoders: BTreeMap<&str, ColorDecoder> = BTreeMap::new();
     while let Some(m) = next(&mut reader, path)? {
         let t = m.log_time_ns;
         match &*m.topic {
@@ -271,14 +267,33 @@ fn scan(path: &Path) -> Result<Scan, ExportError> {
                     s.timeline.states.push(st);
                 }
             }
+            EPISODE => {
+                let v: Value =
+                    serde_json::from_slice(&m.data).map_err(|e| bad(path, &m.topic, t, e.to_string()))?;
+                s.marks.push((t, v));
+            }
             topic => {
                 if let Some(cam) = camera_of(topic) {
-                    let img = decode_image(path, &m)?;
-                    let size = *s.sizes.entry(cam.to_owned()).or_insert((img.width, img.height));
-                    if size != (img.width, img.height) {
-                        return Err(bad(path, topic, t, "the image size changed within the recording"));
+                    let schema = m.channel.schema.as_str();
+                    if schema == schemas::COMPRESSED_VIDEO {
+                        let v = foxglove::messages::CompressedVideo::decode(m.data.as_slice())
+                            .map_err(|e| bad(path, topic, t, e.to_string()))?;
+                        s.h264.entry(cam.to_owned()).or_default().push(FrameMeta {
+                            t_ns: t,
+                            keyframe: recording::codec::h264::is_keyframe(&v.data),
+                        });
                     }
-                    s.timeline.images.entry(cam.to_owned()).or_default().push(t);
+                    // the size from the camera's first picture (the rest are checked as they
+                    // are encoded)
+                    if !s.sizes.contains_key(cam) {
+                        let decoder = decoders.entry(cam).or_default();
+                        if let Some(p) = decoder.decode(schema, &m.data).map_err(|e| codec(path, &m, e))? {
+                            s.sizes.insert(cam.to_owned(), (p.width, p.height));
+                        }
+                    }
+                    if s.sizes.contains_key(cam) {
+                        s.timeline.images.entry(cam.to_owned()).or_default().push(t);
+                    }
                 }
             }
         }
@@ -299,11 +314,20 @@ struct CameraOut {
 }
 
 /// Streams one recording's pictures into the cameras' videos: for each sample time the latest
-/// picture at or before it.
-fn stream_pictures(path: &Path, times: &[u64], cameras: &mut [CameraOut]) -> Result<(), ExportError> {
+/// picture at or before it, decoded (and encoded again by the video); or, for a camera whose
+/// recorded H.264 frames stand for the samples as they are (`copies[i]`: the frames' indices,
+/// in order), those frames untouched.
+fn stream_pictures(
+    path: &Path,
+    times: &[u64],
+    cameras: &mut [CameraOut],
+    copies: &[Option<Vec<usize>>],
+) -> Result<(), ExportError> {
     let mut reader = open(path)?;
     let mut k = vec![0usize; cameras.len()];
     let mut prev: Vec<Option<Vec<u8>>> = vec![None; cameras.len()];
+    let mut decoders: Vec<ColorDecoder> = cameras.iter().map(|_| ColorDecoder::new()).collect();
+    let mut seen = vec![0usize; cameras.len()];
     let emit = |c: &mut CameraOut, k: &mut usize, img: &[u8]| -> Result<(), ExportError> {
         c.video.push(img)?;
         if (*k).is_multiple_of(5) {
@@ -317,6 +341,24 @@ fn stream_pictures(path: &Path, times: &[u64], cameras: &mut [CameraOut]) -> Res
             continue;
         };
         let t = m.log_time_ns;
+        if let Some(wanted) = &copies[i] {
+            let j = seen[i];
+            seen[i] += 1;
+            // decoded all the same (P-frames need their references), for the statistics
+            let picture = decoders[i]
+                .decode(&m.channel.schema, &m.data)
+                .map_err(|e| codec(path, &m, e))?;
+            if k[i] < wanted.len() && wanted[k[i]] == j {
+                let v = foxglove::messages::CompressedVideo::decode(m.data.as_slice())
+                    .map_err(|e| bad(path, &m.topic, t, e.to_string()))?;
+                cameras[i].video.push_h264(&v.data)?;
+                if let (Some(p), true) = (picture, k[i].is_multiple_of(5)) {
+                    cameras[i].stats.add(&p.rgb);
+                }
+                k[i] += 1;
+            }
+            continue;
+        }
         while k[i] < times.len() && times[k[i]] < t {
             match prev[i].take() {
                 Some(p) => {
@@ -327,26 +369,120 @@ fn stream_pictures(path: &Path, times: &[u64], cameras: &mut [CameraOut]) -> Res
             }
         }
         if k[i] < times.len() {
-            prev[i] = Some(decode_image(path, &m)?.data.to_vec());
+            if let Some(p) = decoders[i]
+                .decode(&m.channel.schema, &m.data)
+                .map_err(|e| codec(path, &m, e))?
+            {
+                prev[i] = Some(p.rgb);
+            }
         }
     }
     for (i, c) in cameras.iter_mut().enumerate() {
-        let p = prev[i].take();
-        while k[i] < times.len() {
-            let Some(p) = &p else { break };
-            emit(c, &mut k[i], p)?;
+        let want = copies[i].as_ref().map_or(times.len(), Vec::len);
+        if copies[i].is_none() {
+            let p = prev[i].take();
+            while k[i] < times.len() {
+                let Some(p) = &p else { break };
+                emit(c, &mut k[i], p)?;
+            }
         }
-        if k[i] != times.len() {
+        if k[i] != want {
             return Err(ExportError::Mismatch(format!(
                 "{}: the {} camera gave {} of {} frames",
                 path.display(),
                 c.name,
                 k[i],
-                times.len()
+                want
             )));
         }
     }
     Ok(())
+}
+
+/// The dataset episodes of one recording: one per kept episode (from its first keyframe on
+/// the first H.264 camera, once every camera has a picture and the arm a state, to its end),
+/// or, without episode marks, the span from the first to the last Track command.
+fn takes(
+    path: &Path,
+    s: &Scan,
+    cameras: &[String],
+    options: &ExportOptions,
+) -> Result<Vec<Take>, ExportError> {
+    let episode_err = |source| ExportError::Episode {
+        path: path.to_owned(),
+        source,
+    };
+    if s.marks.is_empty() {
+        let span = s.timeline.span(cameras).map_err(episode_err)?;
+        let times = Timeline::sample_times(span, options.fps);
+        if times.len() < 2 {
+            return Err(episode_err(TimelineError::TooShort(
+                (span.1 - span.0) as f64 / 1e9,
+            )));
+        }
+        return Ok(vec![Take {
+            times,
+            task: options.task.clone(),
+        }]);
+    }
+    let marked = episodes::from_marks(&s.marks).map_err(|e| bad(path, EPISODE, 0, e))?;
+    let mut out = Vec::new();
+    let data_start = std::iter::once(s.timeline.states.first().map(|st| st.t_ns))
+        .chain(
+            cameras
+                .iter()
+                .map(|c| s.timeline.images.get(c).and_then(|v| v.first().copied())),
+        )
+        .collect::<Option<Vec<u64>>>()
+        .and_then(|v| v.into_iter().max());
+    let Some(data_start) = data_start else {
+        return Err(episode_err(TimelineError::NoState));
+    };
+    // and ends where the first camera's pictures or the arm's states end
+    let data_end = std::iter::once(s.timeline.states.last().map(|st| st.t_ns))
+        .chain(
+            cameras
+                .iter()
+                .map(|c| s.timeline.images.get(c).and_then(|v| v.last().copied())),
+        )
+        .collect::<Option<Vec<u64>>>()
+        .and_then(|v| v.into_iter().min())
+        .unwrap_or(data_start);
+    let first_h264 = cameras.iter().find_map(|c| s.h264.get(c));
+    for (start, end, task) in episodes::kept(&marked) {
+        let end = end.min(data_end);
+        let mut from = start.max(data_start);
+        if let Some(frames) = first_h264 {
+            match frames
+                .iter()
+                .find(|f| f.keyframe && f.t_ns >= from && f.t_ns <= end)
+            {
+                Some(f) => from = f.t_ns,
+                None => {
+                    tracing::warn!(recording = %path.display(), %task, "a kept episode holds no keyframe: left out");
+                    continue;
+                }
+            }
+        }
+        if end <= from {
+            tracing::warn!(recording = %path.display(), %task, "a kept episode holds no data: left out");
+            continue;
+        }
+        let times = Timeline::sample_times((from, end), options.fps);
+        if times.len() < 2 {
+            tracing::warn!(recording = %path.display(), %task, "a kept episode is shorter than two samples: left out");
+            continue;
+        }
+        out.push(Take {
+            times,
+            task: if task.trim().is_empty() {
+                options.task.clone()
+            } else {
+                task
+            },
+        });
+    }
+    Ok(out)
 }
 
 fn write_json(path: &Path, v: &Value) -> Result<(), ExportError> {
@@ -416,66 +552,110 @@ pub fn export(
         ));
     }
     let camera_names: Vec<String> = cameras.iter().map(|(n, _)| n.clone()).collect();
+    let takes: Vec<Vec<Take>> = recordings
+        .iter()
+        .zip(&scans)
+        .map(|(path, s)| takes(path, s, &camera_names, options))
+        .collect::<Result<_, _>>()?;
+    if takes.iter().all(Vec::is_empty) {
+        return Err(ExportError::Mismatch(
+            "the recordings hold no kept episode (`teleop episode stop` keeps one)".into(),
+        ));
+    }
+    // per camera and recording: the recorded H.264 frames that stand for the samples, if every
+    // take of every recording allows it (one video file holds them all)
+    let mut copies: Vec<Option<Vec<Vec<usize>>>> = Vec::new();
+    for name in &camera_names {
+        let per_recording: Option<Vec<Vec<usize>>> = scans
+            .iter()
+            .zip(&takes)
+            .map(|(s, ts)| {
+                let frames = s.h264.get(name)?;
+                let mut wanted = Vec::new();
+                for take in ts {
+                    let j0 = episodes::aligned(frames, &take.times, options.fps)?;
+                    wanted.extend(j0..j0 + take.times.len());
+                }
+                Some(wanted)
+            })
+            .collect();
+        if per_recording.is_some() {
+            tracing::info!(camera = %name, "its H.264 goes into the dataset as recorded");
+        }
+        copies.push(per_recording);
+    }
     let mut outs: Vec<CameraOut> = Vec::new();
-    for (name, (w, h)) in &cameras {
+    for (ci, (name, (w, h))) in cameras.iter().enumerate() {
         let key = format!("observation.images.{name}");
         let path = out.join(format!("videos/{key}/chunk-000/file-000.mp4"));
         std::fs::create_dir_all(path.parent().expect("has a parent")).map_err(|source| ExportError::Io {
             path: path.clone(),
             source,
         })?;
+        let video = if copies[ci].is_some() {
+            VideoWriter::copy_h264(&path, *w, *h, options.fps)?
+        } else {
+            VideoWriter::create(&path, *w, *h, options.fps)?
+        };
         outs.push(CameraOut {
             name: name.clone(),
             topic: CAMERAS.iter().find(|(n, _)| n == name).expect("a known camera").1,
-            video: VideoWriter::create(&path, *w, *h, options.fps)?,
+            video,
             stats: ImageStats::new(16),
         });
     }
+    let mut tasks: Vec<String> = Vec::new();
     let mut frames: Vec<FrameRow> = Vec::new();
     let mut episodes: Vec<EpisodeRow> = Vec::new();
-    for (e, (path, s)) in recordings.iter().zip(&scans).enumerate() {
-        let span = s
-            .timeline
-            .span(&camera_names)
-            .map_err(|source| ExportError::Episode {
-                path: path.clone(),
-                source,
-            })?;
-        let times = Timeline::sample_times(span, options.fps);
-        if times.len() < 2 {
-            return Err(ExportError::Episode {
-                path: path.clone(),
-                source: TimelineError::TooShort((span.1 - span.0) as f64 / 1e9),
-            });
+    for (r, (path, s)) in recordings.iter().zip(&scans).enumerate() {
+        if takes[r].is_empty() {
+            tracing::warn!(recording = %path.display(), "no kept episode: nothing from it");
+            continue;
         }
-        let from_s = outs[0].video.frames() as f64 / f64::from(options.fps);
-        stream_pictures(path, &times, &mut outs)?;
-        let first_index = frames.len() as i64;
-        for (k, row) in s.timeline.rows(&times).into_iter().enumerate() {
-            frames.push(FrameRow {
-                state: row.state,
-                action: row.action,
-                gripper_command: row.gripper_command,
-                timestamp: k as f32 / options.fps as f32,
-                frame_index: k as i64,
+        let from_frames = outs[0].video.frames();
+        let all_times: Vec<u64> = takes[r].iter().flat_map(|t| t.times.iter().copied()).collect();
+        let copies_here: Vec<Option<Vec<usize>>> =
+            copies.iter().map(|c| c.as_ref().map(|c| c[r].clone())).collect();
+        stream_pictures(path, &all_times, &mut outs, &copies_here)?;
+        let mut video_frames = from_frames;
+        for take in &takes[r] {
+            let e = episodes.len();
+            let task_index = match tasks.iter().position(|t| *t == take.task) {
+                Some(i) => i,
+                None => {
+                    tasks.push(take.task.clone());
+                    tasks.len() - 1
+                }
+            };
+            let first_index = frames.len() as i64;
+            for (k, row) in s.timeline.rows(&take.times).into_iter().enumerate() {
+                frames.push(FrameRow {
+                    state: row.state,
+                    action: row.action,
+                    gripper_command: row.gripper_command,
+                    timestamp: k as f32 / options.fps as f32,
+                    frame_index: k as i64,
+                    episode_index: e as i64,
+                    index: frames.len() as i64,
+                    task_index: task_index as i64,
+                });
+            }
+            let from_s = video_frames as f64 / f64::from(options.fps);
+            video_frames += take.times.len() as u64;
+            let to_s = video_frames as f64 / f64::from(options.fps);
+            episodes.push(EpisodeRow {
                 episode_index: e as i64,
-                index: frames.len() as i64,
-                task_index: 0,
+                tasks: vec![take.task.clone()],
+                length: take.times.len() as i64,
+                dataset_from_index: first_index,
+                dataset_to_index: frames.len() as i64,
+                videos: camera_names
+                    .iter()
+                    .map(|n| (format!("observation.images.{n}"), from_s, to_s))
+                    .collect(),
             });
+            tracing::info!(recording = %path.display(), frames = take.times.len(), task = %take.task, "episode {e}");
         }
-        let to_s = from_s + times.len() as f64 / f64::from(options.fps);
-        episodes.push(EpisodeRow {
-            episode_index: e as i64,
-            tasks: vec![options.task.clone()],
-            length: times.len() as i64,
-            dataset_from_index: first_index,
-            dataset_to_index: frames.len() as i64,
-            videos: camera_names
-                .iter()
-                .map(|n| (format!("observation.images.{n}"), from_s, to_s))
-                .collect(),
-        });
-        tracing::info!(recording = %path.display(), frames = times.len(), "episode {e}");
     }
     let mut stats = serde_json::Map::new();
     for c in outs {
@@ -484,10 +664,7 @@ pub fn export(
     }
     write_frames(&out.join("data/chunk-000/file-000.parquet"), &frames)?;
     write_episodes(&out.join("meta/episodes/chunk-000/file-000.parquet"), &episodes)?;
-    write_tasks(
-        &out.join("meta/tasks.parquet"),
-        std::slice::from_ref(&options.task),
-    )?;
+    write_tasks(&out.join("meta/tasks.parquet"), &tasks)?;
     let col = |f: &dyn Fn(&FrameRow) -> Vec<f32>| -> Vec<Vec<f32>> { frames.iter().map(f).collect() };
     stats.insert(
         "observation.state".into(),
@@ -552,7 +729,7 @@ pub fn export(
             "robot_type": options.robot_type,
             "total_episodes": episodes.len(),
             "total_frames": frames.len(),
-            "total_tasks": 1,
+            "total_tasks": tasks.len(),
             "chunks_size": 1000,
             "data_files_size_in_mb": 100,
             "video_files_size_in_mb": 200,

@@ -6,6 +6,7 @@
 //! `meta/info.json`, `meta/tasks.parquet`, `meta/episodes/`, `meta/stats.json` ([`stats`]).
 #![warn(missing_docs)]
 
+pub mod episodes;
 pub mod export;
 pub mod stats;
 pub mod tables;

@@ -39,7 +39,7 @@ pub enum VideoError {
     },
 }
 
-/// One video being encoded.
+/// One video being encoded (or an H.264 stream being put in its MP4 as it is).
 pub struct VideoWriter {
     child: Option<Child>,
     stdin: Option<ChildStdin>,
@@ -47,6 +47,8 @@ pub struct VideoWriter {
     width: u32,
     height: u32,
     frames: u64,
+    /// Annex B H.264 in, copied: no decoding, no re-encoding.
+    copy: bool,
 }
 
 impl VideoWriter {
@@ -84,7 +86,57 @@ impl VideoWriter {
             width,
             height,
             frames: 0,
+            copy: false,
         })
+    }
+
+    /// Starts an MP4 at `fps` of Annex B H.264 frames given as they were recorded (one access
+    /// unit each, the first a keyframe): muxed, not re-encoded.
+    pub fn copy_h264(path: &Path, width: u32, height: u32, fps: u32) -> Result<Self, VideoError> {
+        let mut child = Command::new("ffmpeg")
+            .args(["-hide_banner", "-loglevel", "error", "-nostdin", "-y"])
+            .args([
+                "-fflags",
+                "+genpts",
+                "-f",
+                "h264",
+                "-framerate",
+                &fps.to_string(),
+                "-i",
+                "-",
+            ])
+            .args(["-c:v", "copy", "-movflags", "+faststart"])
+            .arg(path)
+            .stdin(Stdio::piped())
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .map_err(VideoError::NoFfmpeg)?;
+        let stdin = child.stdin.take();
+        Ok(Self {
+            child: Some(child),
+            stdin,
+            path: path.to_owned(),
+            width,
+            height,
+            frames: 0,
+            copy: true,
+        })
+    }
+
+    /// Whether it takes H.264 frames as they are ([`VideoWriter::copy_h264`]).
+    pub fn copies(&self) -> bool {
+        self.copy
+    }
+
+    /// Appends one recorded H.264 frame (a video made by [`VideoWriter::copy_h264`]).
+    pub fn push_h264(&mut self, annex_b: &[u8]) -> Result<(), VideoError> {
+        let stdin = self.stdin.as_mut().expect("open until finish");
+        if stdin.write_all(annex_b).is_err() {
+            return Err(self.failure());
+        }
+        self.frames += 1;
+        Ok(())
     }
 
     /// Frames written so far.

@@ -147,7 +147,7 @@ class ArmStates(ctypes.Structure):
 
 
 class SupervisorRequest(ctypes.Structure):
-    """rgbd-teleop/supervisor/requests: swap, restart, stop, hand over, take back."""
+    """rgbd-teleop/supervisor/requests: swap, restart, stop, hand over, take back, episodes."""
 
     _fields_ = [
         ("header", MessageHeader),
@@ -155,11 +155,12 @@ class SupervisorRequest(ctypes.Structure):
         ("stage", ctypes.c_uint8),
         ("reserved", ctypes.c_uint8 * 6),
         ("request_id", ctypes.c_uint64),
+        ("task", ctypes.c_uint8 * 192),
     ]
 
     @staticmethod
     def type_name():
-        return "rgbd_teleop::SupervisorRequest::v2"
+        return "rgbd_teleop::SupervisorRequest::v3"
 
 
 def text(field):

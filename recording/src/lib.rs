@@ -6,6 +6,8 @@
 //! - [`writer`]: [`writer::McapWriter`], the Foxglove-schema writers, and
 //!   [`writer::McapWriter::write_hands`] and its siblings that turn each stream message into
 //!   its topic's form;
+//! - [`codec`]: colour as H.264 or JPEG, depth lossless as RVL, and back;
+//! - [`encoders`]: the encoder threads that keep compression off the recorder's path;
 //! - [`reader`]: [`reader::RecordingReader`], a streaming reader (bounded memory, frames decoded
 //!   on demand) that recovers what a truncated file holds, and [`reader::FrameReplay`], the
 //!   camera frames of a recording in order.
@@ -25,6 +27,8 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod codec;
+pub mod encoders;
 pub mod reader;
 pub mod topics;
 pub mod writer;

@@ -5,7 +5,7 @@
 //! [`FrameReplay`] turns the camera topics into frames, one at a time.
 
 use crate::topics::{CAMERA_CALIBRATION, CAMERA_COLOR, CAMERA_DEPTH};
-use foxglove::messages::{CameraCalibration, RawImage};
+use foxglove::messages::CameraCalibration;
 use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use shared_types::frame::{FrameFormat, Intrinsics};
 use std::collections::HashMap;
@@ -92,6 +92,8 @@ pub struct ChannelInfo {
     pub topic: String,
     /// Its message encoding ("protobuf", "json").
     pub message_encoding: String,
+    /// Its schema's name ("foxglove.CompressedVideo", ...; the topic for JSON).
+    pub schema: String,
     /// Its metadata.
     pub metadata: std::collections::BTreeMap<String, String>,
 }
@@ -115,6 +117,7 @@ pub struct RecordingReader {
     path: PathBuf,
     reader: LinearReader,
     channels: HashMap<u16, (Arc<str>, Arc<ChannelInfo>)>,
+    schemas: HashMap<u16, String>,
     file_bytes: u64,
     bytes_read: u64,
     complete_bytes: u64,
@@ -155,6 +158,7 @@ impl RecordingReader {
             path: path.to_path_buf(),
             reader: LinearReader::new_with_options(options),
             channels: HashMap::new(),
+            schemas: HashMap::new(),
             file_bytes,
             bytes_read: 0,
             complete_bytes: 0,
@@ -169,6 +173,11 @@ impl RecordingReader {
     /// The file.
     pub fn path(&self) -> &Path {
         &self.path
+    }
+
+    /// Whether a channel of `topic` has been read so far.
+    pub fn has_topic(&self, topic: &str) -> bool {
+        self.channels.values().any(|(t, _)| &**t == topic)
     }
 
     /// Set once the reader met the end of a cut-short file.
@@ -246,10 +255,14 @@ impl RecordingReader {
                         }
                     };
                     match record {
+                        mcap::records::Record::Schema { header, .. } => {
+                            self.schemas.insert(header.id, header.name.clone());
+                        }
                         mcap::records::Record::Channel(c) => {
                             let info = ChannelInfo {
                                 topic: c.topic.clone(),
                                 message_encoding: c.message_encoding.clone(),
+                                schema: self.schemas.get(&c.schema_id).cloned().unwrap_or_default(),
                                 metadata: c.metadata.clone(),
                             };
                             self.channels
@@ -313,10 +326,14 @@ pub struct FrameReplay {
     depth_scale_m: f64,
     rate_hz: f64,
     pending: std::collections::VecDeque<ReplayFrame>,
-    color: Option<(u64, Vec<u8>)>,
-    depth: Option<(u64, Vec<u16>)>,
+    colors: std::collections::VecDeque<(u64, Vec<u8>)>,
+    depths: std::collections::VecDeque<(u64, Vec<u16>)>,
+    decoder: crate::codec::ColorDecoder,
     first_time_ns: Option<u64>,
     frames: u64,
+    unpaired: u64,
+    /// Whether the format is known (the first calibration read): frames pair from then on.
+    known: bool,
 }
 
 fn decode<T: prost::Message + Default>(msg: &RecordedMessage, path: &Path) -> Result<T, ReadError> {
@@ -336,10 +353,13 @@ impl FrameReplay {
             depth_scale_m: 0.001,
             rate_hz: 30.0,
             pending: Default::default(),
-            color: None,
-            depth: None,
+            colors: Default::default(),
+            depths: Default::default(),
+            decoder: crate::codec::ColorDecoder::new(),
             first_time_ns: None,
             frames: 0,
+            unpaired: 0,
+            known: false,
         };
         let mut calibration: Option<CameraCalibration> = None;
         let mut has_depth = false;
@@ -351,6 +371,11 @@ impl FrameReplay {
             match &*msg.topic {
                 CAMERA_CALIBRATION if calibration.is_none() => {
                     calibration = Some(decode(&msg, path)?);
+                    // the writers add the depth channel before the frame's calibration
+                    // (the encoders' messages may come later than it)
+                    replay.format.has_depth = replay.reader.has_topic(CAMERA_DEPTH);
+                    replay.known = true;
+                    replay.pair();
                 }
                 CAMERA_DEPTH => {
                     has_depth = true;
@@ -359,9 +384,9 @@ impl FrameReplay {
                             .parse()
                             .map_err(|_| replay.unusable(format!("depth_scale_m {s:?} is not a number")))?;
                     }
-                    replay.take(msg, None)?;
+                    replay.take(msg)?;
                 }
-                CAMERA_COLOR => replay.take(msg, None)?,
+                CAMERA_COLOR => replay.take(msg)?,
                 _ => {}
             }
         }
@@ -379,7 +404,7 @@ impl FrameReplay {
         replay.format = FrameFormat {
             width: cal.width,
             height: cal.height,
-            has_depth,
+            has_depth: has_depth || replay.format.has_depth,
         };
         replay
             .format
@@ -439,39 +464,59 @@ impl FrameReplay {
         }
     }
 
-    /// Pairs a colour or depth message with its partner (same log time) into a frame.
-    fn take(&mut self, msg: RecordedMessage, _: Option<()>) -> Result<(), ReadError> {
-        let path = self.reader.path.clone();
-        let image: RawImage = decode(&msg, &path)?;
+    /// Decodes a colour or depth message and pairs it with its partner (same log time) into
+    /// a frame. Each topic's messages come in order; the two topics' may interleave (they are
+    /// encoded on threads of their own), and a frame whose partner the recorder dropped is
+    /// skipped (counted: [`FrameReplay::unpaired`]).
+    fn take(&mut self, msg: RecordedMessage) -> Result<(), ReadError> {
         let t = msg.log_time_ns;
+        let what = |e: crate::codec::CodecError| format!("{} at {t} ns: {e}", msg.topic);
         if &*msg.topic == CAMERA_COLOR {
-            if image.encoding != "rgb8" {
-                return Err(self.unusable(format!("colour at {t} ns is {}, not rgb8", image.encoding)));
+            match self.decoder.decode(&msg.channel.schema, &msg.data) {
+                Ok(Some(p)) => self.colors.push_back((t, p.rgb)),
+                // an H.264 stream entered before its first keyframe: nothing to show yet
+                Ok(None) => {}
+                Err(e) => return Err(self.unusable(what(e))),
             }
-            // a colour frame whose depth never came: emit it alone (checked later)
-            if let Some((tc, c)) = self.color.take() {
-                self.emit(tc, c, None);
-            }
-            self.color = Some((t, image.data.to_vec()));
         } else {
-            if image.encoding != "16UC1" || !image.data.len().is_multiple_of(2) {
-                return Err(self.unusable(format!("depth at {t} ns is {}, not 16UC1", image.encoding)));
-            }
-            let d = image
-                .data
-                .chunks_exact(2)
-                .map(|b| u16::from_le_bytes([b[0], b[1]]))
-                .collect();
-            self.depth = Some((t, d));
+            let (_, _, d) = crate::codec::decode_depth(&msg.channel.schema, &msg.data)
+                .map_err(|e| self.unusable(what(e)))?;
+            self.depths.push_back((t, d));
         }
-        if let (Some((tc, _)), Some((td, _))) = (&self.color, &self.depth) {
-            if tc == td {
-                let (tc, c) = self.color.take().expect("checked");
-                let (_, d) = self.depth.take().expect("checked");
-                self.emit(tc, c, Some(d));
-            }
-        }
+        self.pair();
         Ok(())
+    }
+
+    fn pair(&mut self) {
+        if !self.known {
+            return;
+        }
+        if !self.format.has_depth {
+            while let Some((t, c)) = self.colors.pop_front() {
+                self.emit(t, c, None);
+            }
+            return;
+        }
+        while let (Some((tc, _)), Some((td, _))) = (self.colors.front(), self.depths.front()) {
+            let (tc, td) = (*tc, *td);
+            if tc == td {
+                let (_, c) = self.colors.pop_front().expect("checked");
+                let (_, d) = self.depths.pop_front().expect("checked");
+                self.emit(tc, c, Some(d));
+            } else if tc < td {
+                self.colors.pop_front();
+                self.unpaired += 1;
+            } else {
+                self.depths.pop_front();
+                self.unpaired += 1;
+            }
+        }
+    }
+
+    /// Colour or depth images skipped because their partner was not recorded (the recorder's
+    /// encoder was behind).
+    pub fn unpaired(&self) -> u64 {
+        self.unpaired
     }
 
     fn emit(&mut self, time_ns: u64, color: Vec<u8>, depth: Option<Vec<u16>>) {
@@ -516,17 +561,13 @@ impl FrameReplay {
     pub fn next_frame(&mut self) -> Result<Option<(f64, ReplayFrame)>, ReadError> {
         while self.pending.is_empty() {
             let Some(msg) = self.reader.next_message()? else {
-                if let Some((t, c)) = self.color.take() {
-                    // the last colour frame: keep it only if it needs no depth
-                    if !self.format.has_depth {
-                        self.emit(t, c, None);
-                        continue;
-                    }
-                }
+                self.unpaired += (self.colors.len() + self.depths.len()) as u64;
+                self.colors.clear();
+                self.depths.clear();
                 return Ok(None);
             };
             if matches!(&*msg.topic, CAMERA_COLOR | CAMERA_DEPTH) {
-                self.take(msg, None)?;
+                self.take(msg)?;
             }
         }
         let f = self.pending.pop_front().expect("not empty");

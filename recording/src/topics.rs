@@ -21,9 +21,11 @@ pub struct Topic {
     pub what: &'static str,
 }
 
-/// Operator camera colour (foxglove.RawImage rgb8).
+/// Operator camera colour (foxglove.CompressedVideo h264 by default; CompressedImage jpeg or
+/// RawImage rgb8 by configuration).
 pub const CAMERA_COLOR: &str = "/camera/color";
-/// Operator camera depth (foxglove.RawImage 16UC1, channel metadata `depth_scale_m`).
+/// Operator camera depth (foxglove.CompressedImage "16UC1; compressedDepth rvl" by default,
+/// RawImage 16UC1 by configuration; channel metadata `depth_scale_m`).
 pub const CAMERA_DEPTH: &str = "/camera/depth";
 /// Operator camera intrinsics (foxglove.CameraCalibration).
 pub const CAMERA_CALIBRATION: &str = "/camera/calibration";
@@ -43,10 +45,14 @@ pub const ROBOT_EE: &str = "/robot/ee";
 pub const LATENCY: &str = "/latency";
 /// The Cartesian operator frame (foxglove.FrameTransform camera -> operator frame), per calibration.
 pub const OPERATOR_FRAME: &str = "/operator/frame";
-/// The wrist camera's colour (foxglove.RawImage rgb8), when the arm renders it.
+/// The wrist camera's colour (coded as the operator camera's), when the arm renders it.
 pub const ROBOT_WRIST_COLOR: &str = "/robot/wrist/color";
-/// The tripod camera's colour (foxglove.RawImage rgb8), when the arm renders it.
+/// The tripod camera's colour (coded as the operator camera's), when the arm renders it.
 pub const ROBOT_TRIPOD_COLOR: &str = "/robot/tripod/color";
+
+/// Episodes: one JSON message as each starts and as it ends (kept or discarded), with its
+/// index, task text and time range.
+pub const EPISODE: &str = "/episode";
 
 /// The optical frame's name in the operator camera's messages.
 pub const CAMERA_FRAME: &str = "camera_color_optical_frame";
@@ -59,16 +65,16 @@ pub const OPERATOR_FRAME_ID: &str = "operator_frame";
 
 /// Every topic a full recording (`teleop record`, `teleop demo`) holds, in the README's order
 /// (the robot cameras' when they are rendered or a camera-node publishes them).
-pub const TOPICS: [Topic; 13] = [
+pub const TOPICS: [Topic; 14] = [
     Topic {
         name: CAMERA_COLOR,
-        encoding: Encoding::Foxglove("foxglove.RawImage"),
-        what: "operator camera, rgb8",
+        encoding: Encoding::Foxglove("foxglove.CompressedVideo"),
+        what: "operator camera: H.264 (CompressedVideo), JPEG (CompressedImage) or rgb8 (RawImage)",
     },
     Topic {
         name: CAMERA_DEPTH,
-        encoding: Encoding::Foxglove("foxglove.RawImage"),
-        what: "operator camera depth, 16UC1 (channel metadata depth_scale_m)",
+        encoding: Encoding::Foxglove("foxglove.CompressedImage"),
+        what: "operator camera depth: RVL (CompressedImage \"16UC1; compressedDepth rvl\") or 16UC1 (RawImage); channel metadata depth_scale_m",
     },
     Topic {
         name: CAMERA_CALIBRATION,
@@ -117,12 +123,17 @@ pub const TOPICS: [Topic; 13] = [
     },
     Topic {
         name: ROBOT_WRIST_COLOR,
-        encoding: Encoding::Foxglove("foxglove.RawImage"),
-        what: "the robot's wrist camera, rgb8 (rendered in simulation)",
+        encoding: Encoding::Foxglove("foxglove.CompressedVideo"),
+        what: "the robot's wrist camera, as the operator camera's colour (rendered in simulation)",
     },
     Topic {
         name: ROBOT_TRIPOD_COLOR,
-        encoding: Encoding::Foxglove("foxglove.RawImage"),
-        what: "the robot's tripod camera, rgb8 (rendered in simulation)",
+        encoding: Encoding::Foxglove("foxglove.CompressedVideo"),
+        what: "the robot's tripod camera, as the operator camera's colour (rendered in simulation)",
+    },
+    Topic {
+        name: EPISODE,
+        encoding: Encoding::Json,
+        what: "episodes: start and end (kept or discarded), index, task text, time range",
     },
 ];

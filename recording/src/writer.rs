@@ -2,10 +2,12 @@
 //! the first time it is written, and turns each stream message into its topic's form, logged at
 //! the capture time of the frame it derives from.
 
+use crate::codec::{encode_depth, ColorCodec, ColorEncoder, DepthCodec, ImageSettings};
 use crate::stamp;
 use crate::topics::{self, *};
 use foxglove::messages::{
-    CameraCalibration, FrameTransform, Pose, PoseInFrame, Quaternion, RawImage, Vector3,
+    CameraCalibration, CompressedImage, CompressedVideo, FrameTransform, Pose, PoseInFrame, Quaternion,
+    RawImage, Vector3,
 };
 use foxglove::Encode;
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion};
@@ -35,7 +37,7 @@ pub enum WriteError {
 pub struct McapWriter {
     writer: mcap::Writer<BufWriter<std::fs::File>>,
     path: String,
-    channels: HashMap<&'static str, u16>,
+    channels: HashMap<(&'static str, &'static str), u16>,
     schemas: HashMap<String, u16>,
     sequence: u32,
     depth_scale_m: f64,
@@ -114,13 +116,23 @@ impl McapWriter {
         }
     }
 
-    /// The channel of `topic`, added on first use with the topic's schema.
+    /// The channel of `topic` in its table encoding, added on first use.
     fn channel(&mut self, topic: &'static str) -> Result<u16, WriteError> {
-        if let Some(id) = self.channels.get(topic) {
+        self.channel_of(topic, topic_encoding(topic))
+    }
+
+    /// The channel of `topic` with `encoding` (images: the schema their codec makes), added on
+    /// first use.
+    fn channel_of(&mut self, topic: &'static str, encoding: Encoding) -> Result<u16, WriteError> {
+        let key = match encoding {
+            Encoding::Foxglove(name) => (topic, name),
+            Encoding::Json => (topic, "json"),
+        };
+        if let Some(id) = self.channels.get(&key) {
             return Ok(*id);
         }
-        let (schema_name, encoding, data, message_encoding): (String, String, Vec<u8>, String) =
-            match topic_encoding(topic) {
+        let (schema_name, schema_encoding, data, message_encoding): (String, String, Vec<u8>, String) =
+            match encoding {
                 Encoding::Json => (
                     topic.to_owned(),
                     "jsonschema".into(),
@@ -137,7 +149,7 @@ impl McapWriter {
             None => {
                 let sid = self
                     .writer
-                    .add_schema(&schema_name, &encoding, &data)
+                    .add_schema(&schema_name, &schema_encoding, &data)
                     .map_err(|e| self.error(e))?;
                 self.schemas.insert(schema_name, sid);
                 sid
@@ -152,12 +164,16 @@ impl McapWriter {
             .writer
             .add_channel(sid, topic, &message_encoding, &metadata)
             .map_err(|e| self.error(e))?;
-        self.channels.insert(topic, id);
+        self.channels.insert(key, id);
         Ok(id)
     }
 
     fn write(&mut self, topic: &'static str, time_ns: u64, data: &[u8]) -> Result<(), WriteError> {
         let channel_id = self.channel(topic)?;
+        self.write_on(channel_id, time_ns, data)
+    }
+
+    fn write_on(&mut self, channel_id: u16, time_ns: u64, data: &[u8]) -> Result<(), WriteError> {
         self.sequence = self.sequence.wrapping_add(1);
         let header = mcap::records::MessageHeader {
             channel_id,
@@ -193,23 +209,28 @@ impl McapWriter {
         self.write(topic, time_ns, &msg.encode_to_vec())
     }
 
-    /// Records one operator-camera frame at its capture time `time_ns`: colour, depth (if any)
-    /// and the intrinsics, all at the same log time.
-    pub fn write_frame(&mut self, frame: &FrameView, time_ns: u64) -> Result<(), WriteError> {
-        self.write_color(CAMERA_COLOR, frame, time_ns)?;
-        let h = frame.header;
-        if let Some(depth) = frame.depth {
-            let msg = RawImage {
-                timestamp: Some(stamp(time_ns)),
-                frame_id: CAMERA_FRAME.into(),
-                width: h.width,
-                height: h.height,
-                encoding: "16UC1".into(),
-                step: h.width * 2,
-                data: foxglove::bytes::Bytes::from(depth_le_bytes(depth)),
-            };
-            self.write_protobuf(CAMERA_DEPTH, time_ns, &msg)?;
-        }
+    /// Adds `topic`'s channel with Foxglove schema `schema` now, ahead of its first message.
+    pub fn declare(&mut self, topic: &'static str, schema: &'static str) -> Result<(), WriteError> {
+        self.channel_of(topic, Encoding::Foxglove(schema)).map(drop)
+    }
+
+    /// Writes an encoded image ([`crate::codec`]) on `topic` at `time_ns`.
+    pub fn write_image(
+        &mut self,
+        topic: &'static str,
+        time_ns: u64,
+        image: &crate::codec::ImageMessage,
+    ) -> Result<(), WriteError> {
+        let channel_id = self.channel_of(topic, Encoding::Foxglove(image.schema))?;
+        self.write_on(channel_id, time_ns, &image.data)
+    }
+
+    /// Records the operator camera's intrinsics for a frame of `header` at `time_ns`.
+    pub fn write_calibration(
+        &mut self,
+        h: &shared_types::frame::FrameHeader,
+        time_ns: u64,
+    ) -> Result<(), WriteError> {
         let k = h.intrinsics;
         let cal = CameraCalibration {
             timestamp: Some(stamp(time_ns)),
@@ -225,7 +246,29 @@ impl McapWriter {
         self.write_protobuf(CAMERA_CALIBRATION, time_ns, &cal)
     }
 
-    /// Records a frame's colour image on `topic` (the operator or a robot-space camera).
+    /// Records one operator-camera frame uncompressed at its capture time `time_ns`: colour,
+    /// depth (if any) and the intrinsics, all at the same log time. (A live recorder encodes
+    /// off its path instead: [`crate::encoders`].)
+    pub fn write_frame(&mut self, frame: &FrameView, time_ns: u64) -> Result<(), WriteError> {
+        self.write_color(CAMERA_COLOR, frame, time_ns)?;
+        let h = frame.header;
+        if let Some(depth) = frame.depth {
+            let image = encode_depth(
+                DepthCodec::Raw,
+                depth,
+                h.width,
+                h.height,
+                stamp(time_ns),
+                CAMERA_FRAME,
+            )
+            .map_err(|e| self.error(e))?;
+            self.write_image(CAMERA_DEPTH, time_ns, &image)?;
+        }
+        self.write_calibration(h, time_ns)
+    }
+
+    /// Records a frame's colour image uncompressed on `topic` (the operator or a robot-space
+    /// camera).
     pub fn write_color(
         &mut self,
         topic: &'static str,
@@ -233,21 +276,28 @@ impl McapWriter {
         time_ns: u64,
     ) -> Result<(), WriteError> {
         let h = frame.header;
-        let color = RawImage {
-            timestamp: Some(stamp(time_ns)),
-            frame_id: if topic == CAMERA_COLOR {
-                CAMERA_FRAME
-            } else {
-                topic
-            }
-            .into(),
-            width: h.width,
-            height: h.height,
-            encoding: "rgb8".into(),
-            step: h.width * 3,
-            data: foxglove::bytes::Bytes::copy_from_slice(frame.color),
+        let raw = ImageSettings {
+            color: ColorCodec::Raw,
+            ..ImageSettings::default()
         };
-        self.write_protobuf(topic, time_ns, &color)
+        let image = ColorEncoder::new(raw, 30.0)
+            .encode(
+                frame.color,
+                h.width,
+                h.height,
+                stamp(time_ns),
+                color_frame_id(topic),
+                false,
+            )
+            .map_err(|e| self.error(e))?;
+        self.write_image(topic, time_ns, &image)
+    }
+
+    /// Records an episode event on [`EPISODE`] and flushes the file, so that a recorder killed
+    /// later still holds it.
+    pub fn write_episode(&mut self, time_ns: u64, event: &serde_json::Value) -> Result<(), WriteError> {
+        self.write_json(EPISODE, time_ns, event)?;
+        self.writer.flush().map_err(|e| self.error(e))
     }
 
     /// Records both hands of a hand-pose message at its capture time.
@@ -373,11 +423,12 @@ pub fn rotation_quat(r: &Matrix3<f64>) -> [f64; 4] {
     [q.w, q.i, q.j, q.k]
 }
 
-fn depth_le_bytes(depth: &[u16]) -> Vec<u8> {
-    if cfg!(target_endian = "little") {
-        bytemuck::cast_slice::<u16, u8>(depth).to_vec()
+/// The frame id of a colour topic's images: the operator camera's optical frame, else the topic.
+pub fn color_frame_id(topic: &'static str) -> &'static str {
+    if topic == CAMERA_COLOR {
+        CAMERA_FRAME
     } else {
-        depth.iter().flat_map(|d| d.to_le_bytes()).collect()
+        topic
     }
 }
 
@@ -392,6 +443,8 @@ fn topic_encoding(topic: &str) -> Encoding {
 fn foxglove_schema(name: &str) -> foxglove::Schema {
     let schema = match name {
         "foxglove.RawImage" => RawImage::get_schema(),
+        "foxglove.CompressedImage" => CompressedImage::get_schema(),
+        "foxglove.CompressedVideo" => CompressedVideo::get_schema(),
         "foxglove.CameraCalibration" => CameraCalibration::get_schema(),
         "foxglove.PoseInFrame" => PoseInFrame::get_schema(),
         _ => FrameTransform::get_schema(),

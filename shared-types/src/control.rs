@@ -3,6 +3,7 @@
 
 use crate::message::Tag;
 use crate::message::{MessageError, MessageHeader, Stage};
+use crate::text::Text;
 use crate::zero_copy::zero_copy_send;
 
 /// What is asked.
@@ -22,6 +23,13 @@ pub enum RequestKind {
     HandOver = 5,
     /// The operator takes the arm back: the correspondence starts again (from where the arm is).
     TakeBack = 6,
+    /// The recorder starts an episode (the `task` field: its task text, empty for the last
+    /// one's).
+    EpisodeStart = 7,
+    /// The recorder ends the open episode and keeps it.
+    EpisodeStop = 8,
+    /// The recorder discards the open episode, or else the last kept one (to redo a take).
+    EpisodeDiscard = 9,
 }
 
 /// A request to the supervisor.
@@ -38,9 +46,14 @@ pub struct SupervisorRequest {
     pub reserved: [u8; 6],
     /// Identifies the request (so a request sent several times is handled once).
     pub request_id: u64,
+    /// [`RequestKind::EpisodeStart`]: the episode's task text (UTF-8, NUL-padded).
+    pub task: Text<TASK_BYTES>,
 }
 
-zero_copy_send!(SupervisorRequest { header, kind, stage, reserved, request_id } as "rgbd_teleop::SupervisorRequest::v2");
+/// The longest task text a request carries, bytes.
+pub const TASK_BYTES: usize = 192;
+
+zero_copy_send!(SupervisorRequest { header, kind, stage, reserved, request_id, task } as "rgbd_teleop::SupervisorRequest::v3");
 
 impl SupervisorRequest {
     /// A request of `kind` (with `stage` for restarts), identified by `request_id`.
@@ -51,7 +64,15 @@ impl SupervisorRequest {
             stage: stage.map_or(0, |s| s as u8),
             reserved: [0; 6],
             request_id,
+            task: Text::default(),
         }
+    }
+
+    /// An episode start with `task` (cut at a character boundary to [`TASK_BYTES`]).
+    pub fn episode_start(task: &str, request_id: u64) -> Self {
+        let mut r = Self::new(RequestKind::EpisodeStart, None, request_id);
+        r.task = Text::new(task);
+        r
     }
 
     /// The decoded kind.
@@ -63,6 +84,9 @@ impl SupervisorRequest {
             4 => Ok(RequestKind::RestartStage),
             5 => Ok(RequestKind::HandOver),
             6 => Ok(RequestKind::TakeBack),
+            7 => Ok(RequestKind::EpisodeStart),
+            8 => Ok(RequestKind::EpisodeStop),
+            9 => Ok(RequestKind::EpisodeDiscard),
             v => Err(MessageError::InvalidField {
                 field: "kind",
                 value: u64::from(v),

@@ -80,9 +80,14 @@ pub enum Command {
         /// Also record every stream into this MCAP file.
         #[arg(long)]
         record: Option<PathBuf>,
-        /// Record every stream but the camera images (uncompressed they are ~46 MB/s).
+        /// Record every stream but the camera images (compressed they are ~1-2 MB/s; see
+        /// [recording]).
         #[arg(long, requires = "record")]
         no_images: bool,
+        /// Start an episode with this task text as the recording starts (then `teleop episode
+        /// stop|discard|start`, or the console's buttons).
+        #[arg(long, requires = "record", value_name = "TASK")]
+        episode: Option<String>,
         /// Serve the console here (`off`: none). Loopback by default; beyond loopback (e.g.
         /// 0.0.0.0:7070) it is served over HTTPS with a self-signed certificate made on first
         /// use (or [console] tls_cert/tls_key). Either way it needs the token in the URL it
@@ -257,6 +262,24 @@ pub enum Command {
         /// Seconds to record.
         #[arg(long, default_value_t = 10.0, allow_negative_numbers = true)]
         seconds: f64,
+        /// Record it as one episode with this task text.
+        #[arg(long, value_name = "TASK")]
+        episode: Option<String>,
+    },
+    /// Mark episodes in the recording of a running `teleop run --record` (as the console's
+    /// buttons do): `start [--task TEXT]` begins a take (with a keyframe in every video),
+    /// `stop` ends and keeps it, `discard` drops the open take or else the last kept one (to
+    /// redo it). `teleop export lerobot` makes one dataset episode of each kept one.
+    Episode {
+        /// start, stop or discard.
+        #[arg(value_enum)]
+        action: EpisodeAction,
+        /// start: what the operator does in it (default: the last episode's task).
+        #[arg(long)]
+        task: Option<String>,
+        /// The pipeline's domain.
+        #[arg(long)]
+        domain: Option<String>,
     },
     /// Turn recordings into a dataset.
     Export {
@@ -360,14 +383,33 @@ fn positive_seconds(s: f64) -> Result<f64> {
 
 /// Sends a request to the supervisor of `domain` (several times over 0.5 s: it handles it once).
 fn request(domain: &str, kind: RequestKind, stage: Option<Stage>) -> Result<()> {
+    send_request(
+        domain,
+        &SupervisorRequest::new(kind, stage, stage_runtime::time::monotonic_ns()),
+    )
+}
+
+/// Sends `msg` to the supervisor of `domain` (several times over 0.5 s: it handles it once).
+fn send_request(domain: &str, msg: &SupervisorRequest) -> Result<()> {
     let node = TeleopNode::in_domain("teleop-request", domain)?;
     let publisher = StreamPublisher::<SupervisorRequest>::new(&node)?;
-    let msg = SupervisorRequest::new(kind, stage, stage_runtime::time::monotonic_ns());
     for _ in 0..5 {
-        publisher.publish(&msg)?;
+        publisher.publish(msg)?;
         std::thread::sleep(Duration::from_millis(100));
     }
     Ok(())
+}
+
+/// An episode request.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum EpisodeAction {
+    /// Begin a take.
+    Start,
+    /// End it and keep it.
+    Stop,
+    /// Drop the open take, or else the last kept one.
+    Discard,
 }
 
 /// Runs the subcommand `cli` names.
@@ -382,6 +424,7 @@ pub fn run(cli: Cli) -> Result<()> {
             status_jsonl,
             record,
             no_images,
+            episode,
             console,
             console_insecure,
             role,
@@ -416,6 +459,7 @@ pub fn run(cli: Cli) -> Result<()> {
                     seconds,
                     record,
                     no_images,
+                    episode,
                     status_jsonl,
                     console: console.0,
                 },
@@ -439,7 +483,12 @@ pub fn run(cli: Cli) -> Result<()> {
             println!("{}", serde_json::to_string_pretty(&summary)?);
             Ok(())
         }
-        Command::Record { out, config, seconds } => {
+        Command::Record {
+            out,
+            config,
+            seconds,
+            episode,
+        } => {
             let config = TeleopConfig::load(config.as_deref())?;
             let seconds = Some(positive_seconds(seconds)?);
             crate::supervise::run(
@@ -448,6 +497,7 @@ pub fn run(cli: Cli) -> Result<()> {
                     seconds,
                     record: Some(out),
                     no_images: false,
+                    episode,
                     status_jsonl: None,
                     console: None,
                 },
@@ -586,6 +636,34 @@ pub fn run(cli: Cli) -> Result<()> {
             let d = domain(d);
             request(&d, RequestKind::HandOver, None)?;
             println!("asked the supervisor of domain {d} to hand the arm over (the correspondence stops)");
+            Ok(())
+        }
+        Command::Episode {
+            action,
+            task,
+            domain: d,
+        } => {
+            let d = domain(d);
+            let id = stage_runtime::time::monotonic_ns();
+            let msg = match action {
+                EpisodeAction::Start => {
+                    let task = task.unwrap_or_default();
+                    anyhow::ensure!(
+                        task.len() <= shared_types::control::TASK_BYTES,
+                        "--task is {} bytes; at most {} fit",
+                        task.len(),
+                        shared_types::control::TASK_BYTES
+                    );
+                    SupervisorRequest::episode_start(&task, id)
+                }
+                EpisodeAction::Stop => SupervisorRequest::new(RequestKind::EpisodeStop, None, id),
+                EpisodeAction::Discard => SupervisorRequest::new(RequestKind::EpisodeDiscard, None, id),
+            };
+            send_request(&d, &msg)?;
+            println!(
+                "asked the supervisor of domain {d} to {} an episode (its log and the console say what it did)",
+                shared_types::config::value_name(&action)
+            );
             Ok(())
         }
         Command::TakeBack { domain: d } => {

@@ -286,6 +286,8 @@ pub struct TeleopConfig {
     pub link: LinkConfig,
     /// The console's hosts and HTTPS.
     pub console: ConsoleConfig,
+    /// How recordings store images (`teleop run --record`, `teleop record`, the demo's).
+    pub recording: recording::codec::ImageSettings,
     /// A simulated task the scripted operator performs closed loop (`teleop demo --task`);
     /// not a file setting.
     #[serde(skip)]
@@ -380,6 +382,9 @@ pub enum ConfigError {
         /// What it must be.
         expected: &'static str,
     },
+    /// A section's values do not fit together or are out of range (the message says which).
+    #[error("{0}")]
+    Invalid(String),
 }
 
 fn value(key: &'static str, v: impl std::fmt::Debug, expected: &'static str) -> ConfigError {
@@ -425,6 +430,7 @@ impl TeleopConfig {
 
     /// Checks every value serde cannot: numbers, the domain, what each source needs.
     pub fn validate(&self) -> Result<(), ConfigError> {
+        self.recording.check().map_err(ConfigError::Invalid)?;
         let cam = &self.camera;
         if let Some(r) = cam.rate_hz {
             positive("camera.rate_hz", r, 1000.0)?;

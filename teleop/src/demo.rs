@@ -6,7 +6,7 @@
 
 use crate::config::TeleopConfig;
 use crate::monitor::percentiles;
-use crate::record::Recorder;
+use crate::record::{EpisodeCommand, Recorder};
 use crate::stages::StageEvent;
 use crate::supervise::Supervisor;
 use crate::wizard_client::WizardClient;
@@ -216,7 +216,19 @@ pub fn run(
     let operator = StreamSubscriber::<OperatorStatus>::with_buffer(&sup.node, 64)?;
     let wizard_status = StreamSubscriber::<CalibrationStatus>::with_buffer(&sup.node, 16)?;
     let mut wizard = WizardClient::new(&sup.node)?;
-    let mut recorder = Recorder::with_images(&sup.node, record, record_images)?;
+    let mut recorder = Recorder::new(
+        &sup.node,
+        record,
+        record_images,
+        config.recording,
+        config.arm.render_rate_hz,
+    )?;
+    // one episode, from when the operator starts driving the arm to the end
+    let episode_task = match &task {
+        Some(t) => format!("the {} task", shared_types::config::value_name(&t.task)),
+        None => "move the cube".to_owned(),
+    };
+    let mut episode_started = false;
     let mut sheet = video
         .map(|v| crate::contact_sheet::ContactSheet::new(&sup.node, v))
         .transpose()?;
@@ -300,6 +312,10 @@ pub fn run(
         }
         while let Ok(Some(c)) = commands.next() {
             run.command(&c);
+            if !episode_started && run.driving_started.is_some() {
+                episode_started = true;
+                say(recorder.episode(EpisodeCommand::Start(Some(episode_task.clone())))?);
+            }
         }
         while let Ok(Some(w)) = wizard_status.next() {
             run.drive_wizard(&w, &mut wizard, sup.monitor.counts.poses, &say)?;

@@ -9,7 +9,7 @@ use crate::console::state::ConsoleState;
 use crate::console::{Console, ConsoleCommand};
 use crate::lock::DomainLock;
 use crate::monitor::{Counts, Monitor};
-use crate::record::Recorder;
+use crate::record::{EpisodeCommand, Recorder, RecordingStatus};
 use crate::stages::{Pipeline, StageEvent};
 use crate::status::StatusReport;
 use crate::wizard_client::WizardClient;
@@ -33,6 +33,8 @@ pub struct RunOptions {
     pub record: Option<PathBuf>,
     /// Leave the camera images out of the recording.
     pub no_images: bool,
+    /// Start an episode with this task text as the recording starts.
+    pub episode: Option<String>,
     /// Write one JSON status object per status period here.
     pub status_jsonl: Option<PathBuf>,
 }
@@ -66,6 +68,8 @@ pub struct StepOutcome {
     pub status: Option<StatusReport>,
     /// A stop was requested (SIGINT/SIGTERM or a shutdown request).
     pub stop: bool,
+    /// Episode requests (the console's buttons, `teleop episode`), for the recorder.
+    pub episodes: Vec<crate::record::EpisodeCommand>,
 }
 
 impl Supervisor {
@@ -108,7 +112,7 @@ impl Supervisor {
             _lock: lock,
         };
         // the console's address is given once it shows the stages, never an empty state
-        supervisor.serve_console(None)?;
+        supervisor.serve_console(None, &mut Vec::new())?;
         if let Some(c) = &supervisor.console {
             let u = c.urls();
             tracing::info!("console on {} (look only: {})", u.url, u.viewer_url);
@@ -173,6 +177,11 @@ impl Supervisor {
                     let pid = self.pipeline.restart(Stage::Correspondence)?;
                     tracing::info!("the operator takes the arm back: correspondence-node started, pid {pid}");
                 }
+                Ok(RequestKind::EpisodeStart) => out.episodes.push(EpisodeCommand::Start(
+                    Some(req.task.as_str().to_owned()).filter(|t| !t.is_empty()),
+                )),
+                Ok(RequestKind::EpisodeStop) => out.episodes.push(EpisodeCommand::Stop),
+                Ok(RequestKind::EpisodeDiscard) => out.episodes.push(EpisodeCommand::Discard),
                 Err(_) => {}
             }
         }
@@ -187,12 +196,24 @@ impl Supervisor {
             ));
             self.last_status = (Instant::now(), self.monitor.counts);
         }
-        self.serve_console(out.status.as_ref())?;
+        self.serve_console(out.status.as_ref(), &mut out.episodes)?;
         Ok(out)
     }
 
+    /// The recorder's state and what the last episode request did, for the console.
+    pub fn show_recording(&mut self, status: Option<RecordingStatus>, said: Option<String>) {
+        self.console_state.recording = status;
+        if let Some(s) = said {
+            self.console_state.episode_said = s;
+        }
+    }
+
     /// Hands the console the state, and does what its buttons ask.
-    fn serve_console(&mut self, fresh: Option<&StatusReport>) -> anyhow::Result<()> {
+    fn serve_console(
+        &mut self,
+        fresh: Option<&StatusReport>,
+        episodes: &mut Vec<EpisodeCommand>,
+    ) -> anyhow::Result<()> {
         let Some(console) = &self.console else {
             return Ok(());
         };
@@ -216,6 +237,7 @@ impl Supervisor {
                 ConsoleCommand::Wizard(action) => {
                     self.wizard.send(action, 0.0, 0.0)?;
                 }
+                ConsoleCommand::Episode(e) => episodes.push(e),
             }
         }
         Ok(())
@@ -286,6 +308,34 @@ pub fn print_event(ev: &StageEvent) {
     }
 }
 
+/// Does the episode requests on the recorder (or says there is none); what the last one did.
+pub fn apply_episodes(recorder: Option<&mut Recorder>, commands: &[EpisodeCommand]) -> Option<String> {
+    let mut said = None;
+    let Some(r) = recorder else {
+        if !commands.is_empty() {
+            let s =
+                "not recording: episodes need `teleop run --record F.mcap` (or `teleop record`)".to_owned();
+            tracing::warn!("{s}");
+            said = Some(s);
+        }
+        return said;
+    };
+    for c in commands {
+        let s = match r.episode(c.clone()) {
+            Ok(s) => {
+                tracing::info!("{s}");
+                s
+            }
+            Err(e) => {
+                tracing::warn!("episode {c:?} refused: {e}");
+                format!("refused: {e}")
+            }
+        };
+        said = Some(s);
+    }
+    said
+}
+
 /// `teleop run` / `teleop record`.
 pub fn run(config: &TeleopConfig, opts: &RunOptions) -> anyhow::Result<()> {
     let dir = crate::run_dir("run");
@@ -293,8 +343,19 @@ pub fn run(config: &TeleopConfig, opts: &RunOptions) -> anyhow::Result<()> {
     let mut recorder = opts
         .record
         .as_deref()
-        .map(|p| Recorder::with_images(&sup.node, p, !opts.no_images))
+        .map(|p| {
+            Recorder::new(
+                &sup.node,
+                p,
+                !opts.no_images,
+                config.recording,
+                config.arm.render_rate_hz,
+            )
+        })
         .transpose()?;
+    if let (Some(r), Some(task)) = (&mut recorder, &opts.episode) {
+        tracing::info!("{}", r.episode(EpisodeCommand::Start(Some(task.clone())))?);
+    }
     let mut jsonl = opts
         .status_jsonl
         .as_deref()
@@ -337,6 +398,11 @@ pub fn run(config: &TeleopConfig, opts: &RunOptions) -> anyhow::Result<()> {
         if let Some(r) = &mut recorder {
             r.poll()?;
         }
+        let said = apply_episodes(recorder.as_mut(), &out.episodes);
+        if said.is_some() || out.status.is_some() {
+            let status = recorder.as_mut().map(Recorder::status);
+            sup.show_recording(status, said);
+        }
         if let Some(status) = &out.status {
             tracing::info!(target: "teleop::status", "{}", status.line());
             if let Some(f) = &mut jsonl {
@@ -354,7 +420,7 @@ pub fn run(config: &TeleopConfig, opts: &RunOptions) -> anyhow::Result<()> {
     }
     sup.pipeline.shutdown();
     if let Some(r) = recorder {
-        let (path, n) = r.finish()?;
+        let (path, n, _) = r.finish()?;
         tracing::info!("recorded {n} messages to {}", path.display());
     }
     tracing::info!("all stages stopped");

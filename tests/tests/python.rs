@@ -130,7 +130,10 @@ fn the_python_mirrors_match_the_rust_messages_field_by_field() {
                 fault
             ]
         ),
-        layout!(SupervisorRequest, [header, kind, stage, reserved, request_id]),
+        layout!(
+            SupervisorRequest,
+            [header, kind, stage, reserved, request_id, task]
+        ),
     ];
     assert_eq!(
         py.as_object().unwrap().len(),

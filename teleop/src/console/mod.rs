@@ -33,8 +33,10 @@ use std::sync::Arc;
 use tokio::sync::watch;
 
 /// What a console button asks the supervisor.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub enum ConsoleCommand {
+    /// An episode button (start with a task text, stop, discard).
+    Episode(crate::record::EpisodeCommand),
     /// Run this pose variant.
     Swap(PoseVariant),
     /// Restart this stage.

@@ -150,6 +150,7 @@ pub fn serve(
             .route("/api/swap/{variant}", post(swap))
             .route("/api/restart/{stage}", post(restart))
             .route("/api/wizard/{action}", post(wizard))
+            .route("/api/episode/{action}", post(episode))
             .route("/ws", get(ws))
             .with_state(shared)
             .layer(axum::middleware::from_fn_with_state(access, guard));
@@ -214,8 +215,51 @@ async fn view(State(s): State<Arc<Shared>>, Path(name): Path<String>) -> Respons
 }
 
 fn send(s: &Shared, c: ConsoleCommand) -> Response {
+    let said = format!("{c:?}");
     s.command(c);
-    (StatusCode::ACCEPTED, format!("{c:?}")).into_response()
+    (StatusCode::ACCEPTED, said).into_response()
+}
+
+/// `POST /api/episode/start|stop|discard`, the start with `{"task": "..."}` (optional: the
+/// last episode's task).
+async fn episode(
+    State(s): State<Arc<Shared>>,
+    Path(action): Path<String>,
+    Json(body): Json<serde_json::Value>,
+) -> Response {
+    use crate::record::EpisodeCommand;
+    let command = match action.as_str() {
+        "start" => {
+            let task = match body.get("task") {
+                None | Some(serde_json::Value::Null) => None,
+                Some(serde_json::Value::String(t)) if t.len() <= shared_types::control::TASK_BYTES => {
+                    Some(t.clone())
+                }
+                Some(serde_json::Value::String(_)) => {
+                    return (
+                        StatusCode::BAD_REQUEST,
+                        format!(
+                            "the task text is at most {} bytes",
+                            shared_types::control::TASK_BYTES
+                        ),
+                    )
+                        .into_response()
+                }
+                Some(_) => return (StatusCode::BAD_REQUEST, "task must be a string").into_response(),
+            };
+            EpisodeCommand::Start(task)
+        }
+        "stop" => EpisodeCommand::Stop,
+        "discard" => EpisodeCommand::Discard,
+        _ => {
+            return (
+                StatusCode::BAD_REQUEST,
+                "the episode actions are start, stop, discard",
+            )
+                .into_response()
+        }
+    };
+    send(&s, ConsoleCommand::Episode(command))
 }
 
 async fn swap(

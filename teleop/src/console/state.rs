@@ -23,6 +23,10 @@ pub struct ConsoleState {
     report: Option<StatusReport>,
     alpha: VecDeque<(f64, f32)>,
     calibration: Option<(u64, serde_json::Value)>,
+    /// The recorder's state (`None`: not recording), and the answer to the last episode button.
+    pub recording: Option<crate::record::RecordingStatus>,
+    /// What the last episode request did, or why it could not.
+    pub episode_said: String,
 }
 
 /// The wizard's state as the page reads it.
@@ -120,6 +124,8 @@ impl ConsoleState {
                 self.calibration = Some((cal.id, quality(&cal)));
             }
         }
+        state["recording"] = serde_json::to_value(&self.recording).unwrap_or_default();
+        state["episode_said"] = self.episode_said.clone().into();
         state["calibration"] = self
             .calibration
             .as_ref()
