@@ -30,6 +30,7 @@
 pub mod codec;
 pub mod encoders;
 pub mod reader;
+pub mod reencode;
 pub mod topics;
 pub mod writer;
 

@@ -209,6 +209,19 @@ impl McapWriter {
         self.write(topic, time_ns, &msg.encode_to_vec())
     }
 
+    /// Copies a message of another recording: `topic` with schema `schema` (a Foxglove
+    /// schema's name, or the topic's own for JSON).
+    pub fn copy_message(&mut self, topic: &'static str, schema: &str, data: &[u8], time_ns: u64) -> Result<(), WriteError> {
+        let encoding = match schema {
+            "foxglove.RawImage" => Encoding::Foxglove("foxglove.RawImage"),
+            "foxglove.CompressedImage" => Encoding::Foxglove("foxglove.CompressedImage"),
+            "foxglove.CompressedVideo" => Encoding::Foxglove("foxglove.CompressedVideo"),
+            _ => topic_encoding(topic),
+        };
+        let channel_id = self.channel_of(topic, encoding)?;
+        self.write_on(channel_id, time_ns, data)
+    }
+
     /// Adds `topic`'s channel with Foxglove schema `schema` now, ahead of its first message.
     pub fn declare(&mut self, topic: &'static str, schema: &'static str) -> Result<(), WriteError> {
         self.channel_of(topic, Encoding::Foxglove(schema)).map(drop)

@@ -56,7 +56,7 @@ impl Drop for Spinner {
 }
 
 /// The CPU's model name and the number of cores, for the report.
-fn machine() -> serde_json::Value {
+pub fn machine() -> serde_json::Value {
     let info = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
     let model = info
         .lines()

@@ -287,6 +287,21 @@ pub enum Command {
         #[command(subcommand)]
         format: ExportFormat,
     },
+    /// What each recording setting (raw, JPEG, H.264; depth raw or RVL) costs on the demo's
+    /// three views: MB/s on disk, the encoders' CPU (share of one core), frames dropped, depth
+    /// read back bit for bit, colour decoded by FFmpeg (PyAV) against the raw frames (PSNR).
+    /// Records the demo raw first (~30 s) unless --raw gives a raw recording.
+    BenchRecording {
+        /// A recording made with [recording] color = "raw", depth = "raw".
+        #[arg(long)]
+        raw: Option<PathBuf>,
+        /// Pipeline settings (TOML; its [recording] gives the bit rate, quality, queue).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Also write the results as JSON.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
     /// Run the pipeline on the synthetic operator for both pose variants and report per-stage
     /// latency, drops, CPU and memory.
     Bench {
@@ -687,6 +702,11 @@ pub fn run(cli: Cli) -> Result<()> {
             println!(
                 "calibration saved to {path} and in use; pass it to a later run with --calibration {path}"
             );
+            Ok(())
+        }
+        Command::BenchRecording { raw, config, json } => {
+            let config = TeleopConfig::load(config.as_deref())?;
+            crate::bench_recording::run(config, raw, json.as_deref())?;
             Ok(())
         }
         Command::Bench {

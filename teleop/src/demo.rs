@@ -247,6 +247,10 @@ pub fn run(
     while !camera_done {
         let out = sup.step(Duration::from_millis(20))?;
         recorder.poll()?;
+        let said = crate::supervise::apply_episodes(Some(&mut recorder), &out.episodes);
+        if said.is_some() || out.status.is_some() {
+            sup.show_recording(Some(recorder.status()), said);
+        }
         for ev in &out.events {
             match ev {
                 // the scripted operator is done: it must not start over

@@ -6,6 +6,7 @@
 
 pub mod ablation;
 pub mod bench;
+pub mod bench_recording;
 pub mod calibrate;
 pub mod certs;
 pub mod cli;

@@ -5,6 +5,7 @@ every action and state row is one of the recording's own commands and arm states
 order (read with the Python mcap reader, independently of the exporter).
 
 Usage: check_dataset.py DATASET REC.mcap [REC.mcap ...]   (one recording per episode)
+       check_dataset.py --episodes-of-one DATASET REC.mcap  (every episode from one recording)
 Prints one JSON line; exits 1 with the reasons when a check fails.
 """
 import json
@@ -17,8 +18,12 @@ import pandas as pd
 import pyarrow.parquet as pq
 from mcap.reader import make_reader
 
-root = Path(sys.argv[1])
-recordings = sys.argv[2:]
+args = sys.argv[1:]
+of_one = args[0] == "--episodes-of-one"
+if of_one:
+    args = args[1:]
+root = Path(args[0])
+recordings = args[1:]
 problems = []
 
 
@@ -36,7 +41,7 @@ stats = json.loads((root / "meta/stats.json").read_text())
 
 check(info["codebase_version"] == "v3.0", "codebase_version")
 check(info["total_frames"] == len(data), f"total_frames {info['total_frames']} != {len(data)} rows")
-check(info["total_episodes"] == len(episodes) == len(recordings), "total_episodes")
+check(info["total_episodes"] == len(episodes) and (of_one or len(episodes) == len(recordings)), "total_episodes")
 check(list(data["index"]) == list(range(len(data))), "the global index is not 0..N-1")
 for name in tasks.index:
     check(int(tasks.loc[name]["task_index"]) in set(data["task_index"]), f"task {name!r} unused")
@@ -71,20 +76,41 @@ for key in ["observation.state", "action"] + video_keys:
     check(key in stats and {"min", "max", "mean", "std", "count"} <= set(stats[key]), f"stats of {key}")
 
 
+def messages_of(path):
+    """(topic, data) of every message in log-time order; a recording a killed recorder left
+    (no summary, cut inside a chunk) is read as far as it goes, as a stream."""
+    from mcap.stream_reader import StreamReader
+    from mcap.records import Channel, Message
+    channels, out = {}, []
+    with open(path, "rb") as f:
+        try:
+            for record in StreamReader(f, skip_magic=False).records:
+                if isinstance(record, Channel):
+                    channels[record.id] = record.topic
+                elif isinstance(record, Message):
+                    out.append((record.log_time, len(out), channels[record.channel_id], record.data))
+        except Exception:
+            # only a file without its closing magic may end in a cut
+            f.seek(-8, 2)
+            if not out or f.read(8) == b"\x89MCAP0\r\n":
+                raise
+    out.sort()
+    return [(topic, data) for _, _, topic, data in out]
+
+
 def recorded(path):
     """The recording's commands and arm states (arm 0) and right-hand grip apertures, in
     log-time order."""
     actions, states, apertures = [], [], []
-    with open(path, "rb") as f:
-        for _schema, channel, message in make_reader(f).iter_messages(log_time_order=True):
-            if channel.topic == "/teleop/state":
-                a = json.loads(message.data)["arms"][0]
+    for topic, data in messages_of(path):
+            if topic == "/teleop/state":
+                a = json.loads(data)["arms"][0]
                 actions.append(a["target_pos_m"] + a["target_quat_wxyz"] + [a["gripper"]])
-            elif channel.topic == "/robot/state":
-                a = json.loads(message.data)["arms"][0]
+            elif topic == "/robot/state":
+                a = json.loads(data)["arms"][0]
                 states.append(a["joints_rad"] + a["ee_pos_m"] + a["ee_quat_wxyz"] + [a["gripper"]])
-            elif channel.topic == "/hand/right":
-                h = json.loads(message.data)
+            elif topic == "/hand/right":
+                h = json.loads(data)
                 if h["present"]:
                     k = np.array(h["keypoints_px"], dtype=np.float64)
                     # thumb tip to index tip, in hand sizes (wrist to middle-finger base)
@@ -110,7 +136,8 @@ def in_order(rows, messages, quat, atol=1e-6):
 
 
 matched = {"action": 0, "state": 0}
-for e, rec in enumerate(recordings):
+for e in range(len(episodes)):
+    rec = recordings[0] if of_one else recordings[e]
     actions, states, apertures = recorded(rec)
     rows = data[data["episode_index"] == e]
     act = np.stack(rows["action"].to_numpy()).astype(np.float32)
@@ -129,5 +156,6 @@ for e, rec in enumerate(recordings):
 print(json.dumps({
     "rows": len(data), "episodes": len(episodes), "fps": fps, "videos": frames_per_video,
     "matched": matched, "problems": problems,
+    "tasks": [t for t, _ in sorted(((name, int(r["task_index"])) for name, r in tasks.iterrows()), key=lambda x: x[1])],
 }))
 sys.exit(1 if problems else 0)
