@@ -65,7 +65,9 @@ fn static_topic(name: &str) -> Option<&'static str> {
 }
 
 fn fnv(words: &[u16]) -> u64 {
-    words.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &w| (h ^ u64::from(w)).wrapping_mul(0x100_0000_01b3))
+    words.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &w| {
+        (h ^ u64::from(w)).wrapping_mul(0x100_0000_01b3)
+    })
 }
 
 /// Re-encodes the images of `source` (any recording) into `out` with `settings`, submitting
@@ -85,8 +87,13 @@ pub fn reencode(source: &Path, out: &Path, settings: ImageSettings) -> Result<Re
         let t = m.log_time_ns;
         let t0 = *first.get_or_insert(t);
         last = last.max(t);
-        let Some(topic) = static_topic(&m.topic) else { continue };
-        let image = matches!(m.channel.schema.as_str(), schemas::RAW_IMAGE | schemas::COMPRESSED_IMAGE | schemas::COMPRESSED_VIDEO);
+        let Some(topic) = static_topic(&m.topic) else {
+            continue;
+        };
+        let image = matches!(
+            m.channel.schema.as_str(),
+            schemas::RAW_IMAGE | schemas::COMPRESSED_IMAGE | schemas::COMPRESSED_VIDEO
+        );
         if !image {
             // everything else as it was (JSON and Foxglove messages alike)
             writer.copy_message(topic, &m.channel.schema, &m.data, t)?;
@@ -97,8 +104,12 @@ pub fn reencode(source: &Path, out: &Path, settings: ImageSettings) -> Result<Re
         if let Some(wait) = due.checked_sub(started.elapsed()) {
             std::thread::sleep(wait);
         }
+        if topic == CAMERA_DEPTH && settings.depth == crate::codec::DepthCodec::Off {
+            continue;
+        }
         if topic == CAMERA_DEPTH {
-            let (w, h, d) = decode_depth(&m.channel.schema, &m.data).map_err(|e| ReencodeError::Source(e.to_string()))?;
+            let (w, h, d) =
+                decode_depth(&m.channel.schema, &m.data).map_err(|e| ReencodeError::Source(e.to_string()))?;
             depth_hashes.insert(t, fnv(&d));
             writer.declare(CAMERA_DEPTH, settings.depth.schema())?;
             encoders.submit_depth(CAMERA_DEPTH, &d, w, h, t);
@@ -140,7 +151,8 @@ pub fn reencode(source: &Path, out: &Path, settings: ImageSettings) -> Result<Re
     while let Some(m) = back.next_message()? {
         match &*m.topic {
             CAMERA_DEPTH => {
-                let (_, _, d) = decode_depth(&m.channel.schema, &m.data).map_err(|e| ReencodeError::Source(e.to_string()))?;
+                let (_, _, d) = decode_depth(&m.channel.schema, &m.data)
+                    .map_err(|e| ReencodeError::Source(e.to_string()))?;
                 compared += 1;
                 exact += u64::from(depth_hashes.get(&m.log_time_ns) == Some(&fnv(&d)));
             }

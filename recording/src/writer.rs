@@ -211,7 +211,13 @@ impl McapWriter {
 
     /// Copies a message of another recording: `topic` with schema `schema` (a Foxglove
     /// schema's name, or the topic's own for JSON).
-    pub fn copy_message(&mut self, topic: &'static str, schema: &str, data: &[u8], time_ns: u64) -> Result<(), WriteError> {
+    pub fn copy_message(
+        &mut self,
+        topic: &'static str,
+        schema: &str,
+        data: &[u8],
+        time_ns: u64,
+    ) -> Result<(), WriteError> {
         let encoding = match schema {
             "foxglove.RawImage" => Encoding::Foxglove("foxglove.RawImage"),
             "foxglove.CompressedImage" => Encoding::Foxglove("foxglove.CompressedImage"),

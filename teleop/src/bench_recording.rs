@@ -10,12 +10,13 @@ use recording::codec::{ColorCodec, DepthCodec, ImageSettings};
 use std::path::{Path, PathBuf};
 
 /// The settings compared, by name.
-fn settings(base: ImageSettings) -> [(&'static str, ImageSettings); 3] {
+fn settings(base: ImageSettings) -> [(&'static str, ImageSettings); 4] {
     let with = |color, depth| ImageSettings { color, depth, ..base };
     [
         ("raw", with(ColorCodec::Raw, DepthCodec::Raw)),
         ("jpeg + rvl", with(ColorCodec::Jpeg, DepthCodec::Rvl)),
         ("h264 + rvl (default)", with(ColorCodec::H264, DepthCodec::Rvl)),
+        ("h264, no depth", with(ColorCodec::H264, DepthCodec::Off)),
     ]
 }
 
@@ -25,16 +26,27 @@ fn psnr(raw: &Path, coded: &Path) -> serde_json::Value {
     let python = home.join("venv-tools/bin/python");
     // the checkout's script (the benchmark is run from one)
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/recording/psnr.py");
-    match std::process::Command::new(&python).arg(&script).arg(raw).arg(coded).output() {
+    match std::process::Command::new(&python)
+        .arg(&script)
+        .arg(raw)
+        .arg(coded)
+        .output()
+    {
         Ok(o) if o.status.success() => serde_json::from_slice(&o.stdout).unwrap_or_default(),
         Ok(o) => serde_json::json!({ "error": String::from_utf8_lossy(&o.stderr).trim().to_string() }),
-        Err(e) => serde_json::json!({ "error": format!("{}: {e} (scripts/setup.sh installs it)", python.display()) }),
+        Err(e) => {
+            serde_json::json!({ "error": format!("{}: {e} (scripts/setup.sh installs it)", python.display()) })
+        }
     }
 }
 
 /// Runs the benchmark: records the demo raw unless `raw` is given, then each setting; prints a
 /// table, returns (and writes to `json`) the figures.
-pub fn run(config: TeleopConfig, raw: Option<PathBuf>, json: Option<&Path>) -> anyhow::Result<serde_json::Value> {
+pub fn run(
+    config: TeleopConfig,
+    raw: Option<PathBuf>,
+    json: Option<&Path>,
+) -> anyhow::Result<serde_json::Value> {
     let dir = crate::run_dir("bench-recording");
     std::fs::create_dir_all(&dir)?;
     let raw = match raw {
@@ -55,7 +67,7 @@ pub fn run(config: TeleopConfig, raw: Option<PathBuf>, json: Option<&Path>) -> a
         "setting", "MB/s", "CPU %core", "dropped", "depth", "colour", "PSNR mean/min"
     );
     for (name, s) in settings(config.recording) {
-        let out = dir.join(format!("{}.mcap", name.split(' ').next().unwrap_or("x")));
+        let out = dir.join(format!("{}.mcap", name.replace([' ', ',', '+', '(', ')'], "_")));
         let r = recording::reencode::reencode(&raw, &out, s)?;
         let check = if s.color == ColorCodec::Raw {
             serde_json::Value::Null

@@ -5,7 +5,7 @@
 //! own ([`recording::encoders`]): the recorder copies a frame out of shared memory and goes on.
 
 use crate::monitor::Trip;
-use recording::codec::ImageSettings;
+use recording::codec::{DepthCodec, ImageSettings};
 use recording::encoders::{Encoders, Outcome, TopicCounts};
 use recording::topics::{CAMERA_COLOR, CAMERA_DEPTH, LATENCY, ROBOT_TRIPOD_COLOR, ROBOT_WRIST_COLOR};
 use recording::McapWriter;
@@ -193,7 +193,10 @@ impl Recorder {
                 let hz = self.rate(CAMERA_COLOR, t);
                 // the depth channel goes in before the frame's calibration (replay reads
                 // the format there), the images when encoded
-                if let Some(depth) = view.depth {
+                let depth = view
+                    .depth
+                    .filter(|_| self.encoders.settings().depth != DepthCodec::Off);
+                if let Some(depth) = depth {
                     self.out
                         .declare(CAMERA_DEPTH, self.encoders.settings().depth.schema())?;
                     self.encoders

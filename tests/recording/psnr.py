@@ -57,13 +57,14 @@ def raw_frames(path, topic):
     for name, t, data in messages(path, topic):
         if name != "foxglove.RawImage":
             raise SystemExit(f"{path}: {topic} is {name}, not raw")
-        # RawImage: width 3, height 4, encoding 5, step 6, data 7
-        w, h = decode_uint(data, 3), decode_uint(data, 4)
-        out[t] = np.frombuffer(field(data, 7), dtype=np.uint8).reshape(h, w, 3)
+        # RawImage: width 2, height 3, encoding 4, step 5, data 6
+        w, h = decode_uint(data, 2), decode_uint(data, 3)
+        out[t] = np.frombuffer(field(data, 6), dtype=np.uint8).reshape(h, w, 3)
     return out
 
 
 def decode_uint(data, number):
+    """An unsigned field (varint or fixed32, as foxglove's widths are)."""
     i = 0
     while i < len(data):
         key, i = varint(data, i)
@@ -78,6 +79,8 @@ def decode_uint(data, number):
         elif wire == 1:
             i += 8
         elif wire == 5:
+            if f == number:
+                return int.from_bytes(data[i:i + 4], "little")
             i += 4
     raise ValueError(f"no field {number}")
 
@@ -88,15 +91,16 @@ def main():
     raw = raw_frames(raw_path, topic)
     coded = list(messages(coded_path, topic))
     schema = coded[0][0] if coded else ""
-    # CompressedVideo: data 3, format 4; CompressedImage: data 3, format 4
-    fmt = field(coded[0][2], 4).decode() if coded else ""
+    # CompressedVideo: data 3, format 4; CompressedImage: data 2, format 3
+    data_field, format_field = (3, 4) if schema == "foxglove.CompressedVideo" else (2, 3)
+    fmt = field(coded[0][2], format_field).decode() if coded else ""
     codec = {"h264": "h264", "jpeg": "mjpeg"}.get(fmt)
     if codec is None:
         raise SystemExit(f"{coded_path}: {topic} is {schema} {fmt!r}")
     ctx = av.CodecContext.create(codec, "r")
     psnrs, missing, undecoded = [], 0, 0
     for _, t, data in coded:
-        frames = ctx.decode(av.Packet(field(data, 3)))
+        frames = ctx.decode(av.Packet(field(data, data_field)))
         if not frames:
             undecoded += 1
             continue

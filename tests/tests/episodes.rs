@@ -105,7 +105,8 @@ fn three_takes_one_discarded_make_two_dataset_episodes_and_a_killed_recorder_kee
     run.wait_for("episode 1 started", Duration::from_secs(5)).unwrap();
     std::thread::sleep(Duration::from_secs(2));
     episode_cli(domain, &["discard"]);
-    run.wait_for("episode 1 discarded", Duration::from_secs(5)).unwrap();
+    run.wait_for("episode 1 discarded", Duration::from_secs(5))
+        .unwrap();
     episode_cli(domain, &["start", "--task", "put the cube down gently"]);
     run.wait_for("episode 2 started", Duration::from_secs(5)).unwrap();
     std::thread::sleep(Duration::from_secs(5));
@@ -135,7 +136,11 @@ fn three_takes_one_discarded_make_two_dataset_episodes_and_a_killed_recorder_kee
     let check = system_tests::run_tools_script(
         "lerobot",
         "check_dataset.py",
-        &["--episodes-of-one", dataset.to_str().unwrap(), rec.to_str().unwrap()],
+        &[
+            "--episodes-of-one",
+            dataset.to_str().unwrap(),
+            rec.to_str().unwrap(),
+        ],
     );
     assert_eq!(check["problems"], serde_json::json!([]), "{check}");
     assert_eq!(

@@ -5,10 +5,10 @@
 
 use super::CodecError;
 use openh264::encoder::{
-    BitRate, Complexity, Encoder, EncoderConfig, FrameRate, FrameType, IntraFramePeriod, Profile,
+    BitRate, Complexity, Encoder, EncoderConfig, FrameRate, FrameType, IntraFramePeriod, Profile, QpRange,
     RateControlMode, SpsPpsStrategy, UsageType,
 };
-use openh264::formats::{RgbSliceU8, YUVBuffer, YUVSource};
+use openh264::formats::{YUVBuffer, YUVSource};
 use openh264::OpenH264API;
 
 /// The `format` of `foxglove.CompressedVideo` messages of this encoder.
@@ -23,6 +23,10 @@ pub struct H264Settings {
     pub keyframe_interval: u32,
     /// The stream's frame rate, Hz (for the rate control).
     pub rate_hz: f32,
+    /// The coarsest quantiser the rate control may use (0-51; lower: better pictures, more
+    /// bytes). OpenH264's rate control without skipped frames undershoots its bit rate on a
+    /// still scene; this bounds how far the quality falls.
+    pub max_qp: u8,
 }
 
 /// One encoded frame.
@@ -76,6 +80,10 @@ impl H264Encoder {
                 settings.keyframe_interval.max(1),
             ))
             .sps_pps_strategy(SpsPpsStrategy::ConstantId)
+            .qp(QpRange::new(
+                settings.max_qp.min(51).min(10),
+                settings.max_qp.min(51),
+            ))
             .num_threads(1);
         let encoder =
             Encoder::with_api_config(OpenH264API::from_source(), config).map_err(failed("H.264 encoder"))?;
@@ -98,15 +106,18 @@ impl H264Encoder {
                 height: self.height,
             });
         }
-        self.yuv
-            .read_rgb8(RgbSliceU8::new(rgb, (self.width as usize, self.height as usize)));
+        let mut i420 = Vec::new();
+        rgb_to_i420(rgb, self.width as usize, self.height as usize, &mut i420);
+        self.yuv = YUVBuffer::from_vec(i420, self.width as usize, self.height as usize);
         if keyframe {
             self.encoder.force_intra_frame();
         }
         let stream = self.encoder.encode(&self.yuv).map_err(failed("H.264 encoder"))?;
+        let frame_type = stream.frame_type();
+        let data = stream.to_vec();
         let frame = EncodedFrame {
-            keyframe: stream.frame_type() == FrameType::IDR,
-            data: stream.to_vec(),
+            keyframe: frame_type == FrameType::IDR,
+            data,
         };
         if frame.data.is_empty() {
             return Err(CodecError::Codec {
@@ -115,6 +126,40 @@ impl H264Encoder {
             });
         }
         Ok(frame)
+    }
+}
+
+/// RGB8 to I420 (BT.601, limited range, as decoders assume when a stream says nothing),
+/// rounded; chroma from each 2x2 block's mean. (OpenH264's own conversion truncates, which
+/// costs ~1 dB against any decoder.)
+fn rgb_to_i420(rgb: &[u8], width: usize, height: usize, out: &mut Vec<u8>) {
+    let (cw, ch) = (width / 2, height / 2);
+    out.clear();
+    out.resize(width * height + 2 * cw * ch, 0);
+    let (y_plane, chroma) = out.split_at_mut(width * height);
+    let (u_plane, v_plane) = chroma.split_at_mut(cw * ch);
+    for (y, row) in rgb.chunks_exact(width * 3).enumerate() {
+        let out_row = &mut y_plane[y * width..(y + 1) * width];
+        for (o, px) in out_row.iter_mut().zip(row.chunks_exact(3)) {
+            let (r, g, b) = (i32::from(px[0]), i32::from(px[1]), i32::from(px[2]));
+            *o = (((66 * r + 129 * g + 25 * b + 128) >> 8) + 16) as u8;
+        }
+    }
+    for cy in 0..ch {
+        let (r0, r1) = (&rgb[2 * cy * width * 3..], &rgb[(2 * cy + 1) * width * 3..]);
+        for cx in 0..cw {
+            let i = cx * 6;
+            let sum = |c: usize| {
+                i32::from(r0[i + c])
+                    + i32::from(r0[i + 3 + c])
+                    + i32::from(r1[i + c])
+                    + i32::from(r1[i + 3 + c])
+            };
+            let (r, g, b) = (sum(0), sum(1), sum(2));
+            // the 2x2 sums are 4x the mean: shift 2 more
+            u_plane[cy * cw + cx] = (((-38 * r - 74 * g + 112 * b + 512) >> 10) + 128).clamp(0, 255) as u8;
+            v_plane[cy * cw + cx] = (((112 * r - 94 * g - 18 * b + 512) >> 10) + 128).clamp(0, 255) as u8;
+        }
     }
 }
 
@@ -197,6 +242,7 @@ mod tests {
             bitrate_bps: 2_000_000,
             keyframe_interval: 10,
             rate_hz: 30.0,
+            max_qp: 30,
         };
         let mut enc = H264Encoder::new(64, 48, settings).unwrap();
         let mut dec = H264Decoder::new().unwrap();
@@ -226,6 +272,7 @@ mod tests {
             bitrate_bps: 1_000_000,
             keyframe_interval: 30,
             rate_hz: 30.0,
+            max_qp: 30,
         };
         assert!(H264Encoder::new(63, 48, s).is_err());
         let mut enc = H264Encoder::new(64, 48, s).unwrap();

@@ -74,6 +74,9 @@ pub enum DepthCodec {
     Rvl,
     /// `foxglove.RawImage` 16UC1 (what Foxglove's image panel shows).
     Raw,
+    /// Not recorded (a dataset for learning from colour needs none; the replay is then RGB
+    /// only, for the monocular pose node).
+    Off,
 }
 
 impl ColorCodec {
@@ -92,7 +95,7 @@ impl DepthCodec {
     pub fn schema(self) -> &'static str {
         match self {
             Self::Rvl => schemas::COMPRESSED_IMAGE,
-            Self::Raw => schemas::RAW_IMAGE,
+            Self::Raw | Self::Off => schemas::RAW_IMAGE,
         }
     }
 }
@@ -109,6 +112,8 @@ pub struct ImageSettings {
     pub h264_bitrate_kbps: u32,
     /// H.264: seconds from one keyframe to the next (every episode starts with one too).
     pub keyframe_interval_s: f64,
+    /// H.264: the coarsest quantiser allowed (0-51; lower is better and bigger).
+    pub h264_max_qp: u8,
     /// JPEG quality, 1-100.
     pub jpeg_quality: u8,
     /// Frames waiting per camera for its encoder; more are dropped (and counted), never waited
@@ -121,8 +126,9 @@ impl Default for ImageSettings {
         Self {
             color: ColorCodec::H264,
             depth: DepthCodec::Rvl,
-            h264_bitrate_kbps: 3000,
+            h264_bitrate_kbps: 8000,
             keyframe_interval_s: 1.0,
+            h264_max_qp: 22,
             jpeg_quality: 90,
             queue: 8,
         }
@@ -142,6 +148,12 @@ impl ImageSettings {
             return Err(format!(
                 "recording.keyframe_interval_s must be in (0, 60] s, got {}",
                 self.keyframe_interval_s
+            ));
+        }
+        if self.h264_max_qp > 51 {
+            return Err(format!(
+                "recording.h264_max_qp must be 0..51, got {}",
+                self.h264_max_qp
             ));
         }
         if !(1..=100).contains(&self.jpeg_quality) {
@@ -167,6 +179,7 @@ impl ImageSettings {
             bitrate_bps: ((f64::from(self.h264_bitrate_kbps) * 1000.0 * share) as u32).max(64_000),
             keyframe_interval: (self.keyframe_interval_s * rate).round().max(1.0) as u32,
             rate_hz: rate as f32,
+            max_qp: self.h264_max_qp,
         }
     }
 }
@@ -290,6 +303,12 @@ pub fn encode_depth(
     frame_id: &str,
 ) -> Result<ImageMessage, CodecError> {
     let data = match codec {
+        DepthCodec::Off => {
+            return Err(CodecError::Codec {
+                what: "depth encoder",
+                why: "depth = \"off\" records no depth".into(),
+            })
+        }
         DepthCodec::Raw => {
             if depth.len() != width as usize * height as usize {
                 return Err(CodecError::Size {
