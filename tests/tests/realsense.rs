@@ -198,13 +198,32 @@ fn teleop_record_records_the_realsense_process_as_its_camera() {
     let mut replay = camera_node::mcap_replay::McapSource::open(&out_path).unwrap();
     assert_eq!(replay.format(), f);
     assert_eq!(replay.intrinsics(), bag.intrinsics());
+    // recorded as the defaults say: depth lossless (RVL), so it names the bag frame exactly;
+    // colour H.264, so it is that frame's picture to within the codec's loss
     let mut frames = 0;
     while replay.next_frame(&mut c, Some(&mut d)).unwrap().is_some() {
-        let ci = originals.iter().position(|(oc, _)| *oc == c);
         let di = originals.iter().position(|(_, od)| *od == d);
+        let Some(di) = di else {
+            panic!("recorded frame {frames}: its depth is no bag frame's");
+        };
+        let psnr = |o: &[u8]| {
+            let mse = c
+                .iter()
+                .zip(o)
+                .map(|(a, b)| (f64::from(*a) - f64::from(*b)).powi(2))
+                .sum::<f64>()
+                / c.len() as f64;
+            10.0 * (255.0f64.powi(2) / mse.max(1e-9)).log10()
+        };
+        let own = psnr(&originals[di].0);
+        let best_other = originals
+            .iter()
+            .filter(|(oc, _)| *oc != originals[di].0)
+            .map(|(oc, _)| psnr(oc))
+            .fold(0.0, f64::max);
         assert!(
-            ci.is_some() && ci == di,
-            "recorded frame {frames}: colour is bag frame {ci:?}, depth bag frame {di:?}"
+            own > 25.0 && own > best_other,
+            "recorded frame {frames}: colour {own:.1} dB from its bag frame {di}, {best_other:.1} dB from another"
         );
         frames += 1;
     }
