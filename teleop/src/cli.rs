@@ -80,7 +80,7 @@ pub enum Command {
         /// Also record every stream into this MCAP file.
         #[arg(long)]
         record: Option<PathBuf>,
-        /// Record every stream but the camera images (compressed they are ~1-2 MB/s; see
+        /// Record every stream but the camera images (compressed: ~7.7 MB/s with depth, 0.3 without; see
         /// [recording]).
         #[arg(long, requires = "record")]
         no_images: bool,
@@ -214,8 +214,8 @@ pub enum Command {
         /// Also write the summary (success, time, alpha over time, clutch use, recording) here.
         #[arg(long)]
         json: Option<PathBuf>,
-        /// Record every stream but the camera images (uncompressed they are ~46 MB/s: a
-        /// 4-minute task writes ~10 GB with them).
+        /// Record every stream but the camera images (compressed by default they are ~7.7 MB/s
+        /// with depth: a 4-minute task writes ~1.8 GB with them; see [recording]).
         #[arg(long)]
         no_images: bool,
         /// One alpha whatever the left hand does (the paper's ablation; --task).
