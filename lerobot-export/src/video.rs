@@ -57,20 +57,42 @@ impl VideoWriter {
         if !width.is_multiple_of(2) || !height.is_multiple_of(2) {
             return Err(VideoError::OddSize(width, height));
         }
+        let input = [
+            "-f",
+            "rawvideo",
+            "-pix_fmt",
+            "rgb24",
+            "-s",
+            &format!("{width}x{height}"),
+            "-r",
+            &fps.to_string(),
+        ];
+        let output = [
+            "-c:v", "libx264", "-pix_fmt", "yuv420p", "-g", "2", "-crf", "23", "-preset", "veryfast",
+        ];
+        Self::spawn(path, &input, &output, (width, height), false)
+    }
+
+    /// Starts an MP4 at `fps` of Annex B H.264 frames given as they were recorded (one access
+    /// unit each, the first a keyframe): muxed, not re-encoded.
+    pub fn copy_h264(path: &Path, width: u32, height: u32, fps: u32) -> Result<Self, VideoError> {
+        let input = ["-fflags", "+genpts", "-f", "h264", "-framerate", &fps.to_string()];
+        Self::spawn(path, &input, &["-c:v", "copy"], (width, height), true)
+    }
+
+    /// ffmpeg reading `input` from its standard input, writing `output` to the MP4 `path`.
+    fn spawn(
+        path: &Path,
+        input: &[&str],
+        output: &[&str],
+        (width, height): (u32, u32),
+        copy: bool,
+    ) -> Result<Self, VideoError> {
         let mut child = Command::new("ffmpeg")
             .args(["-hide_banner", "-loglevel", "error", "-nostdin", "-y"])
-            .args(["-f", "rawvideo", "-pix_fmt", "rgb24"])
-            .args([
-                "-s",
-                &format!("{width}x{height}"),
-                "-r",
-                &fps.to_string(),
-                "-i",
-                "-",
-            ])
-            .args([
-                "-c:v", "libx264", "-pix_fmt", "yuv420p", "-g", "2", "-crf", "23", "-preset", "veryfast",
-            ])
+            .args(input)
+            .args(["-i", "-"])
+            .args(output)
             .args(["-movflags", "+faststart"])
             .arg(path)
             .stdin(Stdio::piped())
@@ -86,41 +108,7 @@ impl VideoWriter {
             width,
             height,
             frames: 0,
-            copy: false,
-        })
-    }
-
-    /// Starts an MP4 at `fps` of Annex B H.264 frames given as they were recorded (one access
-    /// unit each, the first a keyframe): muxed, not re-encoded.
-    pub fn copy_h264(path: &Path, width: u32, height: u32, fps: u32) -> Result<Self, VideoError> {
-        let mut child = Command::new("ffmpeg")
-            .args(["-hide_banner", "-loglevel", "error", "-nostdin", "-y"])
-            .args([
-                "-fflags",
-                "+genpts",
-                "-f",
-                "h264",
-                "-framerate",
-                &fps.to_string(),
-                "-i",
-                "-",
-            ])
-            .args(["-c:v", "copy", "-movflags", "+faststart"])
-            .arg(path)
-            .stdin(Stdio::piped())
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .map_err(VideoError::NoFfmpeg)?;
-        let stdin = child.stdin.take();
-        Ok(Self {
-            child: Some(child),
-            stdin,
-            path: path.to_owned(),
-            width,
-            height,
-            frames: 0,
-            copy: true,
+            copy,
         })
     }
 

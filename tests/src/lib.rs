@@ -4,7 +4,7 @@
 //! the binaries are, and a running `teleop` whose terminal output the test reads.
 
 use std::io::{BufRead, BufReader};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::mpsc::{channel, Receiver};
 use std::time::{Duration, Instant};
@@ -325,4 +325,23 @@ pub fn image_difference(a: &[u8], b: &[u8]) -> f64 {
 pub fn manifest_dir() -> PathBuf {
     std::env::var_os("CARGO_MANIFEST_DIR")
         .map_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")), PathBuf::from)
+}
+
+/// Asserts that lerobot-doctor (the set-up's test tools) passes the LeRobot dataset at
+/// `dataset` with warnings counted as failures.
+pub fn assert_lerobot_doctor_passes(dataset: &Path) {
+    // the doctor beside the test tools' Python
+    let doctor = Command::new(tools_python().with_file_name("lerobot-doctor"))
+        .args(["check"])
+        .arg(dataset)
+        .args(["--ci", "--fail-on", "warn"])
+        .env("HF_HUB_OFFLINE", "1")
+        .output()
+        .unwrap();
+    assert!(
+        doctor.status.success(),
+        "lerobot-doctor:\n{}\n{}",
+        String::from_utf8_lossy(&doctor.stdout),
+        String::from_utf8_lossy(&doctor.stderr)
+    );
 }

@@ -251,19 +251,7 @@ print(json.dumps(counts))
             "observation.images.tripod"
         ])
     );
-    let doctor = Command::new(stage_runtime::paths::home().join("venv-tools/bin/lerobot-doctor"))
-        .args(["check"])
-        .arg(&dataset)
-        .args(["--ci", "--fail-on", "warn"])
-        .env("HF_HUB_OFFLINE", "1")
-        .output()
-        .unwrap();
-    assert!(
-        doctor.status.success(),
-        "lerobot-doctor:\n{}\n{}",
-        String::from_utf8_lossy(&doctor.stdout),
-        String::from_utf8_lossy(&doctor.stderr)
-    );
+    system_tests::assert_lerobot_doctor_passes(&dataset);
     let check = system_tests::run_tools_script(
         "lerobot",
         "check_dataset.py",

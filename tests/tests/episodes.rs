@@ -43,22 +43,6 @@ fn export(dataset: &std::path::Path, recording: &std::path::Path) -> serde_json:
     serde_json::from_slice(&out.stdout).unwrap()
 }
 
-fn doctor(dataset: &std::path::Path) {
-    let doctor = Command::new(stage_runtime::paths::home().join("venv-tools/bin/lerobot-doctor"))
-        .args(["check"])
-        .arg(dataset)
-        .args(["--ci", "--fail-on", "warn"])
-        .env("HF_HUB_OFFLINE", "1")
-        .output()
-        .unwrap();
-    assert!(
-        doctor.status.success(),
-        "lerobot-doctor:\n{}\n{}",
-        String::from_utf8_lossy(&doctor.stdout),
-        String::from_utf8_lossy(&doctor.stderr)
-    );
-}
-
 #[test]
 fn three_takes_one_discarded_make_two_dataset_episodes_and_a_killed_recorder_keeps_the_kept() {
     let _one = system_tests::one_pipeline_at_a_time();
@@ -132,7 +116,7 @@ fn three_takes_one_discarded_make_two_dataset_episodes_and_a_killed_recorder_kee
         .collect();
     // 5 s and 5 s at 30 fps, give or take the steps' timing
     assert!(lengths.iter().all(|&n| (120..=200).contains(&n)), "{lengths:?}");
-    doctor(&dataset);
+    system_tests::assert_lerobot_doctor_passes(&dataset);
     let check = system_tests::run_tools_script(
         "lerobot",
         "check_dataset.py",
