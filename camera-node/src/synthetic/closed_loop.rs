@@ -103,6 +103,9 @@ pub struct Params {
     pub handle_slip_m: [f64; 2],
     /// Dual arm: the container counts as lifted once this far above its start, metres.
     pub container_lifted_m: f64,
+    /// Dual arm: setting the container down, a handle that slid this far in its gripper since
+    /// the grasp means it rests on something: the operator stops pushing, metres.
+    pub set_down_slide_m: f64,
     /// A move makes progress when its error shrinks by at least this, metres (patience counts
     /// from the last progress).
     pub progress_m: f64,
@@ -144,6 +147,7 @@ impl Default for Params {
             held_within_m: 0.04,
             handle_slip_m: [0.04, 0.07],
             container_lifted_m: 0.015,
+            set_down_slide_m: 0.012,
             progress_m: 0.001,
             clutch_above_m: 0.002,
             recentre_fraction: 0.6,
@@ -198,13 +202,27 @@ enum Step {
     /// Dual arm: each end effector to its handle of the container (as seen when the step
     /// starts), `dz` above the grasp point.
     Handles { dz: f64, tol_m: f64, phase: Phase },
-    /// Dual arm: the container's centre to a point, both hands moving alike; if a handle
-    /// leaves its gripper, both open and start again.
+    /// Dual arm: the container's centre to `to`, both hands moving alike. A handle out of its
+    /// gripper does what `on_slip` says; a container that stops coming closer for `patience`
+    /// seconds or whose handles slide in the grippers (it rests on a table, friction holds
+    /// it) does what the second part says.
     Carry {
-        to: Vector3<f64>,
+        to: CarryTo,
         tol_m: f64,
         phase: Phase,
+        on_slip: Impatience,
+        patience: Option<(f64, Impatience)>,
     },
+}
+
+/// Where a [`Step::Carry`] takes the container.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum CarryTo {
+    /// A point (base frame).
+    Point(Vector3<f64>),
+    /// Straight up this far from where the container is when the step starts (a lift goes up
+    /// from wherever the container was grasped, its start or not).
+    Up(f64),
 }
 
 /// Which hand.
@@ -280,9 +298,17 @@ pub struct ClosedLoop {
     fixed_aim: Option<Aim>,
     /// Dual arm: the handles' grasp points, fixed when a step starts.
     fixed_handles: Option<[Vector3<f64>; 2]>,
+    /// Dual arm: where a carry takes the container, fixed when the step starts.
+    fixed_carry: Option<Vector3<f64>>,
+    /// Each object's height when the hand last closed on it: a lift is judged from there (the
+    /// container may be grasped again on the higher table).
+    grasped_at_z: Vec<f64>,
     /// Dual arm: arm 1's end effector from arm 0's (world frame) when the carry began; the
     /// carry keeps it, so the two grippers never pull the container apart or tip it.
     carry_spread: Option<Vector3<f64>>,
+    /// Dual arm: each handle from its end effector when the carry began (a set-down that
+    /// slides them in the grippers has met the table).
+    grip_offsets: Option<[Vector3<f64>; 2]>,
     mode: Mode,
     mode_since: f64,
     clutch: Option<Clutch>,
@@ -327,7 +353,10 @@ impl ClosedLoop {
             best: (f64::INFINITY, 0.0),
             fixed_aim: None,
             fixed_handles: None,
+            fixed_carry: None,
+            grasped_at_z: Vec::new(),
             carry_spread: None,
+            grip_offsets: None,
             mode: Mode::Coarse,
             mode_since: f64::NEG_INFINITY,
             clutch: None,
@@ -426,7 +455,13 @@ impl ClosedLoop {
             Step::Gripper { close, phase } => self.pinch(close, phase, &view, t, dt),
             Step::CheckLifted { object, retry } => self.check_lifted(object, retry, &view, t),
             Step::Handles { dz, tol_m, phase } => self.onto_handles(dz, tol_m, phase, &view, t, dt),
-            Step::Carry { to, tol_m, phase } => self.carry(to, tol_m, phase, &view, t, dt),
+            Step::Carry {
+                to,
+                tol_m,
+                phase,
+                on_slip,
+                patience,
+            } => self.carry(to, tol_m, phase, on_slip, patience, &view, t, dt),
             Step::Move {
                 aim,
                 tol_m,
@@ -441,6 +476,9 @@ impl ClosedLoop {
     fn pinch(&mut self, close: bool, phase: Phase, view: &View, t: f64, dt: f64) -> Phase {
         let p = self.params;
         let target = if close { 1.0 } else { 0.0 };
+        if close && self.pose.right_pinch == 0.0 {
+            self.grasped_at_z = view.objects.iter().map(|o| o.z).collect();
+        }
         let rate = dt / p.pinch_s;
         self.pose.right_pinch = approach(self.pose.right_pinch, target, rate);
         let mut grippers = vec![view.gripper];
@@ -468,7 +506,8 @@ impl ClosedLoop {
     /// [`Step::CheckLifted`]: on if the object came up; if it slipped or was never held, open
     /// and start that object again.
     fn check_lifted(&mut self, object: usize, retry: usize, view: &View, t: f64) -> Phase {
-        let rest = TABLE_TOP_Z_M + self.task.objects()[object].shape.half_height_m();
+        let on_table = TABLE_TOP_Z_M + self.task.objects()[object].shape.half_height_m();
+        let rest = self.grasped_at_z.get(object).copied().unwrap_or(on_table);
         let lifted = view
             .objects
             .get(object)
@@ -503,28 +542,57 @@ impl ClosedLoop {
     }
 
     /// [`Step::Carry`]: the container to `to`, both hands alike, each correcting half of the
-    /// drift between the grippers; a handle out of its gripper opens both and starts again.
-    fn carry(&mut self, to: Vector3<f64>, tol_m: f64, phase: Phase, view: &View, t: f64, dt: f64) -> Phase {
+    /// drift between the grippers; a handle out of its gripper, or a container that no longer
+    /// comes closer, does what the step says.
+    #[allow(clippy::too_many_arguments)]
+    fn carry(
+        &mut self,
+        to: CarryTo,
+        tol_m: f64,
+        phase: Phase,
+        on_slip: Impatience,
+        patience: Option<(f64, Impatience)>,
+        view: &View,
+        t: f64,
+        dt: f64,
+    ) -> Phase {
         let p = self.params;
-        let (Some(arm1), Some(c)) = (view.arm1, view.objects.first()) else {
+        let (Some(arm1), Some(&c)) = (view.arm1, view.objects.first()) else {
             return phase;
         };
         // Off the table a handle may shift in its gripper and still be held: letting go there
         // would drop the container, so only a larger slip counts as lost.
         let lifted = c.z > self.task.objects()[0].start_m()[2] + p.container_lifted_m;
         let slip_m = p.handle_slip_m[usize::from(lifted)];
-        let held = [view.handle(0), view.handle(1)]
-            .into_iter()
-            .zip([view.ee, arm1.0])
-            .all(|(h, ee)| h.is_some_and(|h| (h - ee).norm() < slip_m));
-        if !held {
-            self.retry(0, t, true);
+        let (Some(h0), Some(h1)) = (view.handle(0), view.handle(1)) else {
+            return phase;
+        };
+        let offsets = [h0 - view.ee, h1 - arm1.0];
+        if offsets.iter().any(|o| o.norm() >= slip_m) {
+            self.give_up(on_slip, t);
             return phase;
         }
+        let at_grasp = *self.grip_offsets.get_or_insert(offsets);
+        let slid = (0..2)
+            .map(|i| (offsets[i] - at_grasp[i]).norm())
+            .fold(0.0, f64::max);
+        let to = *self.fixed_carry.get_or_insert(match to {
+            CarryTo::Point(p) => p,
+            CarryTo::Up(dz) => c + Vector3::new(0.0, 0.0, dz),
+        });
         let error = to - c;
+        if error.norm() < self.best.0 - p.progress_m || self.best.1 < self.step_since {
+            self.best = (error.norm(), t);
+        }
         if self.reached(error.norm(), tol_m, t) {
             self.next(t);
             return phase;
+        }
+        if let Some((secs, what)) = patience {
+            if t - self.best.1.max(self.step_since) > secs || slid > p.set_down_slide_m {
+                self.give_up(what, t);
+                return phase;
+            }
         }
         let error = error * (p.carry_speed_m_s / (p.gain_per_s * error.norm())).min(1.0);
         // Both hands move alike, and each corrects half of the drift between them (a person
@@ -534,6 +602,15 @@ impl ClosedLoop {
         self.servo(Hand::Right, error + drift / 2.0, t, dt);
         self.servo(Hand::Left, error - drift / 2.0, t, dt);
         phase
+    }
+
+    /// What a step does when it runs out of patience (or its object out of the hand).
+    fn give_up(&mut self, what: Impatience, t: f64) {
+        match what {
+            Impatience::Proceed => self.next(t),
+            Impatience::Back(n) => self.retry(self.step.saturating_sub(n), t, false),
+            Impatience::Regrasp(step) => self.retry(step, t, true),
+        }
     }
 
     /// [`Step::Move`]: the aim within `tol_m`, at fine alpha near a precise goal; gives up as
@@ -552,11 +629,7 @@ impl ClosedLoop {
     ) -> Phase {
         if let Some((secs, what)) = patience {
             if t - self.best.1.max(self.step_since) > secs && self.clutch.is_none() {
-                match what {
-                    Impatience::Proceed => self.next(t),
-                    Impatience::Back(n) => self.retry(self.step.saturating_sub(n), t, false),
-                    Impatience::Regrasp(step) => self.retry(step, t, true),
-                }
+                self.give_up(what, t);
                 return phase;
             }
         }
@@ -627,12 +700,14 @@ impl ClosedLoop {
         self.settled_since = None;
         self.fixed_aim = None;
         self.fixed_handles = None;
+        self.fixed_carry = None;
     }
 
     /// Goes back to step `step` (a retry), opening the right hand first if `open_hand`.
     fn retry(&mut self, step: usize, t: f64, open_hand: bool) {
         self.retries += 1;
         self.carry_spread = None;
+        self.grip_offsets = None;
         self.go_to(step, t);
         if open_hand {
             self.pose.right_pinch = 0.0;
@@ -961,13 +1036,12 @@ fn drawer_plan() -> Vec<Step> {
 
 /// The dual-arm carry: both arms over their handles, down, grasp, lift clear of the higher
 /// table, carry across the gap, set down, release, up. A container that did not come up, or
-/// slipped out of a hand, is started again from the first step.
+/// slipped out of a hand on the way, is grasped again where it is (lifted from there); one that
+/// slips while being set down is let go.
 fn dual_arm_plan() -> Vec<Step> {
     let o = Task::DualArm.objects()[0];
     let lift = CARRY.table_b_rise_m + 0.04;
-    let start = v(o.start_m());
     let target = v(o.target_m());
-    let high = |p: Vector3<f64>| p + Vector3::new(0.0, 0.0, lift);
     vec![
         Step::Handles {
             dz: 0.07,
@@ -984,20 +1058,29 @@ fn dual_arm_plan() -> Vec<Step> {
             phase: Phase::Grasp,
         },
         Step::Carry {
-            to: high(Vector3::new(start.x, start.y, start.z)),
+            to: CarryTo::Up(lift),
             tol_m: 0.015,
             phase: Phase::Lift,
+            on_slip: Impatience::Regrasp(0),
+            patience: None,
         },
         Step::CheckLifted { object: 0, retry: 0 },
         Step::Carry {
-            to: high(target),
+            to: CarryTo::Point(target + Vector3::new(0.0, 0.0, lift)),
             tol_m: 0.012,
             phase: Phase::Move,
+            on_slip: Impatience::Regrasp(0),
+            patience: None,
         },
+        // Over the higher table and low, a person lets go when a hand slips or the container,
+        // set down, no longer comes closer (friction holds it): grasping it again there, or
+        // pushing on, knocks it off the table (CI once saw both).
         Step::Carry {
-            to: target + Vector3::new(0.0, 0.0, 0.004),
+            to: CarryTo::Point(target + Vector3::new(0.0, 0.0, 0.004)),
             tol_m: 0.008,
             phase: Phase::Place,
+            on_slip: Impatience::Proceed,
+            patience: Some((1.0, Impatience::Proceed)),
         },
         Step::Gripper {
             close: false,
@@ -1155,13 +1238,20 @@ mod tests {
         container: Vector3<f64>,
         /// The largest distance of an arm from its handle's grasp point while both held.
         max_off_handle: f64,
+        /// The same while both hands were closed, held or not.
+        max_off_gripped: f64,
+        /// Grasps started again.
+        retries: u32,
     }
 
     /// Two ideal arms at one constant alpha, each following its own hand from where it was
     /// when that hand was first seen, the left arm's motion `left_gain` times what its hand
     /// means (one hand's motion error); the container moves with the arms' mean while both
     /// grippers are closed on their handles.
-    fn carry_with_two_ideal_arms(left_gain: f64) -> Carried {
+    /// The carry with two ideal arms, arm 1 moving `left_gain` times what its hand means; the
+    /// container never goes below `floor_z` near its target (a surface it meets while set
+    /// down), if given.
+    fn carry_with_two_ideal_arms(left_gain: f64, floor_z: Option<f64>) -> Carried {
         let script = Script::new();
         let axes = script.stroke_axes();
         let inv = axes.try_inverse().expect("strokes span 3D");
@@ -1182,6 +1272,7 @@ mod tests {
         let mut lifted = 0.0f64;
         let mut finished = false;
         let mut max_off_handle = 0.0f64;
+        let mut max_off_gripped = 0.0f64;
         for k in 0..(120.0 / dt) as usize {
             let t = k as f64 * dt;
             let mut s = ArmStates {
@@ -1229,7 +1320,14 @@ mod tests {
                 // held: it moves with the two arms' mean; how far the arms drift apart is
                 // what the operator must correct
                 container += (ee[0] - before[0] + ee[1] - before[1]) / 2.0;
+                let target = v(task.objects()[0].target_m());
+                if let (Some(z), true) = (floor_z, (container - target).xy().norm() < 0.05) {
+                    container.z = container.z.max(z);
+                }
                 max_off_handle = max_off_handle.max(off_handle);
+            }
+            if pose.right_pinch > 0.9 && pose.left_grip > 0.9 {
+                max_off_gripped = max_off_gripped.max(off_handle);
             }
             lifted = lifted.max(container.z - task.objects()[0].start_m()[2]);
         }
@@ -1240,12 +1338,14 @@ mod tests {
             lifted,
             container,
             max_off_handle,
+            max_off_gripped,
+            retries: op.retries,
         }
     }
 
     #[test]
     fn with_two_hands_it_carries_the_container_onto_the_second_table() {
-        let c = carry_with_two_ideal_arms(1.0);
+        let c = carry_with_two_ideal_arms(1.0, None);
         assert!(c.finished, "the plan ran to its end in time (at step {})", c.step);
         assert!(
             c.lifted > CARRY.table_b_rise_m + 0.02,
@@ -1264,7 +1364,7 @@ mod tests {
     /// off its handle over the lift and the carry: the operator keeps the two together.
     #[test]
     fn carrying_it_keeps_the_two_grippers_as_they_were_when_they_closed() {
-        let c = carry_with_two_ideal_arms(1.2);
+        let c = carry_with_two_ideal_arms(1.2, None);
         assert!(c.finished, "the plan ran to its end in time (at step {})", c.step);
         assert!(
             c.max_off_handle < 0.012,
@@ -1272,6 +1372,24 @@ mod tests {
             c.max_off_handle * 1e3
         );
         let target = v(Task::DualArm.objects()[0].target_m());
+        assert!((c.container - target).xy().norm() < CARRY.tolerance_m);
+    }
+
+    /// Set down on a surface higher than it expected, the container stops 15 mm short of where
+    /// the hands aim: the operator lets go once it no longer comes closer, rather than pushing
+    /// the grippers down the handles until they slip off and grasping it again (which, on the
+    /// real scene, knocked it off the table).
+    #[test]
+    fn a_container_that_stops_short_as_it_is_set_down_is_let_go_not_pushed() {
+        let target = v(Task::DualArm.objects()[0].target_m());
+        let c = carry_with_two_ideal_arms(1.0, Some(target.z + 0.015));
+        assert!(c.finished, "the plan ran to its end in time (at step {})", c.step);
+        assert_eq!(c.retries, 0, "grasped again");
+        assert!(
+            c.max_off_gripped < 0.03,
+            "the grippers were pushed {:.1} mm off the handles",
+            c.max_off_gripped * 1e3
+        );
         assert!((c.container - target).xy().norm() < CARRY.tolerance_m);
     }
 }
