@@ -70,7 +70,8 @@ pub fn require(path: impl AsRef<Path>, what: &str) -> Result<PathBuf, MissingIns
     }
 }
 
-/// The checkout's `scripts/` folder (where `realsense-camera` and the set-up live), as built.
+/// The checkout's `scripts/` folder (where `realsense-camera` and the set-up live): the one
+/// these programs were built from (see `build.rs`).
 pub fn repo_scripts_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join("scripts")
+    Path::new(env!("RGBD_TELEOP_CHECKOUT")).join("scripts")
 }
