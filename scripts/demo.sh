@@ -7,7 +7,6 @@ set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 scripts/setup.sh
 source scripts/env.sh
-# The same features as scripts/test.sh (one set of build artifacts; `[pose] backend =
-# "openvino"` works in the demo's configuration).
-cargo build --release --workspace --locked --features pose-node/openvino
+# The default build, as scripts/test.sh builds it (one set of build artifacts).
+cargo build --release --workspace --locked
 exec target/release/teleop demo "$@"

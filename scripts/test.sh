@@ -8,11 +8,10 @@ cd "$(dirname "${BASH_SOURCE[0]}")/.."
 scripts/setup.sh
 source scripts/env.sh
 cargo fmt --all -- --check
-# The optional OpenVINO backend (pose-node feature `openvino`) is built, linted and tested
-# with everything else; the default build (ONNX Runtime only) must still compile.
-features=(--features pose-node/openvino)
-cargo clippy --release --workspace --all-targets --locked "${features[@]}" -- -D warnings
-cargo check --release -p pose-node --locked
+# The default build (OpenVINO and ONNX Runtime in the pose node) is linted, built and tested;
+# a pose node without OpenVINO (ONNX Runtime only) must still compile without warnings.
+cargo clippy --release --workspace --all-targets --locked -- -D warnings
+cargo clippy --release -p pose-node --no-default-features --all-targets --locked -- -D warnings
 # The system tests in tests/ run the stage binaries themselves: build them first.
-cargo build --release --workspace --locked "${features[@]}"
-cargo test --release --workspace --locked "${features[@]}" "$@"
+cargo build --release --workspace --locked
+cargo test --release --workspace --locked "$@"

@@ -5,19 +5,19 @@
 
 use crate::estimator::{Estimator, EstimatorConfig};
 use crate::image::OwnedRgb;
-use crate::models::{Inference, ModelKind};
+use crate::models::{openvino_available, Chosen, CpuInfo, Inference, ModelKind};
 use metrics::stats::Percentiles;
 use serde::Serialize;
 use shared_types::config::value_name;
 use shared_types::frame::Intrinsics;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::Command;
 use std::time::Instant;
 
 /// One row of the table.
 #[derive(Debug, Serialize)]
 pub struct Row {
-    /// Backend (`ort`, `openvino`, `openvino-bf16`).
+    /// Backend as decided (`ort`, `openvino`, `openvino-bf16`, `openvino-bf16/f32`).
     pub backend: String,
     /// Model pair.
     pub model: ModelKind,
@@ -60,7 +60,7 @@ fn time_rust(
 /// MediaPipe's Python pipeline on the same images: (tracking ms, detection ms), or why not.
 fn time_mediapipe(model: ModelKind, paths: &[PathBuf], n: usize) -> Result<(Vec<f64>, Vec<f64>), String> {
     let python = stage_runtime::paths::home().join("venv-mediapipe/bin/python");
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/mediapipe_reference.py");
+    let script = stage_runtime::paths::repo_scripts_dir().join("mediapipe_reference.py");
     if !python.is_file() {
         return Err(format!(
             "{} not found (scripts/setup.sh installs it)",
@@ -149,6 +149,12 @@ pub struct Report {
     pub landmark_px: Vec<(String, ModelKind, Option<f64>)>,
     /// The backend the top-level figures are for (the first measured).
     pub primary: String,
+    /// Why that backend and precision (how `auto` was decided, or "as configured").
+    pub why: String,
+    /// What a pose node runs here by default (`auto` decided on this machine).
+    pub default: String,
+    /// The CPU measured on.
+    pub machine: CpuInfo,
 }
 
 impl Report {
@@ -180,12 +186,23 @@ impl Report {
         out
     }
 
-    /// The first backend's figures at the top level (`"full"`, `"lite"`, and `"backend"` naming
-    /// it), MediaPipe's null when it could not run, the p99s beside the p50s; every backend
-    /// measured under `"backends"`.
+    /// The first backend's figures at the top level (`"full"`, `"lite"`, `"backend"` naming it
+    /// and `"backend_why"` saying why), MediaPipe's null when it could not run, the p99s beside
+    /// the p50s; every backend measured under `"backends"`; `"default_backend"` (what a pose
+    /// node runs here by default) and `"machine"` (the CPU).
     pub fn to_json(&self) -> serde_json::Value {
         let mut out = self.backend_json(&self.primary);
         out.insert("backend".to_owned(), serde_json::json!(self.primary));
+        out.insert("backend_why".to_owned(), serde_json::json!(self.why));
+        out.insert("default_backend".to_owned(), serde_json::json!(self.default));
+        out.insert(
+            "machine".to_owned(),
+            serde_json::json!({
+                "cpu": self.machine.model,
+                "vector_isa": self.machine.vector_isa(),
+                "bf16": self.machine.bf16(),
+            }),
+        );
         let mut all = serde_json::Map::new();
         for (backend, ..) in &self.landmark_px {
             if !all.contains_key(backend) {
@@ -203,9 +220,21 @@ impl Report {
 /// Runs the benchmark on `paths` with `n` timed frames per image and kind for each of
 /// `backends` (MediaPipe once per model pair, in the same run), prints the table and returns it.
 pub fn run(paths: &[PathBuf], n: usize, backends: &[Inference]) -> anyhow::Result<Report> {
-    let Some(primary) = backends.first() else {
+    // Each asked-for backend as this machine decides it, each decision measured once.
+    let cpu = CpuInfo::this_machine();
+    let mut decided: Vec<(Inference, Chosen)> = Vec::new();
+    for b in backends {
+        let chosen = b.choose(&cpu, openvino_available())?;
+        if !decided.iter().any(|(_, c)| c.label() == chosen.label()) {
+            decided.push((*b, chosen));
+        }
+    }
+    let Some((_, primary)) = decided.first().cloned() else {
         anyhow::bail!("no backend to measure");
     };
+    let default = Inference::threads(1).choose(&cpu, openvino_available())?;
+    println!("machine: {} ({})", cpu.model, cpu.vector_isa());
+    println!("default inference here: {} ({})", default.label(), default.why);
     let mut images = Vec::new();
     for p in paths {
         let name = p
@@ -241,7 +270,7 @@ pub fn run(paths: &[PathBuf], n: usize, backends: &[Inference]) -> anyhow::Resul
         if let Err(why) = &mp {
             println!("(MediaPipe Python not measured: {why})");
         }
-        for inference in backends {
+        for (inference, chosen) in &decided {
             // One hand per photo, so both pipelines look for one: then tracking frames skip the
             // palm detector (with two wanted and one seen, both would detect on every frame).
             let config = EstimatorConfig {
@@ -267,7 +296,7 @@ pub fn run(paths: &[PathBuf], n: usize, backends: &[Inference]) -> anyhow::Resul
             )?;
             let trk = time_rust(&mut track, &owned, n, true)?;
             let px = landmark_difference(model, *inference, &images)?;
-            let backend = inference.label();
+            let backend = chosen.label();
             for (frames, rust, mp_times) in [
                 ("detection", det, mp.as_ref().ok().map(|m| m.1.clone())),
                 ("tracking", trk, mp.as_ref().ok().map(|m| m.0.clone())),
@@ -307,5 +336,8 @@ pub fn run(paths: &[PathBuf], n: usize, backends: &[Inference]) -> anyhow::Resul
         rows,
         landmark_px,
         primary: primary.label(),
+        why: primary.why,
+        default: default.label(),
+        machine: cpu,
     })
 }

@@ -2,7 +2,7 @@
 //! and what each subcommand runs.
 
 use crate::estimator::{Estimator, EstimatorConfig, Variant};
-use crate::models::{Inference, InferenceBackend, Precision};
+use crate::models::{openvino_available, CpuInfo, Inference, InferenceBackend, Precision};
 use anyhow::{bail, Result};
 use clap::{Parser, Subcommand};
 use shared_types::frame::Intrinsics;
@@ -108,17 +108,18 @@ pub enum Command {
         #[arg(long, default_value_t = 0.001, allow_negative_numbers = true)]
         depth_scale: f64,
     },
-    /// List the inference backends and precisions this build can run (one per line), or with
-    /// --check say whether it can run one (exit 1 and why if not).
+    /// List the inference backends and precisions this build can run (one per line, the
+    /// default first, as decided on this machine), or with --check say what one asked for
+    /// runs here ("<decided>\t<why>"; exit 1 and why if it cannot run).
     Backends {
         /// Check --backend/--precision instead of listing.
         #[arg(long)]
         check: bool,
         /// The backend to check.
-        #[arg(long, value_enum, default_value_t = InferenceBackend::Ort)]
+        #[arg(long, value_enum, default_value_t = InferenceBackend::Auto)]
         backend: InferenceBackend,
         /// Its precision.
-        #[arg(long, value_enum, default_value_t = Precision::F32)]
+        #[arg(long, value_enum, default_value_t = Precision::Auto)]
         precision: Precision,
         /// Check the backend and precision of this handed-over stage configuration (JSON, as
         /// `run --stage-config` reads it) instead of --backend/--precision.
@@ -136,10 +137,10 @@ pub enum Command {
         json: Option<PathBuf>,
         /// The backend whose figures are the JSON's top level (the others built in are
         /// measured after it unless --only).
-        #[arg(long, value_enum, default_value_t = InferenceBackend::Ort)]
+        #[arg(long, value_enum, default_value_t = InferenceBackend::Auto)]
         backend: InferenceBackend,
         /// Its precision.
-        #[arg(long, value_enum, default_value_t = Precision::F32)]
+        #[arg(long, value_enum, default_value_t = Precision::Auto)]
         precision: Precision,
         /// Measure only --backend/--precision.
         #[arg(long)]
@@ -228,16 +229,24 @@ pub fn run(cli: Cli) -> Result<()> {
                 }
                 None => (backend, precision),
             };
+            let cpu = CpuInfo::this_machine();
             if check {
-                Inference {
+                let asked = Inference {
                     backend,
                     precision,
                     threads: 1,
-                }
-                .check()?;
+                };
+                let chosen = asked.choose(&cpu, openvino_available())?;
+                println!("{}\t{}", chosen.label(), chosen.why);
             } else {
                 for b in Inference::built_in() {
-                    println!("{}", b.label());
+                    match b.choose(&cpu, openvino_available()) {
+                        Ok(c) if b.backend == InferenceBackend::Auto => {
+                            println!("{} (the default here: {})", c.label(), c.why)
+                        }
+                        Ok(c) => println!("{}", c.label()),
+                        Err(e) => println!("{} (cannot run here: {e})", b.label()),
+                    }
                 }
             }
         }

@@ -3,7 +3,9 @@
 
 use crate::image::{DepthImage, RgbImage};
 use crate::landmark::Label;
-use crate::models::{Inference, ModelError, ModelKind};
+use crate::models::{
+    openvino_available, Chosen, CpuInfo, Inference, InferenceBackend, ModelError, ModelKind,
+};
 use crate::pipeline::{Hand, HandPipeline};
 use crate::wrist::{self, WristPosition};
 use nalgebra::Matrix3;
@@ -41,7 +43,7 @@ pub struct EstimatorConfig {
     /// Follow hands between frames (video) instead of detecting in every frame (photos).
     pub track: bool,
     /// Backend, precision and threads per model (1 thread: the other cores stay free for the
-    /// other stages).
+    /// other stages); `auto` is decided when the models load ([`Estimator::chosen`]).
     pub inference: Inference,
 }
 
@@ -89,15 +91,38 @@ pub struct HandEstimate {
 pub struct Estimator {
     pipeline: HandPipeline,
     config: EstimatorConfig,
+    chosen: Chosen,
 }
 
 impl Estimator {
-    /// Loads the models.
+    /// Loads the models, on what [`Inference::choose`] decides for this machine. With the
+    /// backend left to `auto`, an OpenVINO that will not load is logged and ONNX Runtime runs.
     pub fn new(config: EstimatorConfig, models_dir: Option<&Path>) -> Result<Self, ModelError> {
+        let cpu = CpuInfo::this_machine();
+        let mut chosen = config.inference.choose(&cpu, openvino_available())?;
+        let load = |chosen: &Chosen| HandPipeline::new(config.model, models_dir, config.max_hands, chosen);
+        let pipeline = match load(&chosen) {
+            Err(e @ ModelError::OpenvinoRuntime { .. })
+                if config.inference.backend == InferenceBackend::Auto =>
+            {
+                tracing::warn!("{e}: the hand models run on ONNX Runtime instead");
+                chosen = config
+                    .inference
+                    .choose(&cpu, Err(format!("would not load ({e})")))?;
+                load(&chosen)?
+            }
+            loaded => loaded?,
+        };
         Ok(Self {
-            pipeline: HandPipeline::new(config.model, models_dir, config.max_hands, config.inference)?,
+            pipeline,
             config,
+            chosen,
         })
+    }
+
+    /// What runs the models, and why.
+    pub fn chosen(&self) -> &Chosen {
+        &self.chosen
     }
 
     /// The settings.

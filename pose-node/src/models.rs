@@ -1,5 +1,6 @@
 //! The two ONNX models (palm detector, landmark model), loaded from where `scripts/setup.sh`
-//! installed them, on ONNX Runtime (the default) or OpenVINO (feature `openvino`).
+//! installed them, on OpenVINO (feature `openvino`, on by default) or ONNX Runtime, as
+//! [`Inference::choose`] decides for the machine.
 
 use ort::environment::Environment;
 use ort::session::builder::GraphOptimizationLevel;
@@ -10,6 +11,7 @@ use std::sync::OnceLock;
 
 use shared_types::config::value_name;
 pub use shared_types::config::{InferenceBackend, ModelKind, Precision};
+pub use stage_runtime::cpu::CpuInfo;
 
 /// The file names of (palm detector, landmark model) of a model pair.
 pub fn model_files(kind: ModelKind) -> (&'static str, &'static str) {
@@ -86,15 +88,70 @@ pub fn init_runtime() -> Result<&'static Environment, ModelError> {
     })
 }
 
-/// How a model is run: library, arithmetic, threads.
+/// Where the OpenVINO C library is loaded from, if set (else the set-up's copy).
+pub const OPENVINO_LIBRARY_ENV: &str = "OPENVINO_DYLIB_PATH";
+
+/// The OpenVINO C library this process would load.
+pub fn openvino_library() -> PathBuf {
+    std::env::var_os(OPENVINO_LIBRARY_ENV)
+        .map(PathBuf::from)
+        .unwrap_or_else(stage_runtime::paths::openvino_library)
+}
+
+/// Whether OpenVINO can run here: built into this pose-node and its library installed; if not,
+/// why not (a phrase that follows "OpenVINO ...").
+pub fn openvino_available() -> Result<(), String> {
+    if !cfg!(feature = "openvino") {
+        return Err("is not built into this pose-node (cargo feature `openvino`)".into());
+    }
+    let path = openvino_library();
+    if path.exists() {
+        Ok(())
+    } else {
+        Err(format!(
+            "is not installed ({} not found; scripts/setup.sh installs it)",
+            path.display()
+        ))
+    }
+}
+
+/// How the models are to be run: library, arithmetic, threads. `auto` (the default) for
+/// either is decided on the machine by [`Inference::choose`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Inference {
-    /// ONNX Runtime or OpenVINO.
+    /// ONNX Runtime, OpenVINO, or the fastest available (auto).
     pub backend: InferenceBackend,
-    /// f32 or bf16 (bf16: OpenVINO only).
+    /// f32, bf16 (OpenVINO only) or chosen from the CPU (auto).
     pub precision: Precision,
     /// Threads per model (1 leaves the other cores to the other stages).
     pub threads: usize,
+}
+
+/// What runs each of the two models once `auto` is decided, and why.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Chosen {
+    /// The palm detector's backend and precision (never `auto`).
+    pub palm: Inference,
+    /// The landmark model's (same backend as the palm detector's).
+    pub landmark: Inference,
+    /// Why, in a sentence for the logs and the benchmarks' reports.
+    pub why: String,
+}
+
+impl Chosen {
+    /// `ort`, `openvino`, `openvino-bf16`, or `openvino-bf16/f32` where the palm detector and the
+    /// landmark model differ (palm/landmark).
+    pub fn label(&self) -> String {
+        if self.palm == self.landmark {
+            return self.palm.label();
+        }
+        format!(
+            "{}-{}/{}",
+            value_name(&self.palm.backend),
+            value_name(&self.palm.precision),
+            value_name(&self.landmark.precision)
+        )
+    }
 }
 
 impl Inference {
@@ -106,44 +163,130 @@ impl Inference {
         }
     }
 
-    /// Every backend and precision this build can run, on one thread, the default first.
+    /// What the default runs here, then every backend and precision this build can run, on
+    /// one thread, each once (the default is one of the others, decided on this machine).
     pub fn built_in() -> Vec<Self> {
         let mut all = vec![Self::threads(1)];
+        let mut explicit = vec![Self {
+            backend: InferenceBackend::Ort,
+            precision: Precision::F32,
+            threads: 1,
+        }];
         if cfg!(feature = "openvino") {
             for precision in [Precision::F32, Precision::Bf16] {
-                all.push(Self {
+                explicit.push(Self {
                     backend: InferenceBackend::Openvino,
                     precision,
                     threads: 1,
                 });
             }
         }
+        let cpu = CpuInfo::this_machine();
+        let default = Self::threads(1).choose(&cpu, openvino_available()).ok();
+        for e in explicit {
+            let same = default.as_ref().zip(e.choose(&cpu, Ok(())).ok());
+            if !same.is_some_and(|(d, c)| d.palm == c.palm && d.landmark == c.landmark) {
+                all.push(e);
+            }
+        }
         all
     }
 
-    /// Whether this build can run it, and if not what to do.
+    /// Whether this build can run it, and if not what to do (before the machine is asked).
     pub fn check(&self) -> Result<(), ModelError> {
-        if self.backend == InferenceBackend::Ort && self.precision != Precision::F32 {
+        if self.backend == InferenceBackend::Ort && self.precision == Precision::Bf16 {
             return Err(ModelError::Unsupported(
-                "ONNX Runtime runs these models in f32 only: set precision = \"f32\" or backend = \"openvino\"".into(),
+                "ONNX Runtime runs these models in f32 only: set precision = \"f32\" (or \"auto\") or backend = \"openvino\"".into(),
             ));
         }
         if self.backend == InferenceBackend::Openvino && !cfg!(feature = "openvino") {
             return Err(ModelError::Unsupported(
-                "this pose-node was built without OpenVINO: rebuild with `cargo build --release --features pose-node/openvino` or use backend = \"ort\"".into(),
+                "this pose-node was built without OpenVINO (cargo feature `openvino`, on by default): rebuild it with the default features or use backend = \"ort\"".into(),
             ));
         }
         Ok(())
     }
 
-    /// `ort`, `openvino`, `openvino-bf16`: how the bench and the logs name it.
+    /// Decides `auto` on a machine whose CPU is `cpu` and where OpenVINO is `openvino`
+    /// ([`openvino_available`]): the backend is OpenVINO where it can run, else ONNX Runtime;
+    /// the precision is f32, but for OpenVINO's palm detector on a CPU with AMX or
+    /// AVX512-BF16, which runs in bf16 (the landmark model stays f32: both in bf16 put the
+    /// keypoints 0.7 px from MediaPipe's). An explicit choice is kept, or refused if it cannot
+    /// run.
+    pub fn choose(&self, cpu: &CpuInfo, openvino: Result<(), String>) -> Result<Chosen, ModelError> {
+        self.check()?;
+        let mut why = Vec::new();
+        let backend = match (self.backend, &openvino) {
+            (InferenceBackend::Auto, Ok(())) => {
+                why.push("OpenVINO: built in and installed".to_owned());
+                InferenceBackend::Openvino
+            }
+            (InferenceBackend::Auto, Err(e)) => {
+                why.push(format!("ONNX Runtime: OpenVINO {e}"));
+                InferenceBackend::Ort
+            }
+            (InferenceBackend::Openvino, Err(e)) => {
+                return Err(ModelError::Unsupported(format!(
+                    "backend = \"openvino\" but OpenVINO {e}; use backend = \"auto\" or \"ort\""
+                )))
+            }
+            (b, _) => {
+                why.push(format!("{}: as configured", value_name(&b)));
+                b
+            }
+        };
+        let (palm, landmark) = match (self.precision, backend, cpu.bf16()) {
+            (Precision::Auto, InferenceBackend::Openvino, Some(flag)) => {
+                why.push(format!(
+                    "the CPU has {flag}: palm detector in bf16, landmark model in f32"
+                ));
+                (Precision::Bf16, Precision::F32)
+            }
+            (Precision::Auto, InferenceBackend::Openvino, None) => {
+                why.push(format!(
+                    "f32: the CPU ({}) has neither AMX nor AVX512-BF16",
+                    cpu.vector_isa()
+                ));
+                (Precision::F32, Precision::F32)
+            }
+            (Precision::Auto, _, _) => (Precision::F32, Precision::F32),
+            (Precision::Bf16, InferenceBackend::Ort, _) => {
+                return Err(ModelError::Unsupported(
+                    "precision = \"bf16\" needs OpenVINO, which cannot run here: use precision = \"auto\" or \"f32\"".into(),
+                ))
+            }
+            (p, _, bf16) => {
+                if p == Precision::Bf16 && bf16.is_none() {
+                    why.push("bf16 asked for, but the CPU has neither AMX nor AVX512-BF16: OpenVINO runs f32".into());
+                }
+                (p, p)
+            }
+        };
+        let with = |precision| Self {
+            backend,
+            precision,
+            threads: self.threads,
+        };
+        Ok(Chosen {
+            palm: with(palm),
+            landmark: with(landmark),
+            why: why.join("; "),
+        })
+    }
+
+    /// `auto`, `ort`, `openvino`, `openvino-bf16`: how the bench and the logs name it.
     pub fn label(&self) -> String {
         let backend = value_name(&self.backend);
         match self.precision {
-            Precision::F32 => backend,
-            p => format!("{backend}-{}", value_name(&p)),
+            Precision::Bf16 => format!("{backend}-bf16"),
+            Precision::F32 | Precision::Auto => backend,
         }
     }
+}
+
+/// A model asked to load on `auto`, which [`Inference::choose`] decides first.
+fn unresolved() -> ModelError {
+    ModelError::Unsupported("the backend is still `auto`: decide it with Inference::choose first".into())
 }
 
 /// One loaded model with its input name and output names.
@@ -169,6 +312,7 @@ impl Model {
     ) -> Result<Self, ModelError> {
         inference.check()?;
         let engine = match inference.backend {
+            InferenceBackend::Auto => return Err(unresolved()),
             InferenceBackend::Ort => Engine::Ort(OrtModel::load(path, n_outputs, inference.threads)?),
             #[cfg(feature = "openvino")]
             InferenceBackend::Openvino => Engine::Openvino(crate::openvino_backend::OpenvinoModel::load(
@@ -191,6 +335,7 @@ impl Model {
     ) -> Result<Vec<Self>, ModelError> {
         inference.check()?;
         match inference.backend {
+            InferenceBackend::Auto => Err(unresolved()),
             InferenceBackend::Ort => std::thread::scope(|s| {
                 let loads: Vec<_> = (0..copies.max(1))
                     .map(|_| s.spawn(|| OrtModel::load(path, n_outputs, inference.threads)))
@@ -328,4 +473,111 @@ pub fn output<'a>(
             path: model.to_path_buf(),
             message: format!("no output `{name}` with {len} values"),
         })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cpu(flags: &str) -> CpuInfo {
+        CpuInfo::parse(&format!("model name\t: test CPU\nflags\t\t: {flags}\n"))
+    }
+
+    fn ask(backend: InferenceBackend, precision: Precision) -> Inference {
+        Inference {
+            backend,
+            precision,
+            threads: 1,
+        }
+    }
+
+    const AVX2: &str = "sse4_2 avx avx2 fma";
+    const AMX: &str = "sse4_2 avx2 avx512f avx512_bf16 amx_tile amx_bf16";
+
+    #[test]
+    fn auto_runs_openvino_in_f32_on_an_avx2_cpu() {
+        let c = Inference::threads(1).choose(&cpu(AVX2), Ok(())).unwrap();
+        assert_eq!(c.palm, ask(InferenceBackend::Openvino, Precision::F32));
+        assert_eq!(c.landmark, c.palm);
+        assert_eq!(c.label(), "openvino");
+        assert!(c.why.contains("neither AMX nor AVX512-BF16"), "{}", c.why);
+    }
+
+    #[test]
+    fn auto_runs_the_palm_detector_in_bf16_and_the_landmarks_in_f32_where_the_cpu_has_bf16() {
+        for flags in [AMX, "avx2 avx512f avx512_bf16"] {
+            let c = Inference::threads(1).choose(&cpu(flags), Ok(())).unwrap();
+            assert_eq!(c.palm, ask(InferenceBackend::Openvino, Precision::Bf16));
+            assert_eq!(c.landmark, ask(InferenceBackend::Openvino, Precision::F32));
+            assert_eq!(c.label(), "openvino-bf16/f32");
+        }
+        let amx = Inference::threads(1).choose(&cpu(AMX), Ok(())).unwrap();
+        assert!(amx.why.contains("amx_bf16"), "{}", amx.why);
+    }
+
+    #[test]
+    fn auto_falls_back_to_onnx_runtime_and_says_why() {
+        let why = "is not installed (/x/libopenvino_c.so not found; scripts/setup.sh installs it)";
+        let c = Inference::threads(1).choose(&cpu(AMX), Err(why.into())).unwrap();
+        assert_eq!(c.palm, ask(InferenceBackend::Ort, Precision::F32));
+        assert_eq!(c.landmark, c.palm);
+        assert_eq!(c.label(), "ort");
+        assert!(c.why.contains(why), "{}", c.why);
+    }
+
+    #[test]
+    fn an_explicit_choice_is_kept_or_refused_with_what_to_do() {
+        let c = ask(InferenceBackend::Ort, Precision::F32)
+            .choose(&cpu(AMX), Ok(()))
+            .unwrap();
+        assert_eq!(
+            (c.label(), c.why.as_str()),
+            ("ort".to_owned(), "ort: as configured")
+        );
+        let c = ask(InferenceBackend::Openvino, Precision::Bf16)
+            .choose(&cpu(AVX2), Ok(()))
+            .unwrap();
+        assert_eq!(c.label(), "openvino-bf16");
+        assert!(c.why.contains("runs f32"), "{}", c.why);
+        let refused = |i: Inference, openvino: Result<(), String>| {
+            i.choose(&cpu(AMX), openvino).unwrap_err().to_string()
+        };
+        let e = refused(ask(InferenceBackend::Ort, Precision::Bf16), Ok(()));
+        assert!(e.contains("f32 only"), "{e}");
+        let e = refused(
+            ask(InferenceBackend::Auto, Precision::Bf16),
+            Err("is not installed".into()),
+        );
+        assert!(e.contains("needs OpenVINO"), "{e}");
+        if cfg!(feature = "openvino") {
+            let e = refused(
+                ask(InferenceBackend::Openvino, Precision::F32),
+                Err("is not installed".into()),
+            );
+            assert!(
+                e.contains("OpenVINO is not installed") && e.contains("\"auto\""),
+                "{e}"
+            );
+        }
+    }
+
+    #[test]
+    fn the_default_is_measured_first_and_nothing_twice() {
+        let all = Inference::built_in();
+        assert_eq!(all[0], Inference::threads(1));
+        let cpu = CpuInfo::this_machine();
+        let labels: Vec<String> = all
+            .iter()
+            .enumerate()
+            .map(|(k, i)| {
+                let openvino = if k == 0 { openvino_available() } else { Ok(()) };
+                i.choose(&cpu, openvino).unwrap().label()
+            })
+            .collect();
+        let mut unique = labels.clone();
+        unique.sort();
+        unique.dedup();
+        assert_eq!(unique.len(), labels.len(), "{labels:?}");
+        assert!(labels.contains(&"ort".to_owned()), "{labels:?}");
+    }
 }

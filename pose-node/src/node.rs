@@ -33,7 +33,8 @@ pub fn run(node: &TeleopNode, estimator: &mut Estimator, log_every: Duration) ->
     tracing::info!(
         ?variant,
         model = ?estimator.config().model,
-        inference = estimator.config().inference.label(),
+        inference = estimator.chosen().label(),
+        why = estimator.chosen().why,
         "pose-node ready, waiting for frames"
     );
     // (ms, whether the palm detector ran) per frame of the log window

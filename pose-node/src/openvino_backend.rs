@@ -6,19 +6,14 @@
 
 use crate::models::{check_arity, Inference, ModelError, ModelOutputs, Precision};
 use openvino::{CompiledModel, Core, DeviceType, ElementType, InferRequest, RwPropertyKey, Shape, Tensor};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::OnceLock;
-
-/// Overrides where the OpenVINO C library is loaded from.
-pub const LIBRARY_ENV: &str = "OPENVINO_DYLIB_PATH";
 
 static LIBRARY: OnceLock<Result<(), String>> = OnceLock::new();
 
 /// Loads the OpenVINO C library once per process.
 fn init_library() -> Result<(), ModelError> {
-    let path = std::env::var_os(LIBRARY_ENV)
-        .map(PathBuf::from)
-        .unwrap_or_else(stage_runtime::paths::openvino_library);
+    let path = crate::models::openvino_library();
     let result = LIBRARY.get_or_init(|| {
         if !path.exists() {
             return Err("the file does not exist".to_owned());
@@ -76,7 +71,8 @@ impl OpenvinoModel {
         };
         let mut core = Core::new().map_err(|e| corrupt(&e))?;
         let precision = match inference.precision {
-            Precision::F32 => "f32",
+            // (`auto` is decided before a model loads: f32 if it were not)
+            Precision::F32 | Precision::Auto => "f32",
             Precision::Bf16 => "bf16",
         };
         let threads = (inference.threads.max(1) * copies).to_string();

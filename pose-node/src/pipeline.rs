@@ -6,7 +6,7 @@ use crate::crop::{crop_to_tensor, pad_to_aspect, Border};
 use crate::geometry::{overlap, rect_from_landmarks, NormRect};
 use crate::image::RgbImage;
 use crate::landmark::{self, Landmarks};
-use crate::models::{model_files, output, Inference, Model, ModelError, ModelKind, ModelOutputs};
+use crate::models::{model_files, output, Chosen, Model, ModelError, ModelKind, ModelOutputs};
 use crate::palm;
 use std::path::{Path, PathBuf};
 
@@ -52,12 +52,12 @@ pub struct HandPipeline {
 
 impl HandPipeline {
     /// Loads the `kind` models from `models_dir` (default: where the set-up put them), each
-    /// run as `inference` says.
+    /// run as `chosen` says.
     pub fn new(
         kind: ModelKind,
         models_dir: Option<&Path>,
         max_hands: usize,
-        inference: Inference,
+        chosen: &Chosen,
     ) -> Result<Self, ModelError> {
         let dir = models_dir
             .map(Path::to_path_buf)
@@ -66,9 +66,16 @@ impl HandPipeline {
         let (palm_path, landmark_path) = (dir.join(palm_file), dir.join(landmark_file));
         // The sessions are built at the same time (a restarted pose node is back sooner).
         let (palm, landmarks) = std::thread::scope(|s| {
-            let landmarks = s
-                .spawn(|| Model::load_many(&landmark_path, "landmark model", 4, inference, max_hands.max(1)));
-            let palm = Model::load(&palm_path, "palm detector", 2, inference);
+            let landmarks = s.spawn(|| {
+                Model::load_many(
+                    &landmark_path,
+                    "landmark model",
+                    4,
+                    chosen.landmark,
+                    max_hands.max(1),
+                )
+            });
+            let palm = Model::load(&palm_path, "palm detector", 2, chosen.palm);
             let landmarks = landmarks.join().unwrap_or_else(|_| {
                 Err(ModelError::Run {
                     model: "landmark model",

@@ -63,8 +63,8 @@ fn each_photo_has_one_hand_within_two_pixels_of_mediapipe_with_its_label() {
         .flat_map(|i| [(i, ModelKind::Full), (i, ModelKind::Lite)])
     {
         let key = if model == ModelKind::Full { "full" } else { "lite" };
-        let on = inference.label();
         let mut est = estimator_on(model, Variant::Depth, false, inference);
+        let on = est.chosen().label();
         for name in ["handSrc.jpg", "handDst.jpg"] {
             for flipped in [false, true] {
                 let img = if flipped {
@@ -100,6 +100,38 @@ fn each_photo_has_one_hand_within_two_pixels_of_mediapipe_with_its_label() {
             }
         }
     }
+}
+
+/// What runs by default here (`auto`, decided on this machine's CPU: OpenVINO f32 on an
+/// AVX2-only CPU, its palm detector in bf16 where the CPU has AMX or AVX512-BF16) finds the
+/// keypoints MediaPipe finds within half a pixel on average over the photos and their mirrors
+/// (and within a pixel on each: the mirrored photos are the harder ones, 0.40-0.48 px in f32).
+#[test]
+fn the_default_inference_is_within_half_a_pixel_of_mediapipe() {
+    let reference = reference();
+    let mut est = estimator_on(ModelKind::Full, Variant::Depth, false, Inference::threads(1));
+    let on = format!("{} ({})", est.chosen().label(), est.chosen().why);
+    let mut errors = Vec::new();
+    for name in ["handSrc.jpg", "handDst.jpg"] {
+        for flipped in [false, true] {
+            let (img, key) = if flipped {
+                (photo(name).flipped(), format!("{name} flipped"))
+            } else {
+                (photo(name), name.to_owned())
+            };
+            let hands = run(&mut est, &img);
+            assert_eq!(hands.len(), 1, "{key} on {on}");
+            let err = mean_px_error(&hands[0], &reference[&key]["full"]["hands"][0]);
+            assert!(err <= 1.0, "{key} on {on}: mean keypoint error {err:.3} px");
+            eprintln!("{key} on {on}: {err:.3} px from MediaPipe");
+            errors.push(err);
+        }
+    }
+    let mean = errors.iter().sum::<f64>() / errors.len() as f64;
+    assert!(
+        mean <= 0.5,
+        "on {on}: {mean:.3} px from MediaPipe on average ({errors:.3?})"
+    );
 }
 
 #[test]

@@ -123,10 +123,13 @@ pub enum ModelKind {
 #[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "lowercase")]
 pub enum InferenceBackend {
-    /// ONNX Runtime (the default; always built).
+    /// The fastest this pose-node and machine can run (the default): OpenVINO where it is
+    /// built in (the default build) and its library installed, else ONNX Runtime.
     #[default]
+    Auto,
+    /// ONNX Runtime (always built).
     Ort,
-    /// Intel's OpenVINO (pose-node built with the `openvino` feature, library from the set-up).
+    /// Intel's OpenVINO (pose-node feature `openvino`, on by default; library from the set-up).
     Openvino,
 }
 
@@ -135,10 +138,15 @@ pub enum InferenceBackend {
 #[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "lowercase")]
 pub enum Precision {
-    /// 32-bit floats, as the models were trained (the default).
+    /// Chosen from the CPU (the default): on OpenVINO where the CPU has AMX or AVX512-BF16 the
+    /// palm detector in bfloat16 and the landmark model in f32 (keypoints stay within 0.5 px
+    /// of MediaPipe); f32 otherwise.
     #[default]
+    Auto,
+    /// 32-bit floats, as the models were trained.
     F32,
-    /// bfloat16 where the CPU has it (AVX512-BF16 / AMX; OpenVINO only): faster, less exact.
+    /// bfloat16 for both models where the CPU has it (AVX512-BF16 / AMX; OpenVINO only):
+    /// fastest, keypoints 0.7 px from MediaPipe's.
     Bf16,
 }
 

@@ -29,13 +29,14 @@ pub struct PoseConfig {
     /// stages; on a 2-core machine 2 threads make the palm detector ~20% faster when idle.
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=16))]
     pub threads: u8,
-    /// Inference library: ort (ONNX Runtime, the default) or openvino (needs a pose-node built
-    /// with `--features openvino`).
-    #[arg(long, value_enum, default_value_t = InferenceBackend::Ort)]
+    /// Inference library: auto (the default: OpenVINO where it is built in, as by default, and
+    /// installed, else ONNX Runtime), ort (ONNX Runtime) or openvino.
+    #[arg(long, value_enum, default_value_t = InferenceBackend::Auto)]
     pub backend: InferenceBackend,
-    /// Arithmetic: f32 (the default) or bf16 (OpenVINO on CPUs with AVX512-BF16/AMX: faster,
-    /// keypoints less exact; `pose-node bench` measures both).
-    #[arg(long, value_enum, default_value_t = Precision::F32)]
+    /// Arithmetic: auto (the default: on OpenVINO with a CPU with AMX or AVX512-BF16 the palm
+    /// detector in bf16 and the landmark model in f32, else f32), f32, or bf16 (both models;
+    /// fastest, keypoints 0.7 px from MediaPipe's; `pose-node bench` measures each).
+    #[arg(long, value_enum, default_value_t = Precision::Auto)]
     pub precision: Precision,
 }
 

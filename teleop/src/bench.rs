@@ -55,18 +55,17 @@ impl Drop for Spinner {
     }
 }
 
-/// The CPU's model name and the number of cores, for the report.
+/// The CPU's model name, its widest vector instructions, whether it has bf16 (what decides the
+/// pose node's `auto` precision) and the number of cores, for the report.
 pub fn machine() -> serde_json::Value {
-    let info = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
-    let model = info
-        .lines()
-        .find_map(|l| {
-            l.strip_prefix("model name")
-                .map(|r| r.trim_start_matches([' ', '\t', ':']).to_owned())
-        })
-        .unwrap_or_else(|| "unknown".into());
+    let cpu = stage_runtime::cpu::CpuInfo::this_machine();
     let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
-    serde_json::json!({ "cpu": model, "cores": cores })
+    serde_json::json!({
+        "cpu": cpu.model,
+        "cores": cores,
+        "vector_isa": cpu.vector_isa(),
+        "bf16": cpu.bf16(),
+    })
 }
 
 /// Runs the benchmark; returns the JSON it also prints as a table: one entry per run (depth,
@@ -99,14 +98,15 @@ pub fn run(
     base.pose.backend = backend;
     base.pose.precision = precision;
     crate::preflight::check(&base)?;
+    let (chosen, why) = crate::preflight::pose_inference(&base)?;
     println!(
-        "pose inference: {} {}",
+        "pose inference: {chosen} (asked for backend {}, precision {}: {why})",
         value_name(&backend),
         value_name(&precision)
     );
     results.insert(
         "pose_inference".into(),
-        serde_json::json!({ "backend": backend, "precision": precision }),
+        serde_json::json!({ "backend": backend, "precision": precision, "chosen": chosen, "why": why }),
     );
     let cal = crate::calibrate::scripted_calibration(&crate::run_dir("bench-calibration"))?;
     for spec in [

@@ -319,10 +319,10 @@ pub enum Command {
         #[arg(long, default_value_t = 30.0, allow_negative_numbers = true)]
         rate: f64,
         /// The pose node's inference library (as `[pose] backend`).
-        #[arg(long, value_enum, default_value_t = shared_types::config::InferenceBackend::Ort)]
+        #[arg(long, value_enum, default_value_t = shared_types::config::InferenceBackend::Auto)]
         backend: shared_types::config::InferenceBackend,
         /// Its precision (as `[pose] precision`).
-        #[arg(long, value_enum, default_value_t = shared_types::config::Precision::F32)]
+        #[arg(long, value_enum, default_value_t = shared_types::config::Precision::Auto)]
         precision: shared_types::config::Precision,
     },
 }

@@ -56,10 +56,11 @@ pub struct PoseConfig {
     pub model: ModelKind,
     /// Inference threads per model (1..16).
     pub threads: u32,
-    /// Inference library: `ort` (ONNX Runtime, the default) or `openvino` (pose-node built with
-    /// `--features pose-node/openvino`, as `scripts/test.sh` builds it).
+    /// Inference library: `auto` (the default: OpenVINO where the pose-node has it, as the
+    /// default build does, and the set-up installed it; else ONNX Runtime), `ort` or `openvino`.
     pub backend: InferenceBackend,
-    /// `f32` (the default) or `bf16` (OpenVINO on CPUs with AVX512-BF16/AMX).
+    /// `auto` (the default: on OpenVINO with AMX or AVX512-BF16 the palm detector in bf16 and
+    /// the landmark model in f32, else f32), `f32` or `bf16` (both models, 0.7 px less exact).
     pub precision: Precision,
     /// The monocular variant's hand-size constant C (1 = the model's average hand).
     pub hand_size_c: f64,
@@ -71,8 +72,8 @@ impl Default for PoseConfig {
             variant: PoseVariant::Depth,
             model: ModelKind::Full,
             threads: 1,
-            backend: InferenceBackend::Ort,
-            precision: Precision::F32,
+            backend: InferenceBackend::Auto,
+            precision: Precision::Auto,
             hand_size_c: 1.0,
         }
     }

@@ -97,14 +97,12 @@ fn check_models(model: shared_types::config::ModelKind) -> Result<(), PreflightE
     Ok(())
 }
 
-/// Asks the pose-node binary whether it can run the configured backend and precision (a build
-/// without the `openvino` feature cannot), and checks OpenVINO's library is installed.
-fn check_backend(config: &TeleopConfig) -> Result<(), PreflightError> {
-    use shared_types::config::{InferenceBackend, Precision};
+/// What the pose node runs for the configured backend and precision, as the pose-node binary
+/// decides it on this machine (`auto` resolved): its label and why; an error says why it
+/// cannot run (a build without OpenVINO asked for it, OpenVINO not installed, bf16 on ONNX
+/// Runtime).
+pub fn pose_inference(config: &TeleopConfig) -> Result<(String, String), PreflightError> {
     let (backend, precision) = (config.pose.backend, config.pose.precision);
-    if backend == InferenceBackend::Ort && precision == Precision::F32 {
-        return Ok(());
-    }
     let fail = |why: String| PreflightError::Backend {
         backend: value_name(&backend),
         precision: value_name(&precision),
@@ -130,10 +128,9 @@ fn check_backend(config: &TeleopConfig) -> Result<(), PreflightError> {
         let msg = msg.trim().strip_prefix("pose-node: ").unwrap_or(msg.trim());
         return Err(fail(msg.to_owned()));
     }
-    if backend == InferenceBackend::Openvino {
-        stage_runtime::paths::require(stage_runtime::paths::openvino_library(), "OpenVINO")?;
-    }
-    Ok(())
+    let text = String::from_utf8_lossy(&out.stdout);
+    let (label, why) = text.trim().split_once('\t').unwrap_or((text.trim(), ""));
+    Ok((label.to_owned(), why.to_owned()))
 }
 
 /// A temporary file for a stage configuration handed to a check.
@@ -214,7 +211,7 @@ pub fn check(config: &TeleopConfig) -> Result<(), PreflightError> {
     if crate::link::local_stages(config.link.role).contains(&shared_types::Stage::Pose) {
         stage_runtime::paths::require(stage_runtime::paths::onnxruntime_library(), "ONNX Runtime")?;
         check_models(config.pose.model)?;
-        check_backend(config)?;
+        pose_inference(config)?;
     }
     Ok(())
 }
