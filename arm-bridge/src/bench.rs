@@ -169,6 +169,8 @@ pub struct Response {
     pub follow_lag_ms: Option<f64>,
     /// The RMS distance at that delay, mm.
     pub follow_rms_mm: Option<f64>,
+    /// How far the end effector went past a stroke's end along the stroke, at most, mm.
+    pub follow_overshoot_mm: f64,
 }
 
 /// The start of the step and follow runs, base frame.
@@ -179,12 +181,33 @@ fn sim_ns(t: f64) -> u64 {
     (t * 1e9).round() as u64
 }
 
-/// Steps and follow lag of the simulated arm under `config`.
-pub fn response(robot: &'static Robot, config: ControllerConfig) -> anyhow::Result<Response> {
+/// The simulated arm behind its gate, leading its targets by `lead_periods`.
+fn led_sim(
+    robot: &'static Robot,
+    config: ControllerConfig,
+    lead_periods: f64,
+) -> anyhow::Result<crate::bridge::Bridge<crate::sim::SimArm>> {
+    let gate = crate::gate::GateConfig {
+        lead_periods,
+        ..robot.sim_gate_config()
+    };
+    Ok(crate::bridge::Bridge::new(
+        crate::sim::SimArm::with_robot(robot, SceneKind::Single, config)?,
+        gate,
+    ))
+}
+
+/// Steps and follow lag of the simulated arm under `config`, its gate leading the targets by
+/// `lead_periods` command periods.
+pub fn response(
+    robot: &'static Robot,
+    config: ControllerConfig,
+    lead_periods: f64,
+) -> anyhow::Result<Response> {
     let start_p = RESPONSE_START * robot.task_scale();
     let mut steps = Vec::new();
     for (axis, dir) in [("x", Vector3::x()), ("y", Vector3::y()), ("z", Vector3::z())] {
-        let mut arm = sim_bridge(robot, SceneKind::Single, config)?;
+        let mut arm = led_sim(robot, config, lead_periods)?;
         let start = crate::demos::goto(&mut arm, start_p, down(), 0.0, 5.0);
         anyhow::ensure!(start.reached, "the arm did not reach the step's start: {start:?}");
         // settle completely before the step
@@ -227,7 +250,7 @@ pub fn response(robot: &'static Robot, config: ControllerConfig) -> anyhow::Resu
     }
     // A hand-like path: strokes of 8 cm that speed up and slow down (minimum jerk, 0.8 s), a
     // rest between them, along changing directions; setpoints at 30 Hz, as the pipeline sends.
-    let mut arm = sim_bridge(robot, SceneKind::Single, config)?;
+    let mut arm = led_sim(robot, config, lead_periods)?;
     let start = crate::demos::goto(&mut arm, start_p, down(), 0.0, 5.0);
     anyhow::ensure!(start.reached, "the arm did not reach the path's start: {start:?}");
     let dirs = [
@@ -237,8 +260,8 @@ pub fn response(robot: &'static Robot, config: ControllerConfig) -> anyhow::Resu
         Vector3::new(0.0, 0.0, -1.0),
         Vector3::new(0.5, 1.0, 1.0).normalize(),
     ];
+    let (stroke, rest) = (0.8, 0.4);
     let path_at = |t: f64| -> Vector3<f64> {
-        let (stroke, rest) = (0.8, 0.4);
         let mut p = start_p;
         let mut t = t;
         for d in dirs.iter().cycle().take(12) {
@@ -256,6 +279,8 @@ pub fn response(robot: &'static Robot, config: ControllerConfig) -> anyhow::Resu
     let mut next_setpoint = 0.0;
     let mut command = track(start_p, down(), 0.0);
     let mut seq = 1000;
+    // per stroke: how far past its end the end effector went, along it
+    let mut past_end = vec![f64::MIN; dirs.len() * 3];
     while arm.backend.time() - t0 < 12.0 {
         let t = arm.backend.time() - t0;
         if t >= next_setpoint {
@@ -268,6 +293,15 @@ pub fn response(robot: &'static Robot, config: ControllerConfig) -> anyhow::Resu
         let _ = arm.command(0, &command, seq);
         arm.step()?;
         ee_path.push((sim_ns(arm.backend.time()), arm.ee(0).position.into()));
+        // from the middle of stroke i to the start of the next
+        let i = ((t - stroke / 2.0) / (stroke + rest)).floor();
+        let into = t - stroke / 2.0 - i * (stroke + rest);
+        if i >= 0.0 && (i as usize) < past_end.len() && into < stroke / 2.0 + rest {
+            let i = i as usize;
+            let end = path_at(i as f64 * (stroke + rest) + stroke);
+            let along = (arm.ee(0).position - end).dot(&dirs[i % dirs.len()]);
+            past_end[i] = past_end[i].max(along);
+        }
     }
     let fit = metrics::lag::follow_lag(&target_path, &ee_path, 500.0);
     Ok(Response {
@@ -275,6 +309,7 @@ pub fn response(robot: &'static Robot, config: ControllerConfig) -> anyhow::Resu
         steps,
         follow_lag_ms: fit.map(|f| f.lag_ms),
         follow_rms_mm: fit.map(|f| f.rms_mm),
+        follow_overshoot_mm: past_end.iter().fold(0.0f64, |m, &p| m.max(p * 1e3)),
     })
 }
 

@@ -788,7 +788,8 @@ pub fn run(cli: Cli) -> Result<()> {
                     r.render_cpu_percent
                 );
             }
-            let response = crate::bench::response(robot, ControllerConfig::default())?;
+            let lead = robot.sim_gate_config().lead_periods;
+            let response = crate::bench::response(robot, ControllerConfig::default(), lead)?;
             println!("\nthe controller's response (default settings), simulated time:");
             println!(
                 "{:<6} {:>14} {:>10} {:>11} {:>16}",
@@ -800,19 +801,26 @@ pub fn run(cli: Cli) -> Result<()> {
                     s.axis, s.overshoot_mm, s.rise_ms, s.settle_ms, s.final_error_mm
                 );
             }
-            let cell = |v: Option<f64>| v.map_or_else(|| "-".to_owned(), |v| format!("{v:.0}"));
-            println!(
-                "following a hand-like path (8 cm strokes, setpoints at 30 Hz): lag {} ms, RMS {} mm",
-                cell(response.follow_lag_ms),
-                response
-                    .follow_rms_mm
-                    .map_or_else(|| "-".to_owned(), |v| format!("{v:.1}"))
-            );
+            // the same without the velocity feed-forward, as the baseline of the same run
+            let unled = crate::bench::response(robot, ControllerConfig::default(), 0.0)?;
+            let cell =
+                |v: Option<f64>, digits: usize| v.map_or_else(|| "-".to_owned(), |v| format!("{v:.digits$}"));
+            println!("following a hand-like path (8 cm minimum-jerk strokes, setpoints at 30 Hz):");
+            let led = format!("lead {lead} period (default)");
+            for (name, r) in [(led.as_str(), &response), ("no lead", &unled)] {
+                println!(
+                    "  {name:<24} lag {:>3} ms, RMS {:>4} mm, past a stroke's end {:.2} mm",
+                    cell(r.follow_lag_ms, 0),
+                    cell(r.follow_rms_mm, 1),
+                    r.follow_overshoot_mm
+                );
+            }
             if let Some(path) = json {
                 let v = serde_json::json!({
                     "period_cost": rows,
                     "render_cost": render,
                     "response": response,
+                    "response_without_lead": unled,
                     "overshoot_mm": response.overshoot_mm,
                     "follow_lag_ms": response.follow_lag_ms,
                 });

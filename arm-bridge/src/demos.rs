@@ -53,7 +53,7 @@ pub fn sim_bridge(
 ) -> Result<Bridge<SimArm>, SimError> {
     Ok(Bridge::new(
         SimArm::with_robot(robot, kind, config)?,
-        robot.gate_config(),
+        robot.sim_gate_config(),
     ))
 }
 

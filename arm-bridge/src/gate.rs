@@ -43,6 +43,13 @@ pub struct GateConfig {
     pub max_step_m: f64,
     /// Targets further than this from the base are refused as absurd, metres.
     pub max_reach_m: f64,
+    /// Velocity feed-forward, in command periods: each target is led by this many times the
+    /// motion the next period is predicted to bring (per axis from the last two motions; none
+    /// where they disagree: a jump, a reversal or tremor is never extrapolated). 1 gives back
+    /// the period of delay a controller interpolating between targets adds; 0 (the default,
+    /// and what the real arms run: not tried on one) sends the targets as commanded. The
+    /// simulation runs 1.
+    pub lead_periods: f64,
 }
 
 impl Default for GateConfig {
@@ -54,6 +61,7 @@ impl Default for GateConfig {
             max_target_speed_m_s: 0.30,
             max_step_m: 0.05,
             max_reach_m: 2.0,
+            lead_periods: 0.0,
         }
     }
 }
@@ -70,6 +78,12 @@ impl GateConfig {
             return Err(
                 "stale_after_s, max_target_speed_m_s, max_step_m and max_reach_m must be positive".into(),
             );
+        }
+        if !(self.lead_periods.is_finite() && (0.0..=3.0).contains(&self.lead_periods)) {
+            return Err(format!(
+                "lead_periods = {} must be 0..3 command periods",
+                self.lead_periods
+            ));
         }
         if !(0..3)
             .all(|i| self.workspace_min_m[i].is_finite() && self.workspace_min_m[i] < self.workspace_max_m[i])
@@ -116,6 +130,26 @@ pub struct CommandGate {
     counts: CommandCounts,
     last_rejection: Option<CommandError>,
     applied_sequence: u64,
+    /// The last tracked command as commanded (sequence, position, time), the motion from the
+    /// one before it, and the lead it got.
+    last_commanded: Option<(u64, Vector3<f64>, f64)>,
+    last_motion: Vector3<f64>,
+    lead: Vector3<f64>,
+}
+
+/// The next period's motion along one axis, from this period's `a` and the last one's `b`:
+/// none where they disagree in sign (a jump followed by stillness, a reversal, tremor), the
+/// smaller of the two while speeding up, and `a` shrunk as it shrank (a^2 / b) while slowing
+/// down, so a stop is not run past (`arm-bridge bench`: 0.76 mm past a stroke's end against
+/// 0.41 mm unled; 1.15 mm with the plain smaller of the two).
+fn predicted_step(a: f64, b: f64) -> f64 {
+    if a * b <= 0.0 {
+        0.0
+    } else if a.abs() < b.abs() {
+        a * (a / b)
+    } else {
+        b
+    }
 }
 
 impl CommandGate {
@@ -131,6 +165,9 @@ impl CommandGate {
             counts: CommandCounts::default(),
             last_rejection: None,
             applied_sequence: 0,
+            last_commanded: None,
+            last_motion: Vector3::zeros(),
+            lead: Vector3::zeros(),
         }
     }
 
@@ -169,10 +206,36 @@ impl CommandGate {
         self.applied_sequence
     }
 
+    /// The lead for a tracked command `p` of frame `sequence` at `now`: the command again (the
+    /// same frame) keeps the lead it had; a new one is led by the motion the last two periods
+    /// agree on; after a pause (or a hold) there is no motion to lead by.
+    fn lead_for(&mut self, p: Vector3<f64>, sequence: u64, now: f64) -> Vector3<f64> {
+        // A gap longer than this between commands is a pause, not the command rate.
+        const PAUSE_S: f64 = 0.1;
+        match self.last_commanded {
+            Some((seq, _, _)) if seq == sequence => return self.lead,
+            Some((_, last, t)) if now - t <= PAUSE_S => {
+                let motion = p - last;
+                self.lead = motion.zip_map(&self.last_motion, predicted_step) * self.config.lead_periods;
+                self.last_motion = motion;
+            }
+            _ => self.forget_motion(),
+        }
+        self.last_commanded = Some((sequence, p, now));
+        self.lead
+    }
+
+    fn forget_motion(&mut self) {
+        self.last_commanded = None;
+        self.last_motion = Vector3::zeros();
+        self.lead = Vector3::zeros();
+    }
+
     fn reject(&mut self, e: CommandError) -> Result<Setpoint, CommandError> {
         self.counts.rejected += 1;
         self.status = ArmStatus::Rejected;
         self.last = None;
+        self.forget_motion();
         self.last_rejection = Some(e.clone());
         Err(e)
     }
@@ -220,12 +283,16 @@ impl CommandGate {
             self.status = ArmStatus::Holding;
             self.last = None;
             self.clamped_m = 0.0;
+            self.forget_motion();
             return Ok(Setpoint::Hold);
         }
         let lo = Vector3::from(self.config.workspace_min_m);
         let hi = Vector3::from(self.config.workspace_max_m);
         let inside = p.zip_zip_map(&lo, &hi, |v, l, h| v.clamp(l, h));
         self.clamped_m = (inside - p).norm();
+        // led, and still inside the box (the clamp says how far the command itself was out)
+        let lead = self.lead_for(p, sequence, now);
+        let inside = (inside + lead).zip_zip_map(&lo, &hi, |v, l, h| v.clamp(l, h));
         // The speed and step limits, from the last target (or from where the arm is, after a hold).
         let (t_prev, prev) = self.last.unwrap_or((now, *measured));
         let dt = (now - t_prev).max(0.0);
@@ -256,6 +323,7 @@ impl CommandGate {
             self.counts.held += 1;
             self.status = ArmStatus::Holding;
             self.last = None;
+            self.forget_motion();
             return Some(Setpoint::Hold);
         }
         None
@@ -329,5 +397,92 @@ mod tests {
         assert_eq!(g.tick(0.6), Some(Setpoint::Hold));
         assert_eq!(g.tick(0.7), None);
         assert_eq!(g.status(), ArmStatus::Holding);
+    }
+
+    fn led(lead_periods: f64) -> CommandGate {
+        CommandGate::new(GateConfig {
+            lead_periods,
+            ..GateConfig::default()
+        })
+    }
+
+    /// Commands at 30 Hz of `x(t)` (offset along x from `here()`), one frame each: the targets
+    /// the gate sends, as x offsets.
+    fn targets(g: &mut CommandGate, x: impl Fn(f64) -> f64, seconds: f64) -> Vec<(f64, f64)> {
+        let h = here().position;
+        (0..(seconds * 30.0) as u64)
+            .map(|k| {
+                let t = k as f64 / 30.0;
+                let Ok(Setpoint::Track(target)) = g.take(&track([h.x + x(t), h.y, h.z]), k + 1, t, &here())
+                else {
+                    panic!("a plain target is taken")
+                };
+                (t, target.position.x - h.x)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_steady_motion_is_led_by_one_period_of_it() {
+        let v = 0.2; // m/s
+        let out = targets(&mut led(1.0), |t| v * t, 0.5);
+        // (the lead starts with the third command, its first period held to the speed limit)
+        for &(t, x) in &out[3..] {
+            assert!((x - v * (t + 1.0 / 30.0)).abs() < 1e-9, "at {t}: {x}");
+        }
+        let out = targets(&mut led(0.0), |t| v * t, 0.5);
+        assert!(out.iter().all(|&(t, x)| (x - v * t).abs() < 1e-9));
+    }
+
+    #[test]
+    fn a_jump_tremor_or_a_stop_is_never_led_past_what_was_commanded() {
+        let peak = |out: Vec<(f64, f64)>| out.iter().map(|p| p.1).fold(f64::MIN, f64::max);
+        // a jump of 4 cm (ramped at the speed limit), then the same target in every frame
+        let jump = peak(targets(&mut led(1.0), |t| if t < 0.2 { 0.0 } else { 0.04 }, 1.0));
+        assert!(jump <= 0.04 + 1e-12, "{jump}");
+        // tremor: 1 mm back and forth every frame
+        let tremor = |t: f64| {
+            if (t * 30.0).round() as i64 % 2 == 0 {
+                0.001
+            } else {
+                0.0
+            }
+        };
+        assert!(peak(targets(&mut led(1.0), tremor, 1.0)) <= 0.001 + 1e-12);
+        // a minimum-jerk stroke of 8 cm in 0.8 s, to a stop: under 0.5 mm past its end
+        let stroke = |t: f64| {
+            let s = (t / 0.8).clamp(0.0, 1.0);
+            0.08 * (10.0 * s.powi(3) - 15.0 * s.powi(4) + 6.0 * s.powi(5))
+        };
+        let past = peak(targets(&mut led(1.0), stroke, 1.5)) - 0.08;
+        assert!(past < 0.0005, "{:.2} mm past the end", past * 1e3);
+    }
+
+    #[test]
+    fn the_same_frame_again_keeps_its_lead_and_a_hold_forgets_the_motion() {
+        let mut g = led(1.0);
+        let h = here().position;
+        let at = |x: f64| track([h.x + x, h.y, h.z]);
+        for k in 0..3u32 {
+            g.take(
+                &at(0.005 * f64::from(k)),
+                u64::from(k) + 1,
+                f64::from(k) / 30.0,
+                &here(),
+            )
+            .unwrap();
+        }
+        let again = g.take(&at(0.01), 3, 2.5 / 30.0, &here()).unwrap();
+        let Setpoint::Track(t) = again else { panic!() };
+        assert!(
+            (t.position.x - h.x - 0.015).abs() < 1e-9,
+            "{}",
+            t.position.x - h.x
+        );
+        g.take(&ArmCommand::HOLD, 4, 3.0 / 30.0, &here()).unwrap();
+        let Setpoint::Track(t) = g.take(&at(0.0), 5, 4.0 / 30.0, &here()).unwrap() else {
+            panic!()
+        };
+        assert_eq!(t.position, here().position, "no lead from before the hold");
     }
 }

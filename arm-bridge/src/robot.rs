@@ -239,6 +239,16 @@ impl Robot {
         }
     }
 
+    /// The gate of this arm in simulation: its limits, and a lead of one command period (the
+    /// simulated controller interpolates between targets over a period; the lead gives that
+    /// period back, `arm-bridge bench` measures both).
+    pub fn sim_gate_config(&self) -> GateConfig {
+        GateConfig {
+            lead_periods: 1.0,
+            ..self.gate_config()
+        }
+    }
+
     /// The robot named `name`, if arm-bridge knows it.
     pub fn named(name: &str) -> Option<&'static Robot> {
         ROBOTS.iter().copied().find(|r| r.name == name)

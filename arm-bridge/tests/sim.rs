@@ -232,7 +232,8 @@ fn a_restored_drawer_is_as_far_open_as_it_was_published() {
 #[test]
 fn a_5_cm_step_overshoots_by_at_most_2_mm_and_a_hand_path_is_followed_within_100_ms() {
     // Simulated time, so this is the controller's behaviour, not the machine's speed.
-    let r = arm_bridge::bench::response(&XARM7, ControllerConfig::default()).unwrap();
+    let lead = XARM7.sim_gate_config().lead_periods;
+    let r = arm_bridge::bench::response(&XARM7, ControllerConfig::default(), lead).unwrap();
     for s in &r.steps {
         assert!(s.overshoot_mm <= 2.0, "{s:?}");
         assert!(s.settle_ms < 600.0 && s.final_error_mm < 1.0, "{s:?}");
@@ -240,6 +241,20 @@ fn a_5_cm_step_overshoots_by_at_most_2_mm_and_a_hand_path_is_followed_within_100
     let lag = r.follow_lag_ms.expect("the path moved long enough to fit");
     assert!(lag <= 100.0 && lag > 0.0, "lag {lag} ms");
     assert!(r.follow_rms_mm.unwrap() < 3.0, "{r:?}");
+    // The gate's lead (the simulation's default) gives back the period the controller spends
+    // interpolating, and takes the arm no further past a stroke's end.
+    let unled = arm_bridge::bench::response(&XARM7, ControllerConfig::default(), 0.0).unwrap();
+    let unled_lag = unled.follow_lag_ms.unwrap();
+    assert!(
+        lead > 0.0 && lag < unled_lag - 15.0,
+        "{lag} ms led, {unled_lag} ms not"
+    );
+    assert!(
+        r.follow_overshoot_mm <= unled.follow_overshoot_mm + 0.5,
+        "{} mm past a stroke's end led, {} mm not",
+        r.follow_overshoot_mm,
+        unled.follow_overshoot_mm
+    );
 }
 
 /// Each task's scene can be done: scripted end-effector moves (no operator, no noise) carry
