@@ -209,10 +209,11 @@ impl Inference {
 
     /// Decides `auto` on a machine whose CPU is `cpu` and where OpenVINO is `openvino`
     /// ([`openvino_available`]): the backend is OpenVINO where it can run, else ONNX Runtime;
-    /// the precision is f32, but for OpenVINO's palm detector on a CPU with AMX or
-    /// AVX512-BF16, which runs in bf16 (the landmark model stays f32: both in bf16 put the
-    /// keypoints 0.7 px from MediaPipe's). An explicit choice is kept, or refused if it cannot
-    /// run.
+    /// the precision f32, on every CPU for now: both models in bf16 put the keypoints 0.68 px
+    /// from MediaPipe's (over the 0.5 px bound), and the palm detector alone in bf16 has not
+    /// been measured on a CPU with bf16 yet (the reason says when the CPU has it, and that
+    /// `precision = "bf16"` is there to be asked for). An explicit choice is kept, or refused
+    /// if it cannot run.
     pub fn choose(&self, cpu: &CpuInfo, openvino: Result<(), String>) -> Result<Chosen, ModelError> {
         self.check()?;
         let mut why = Vec::new();
@@ -238,9 +239,10 @@ impl Inference {
         let (palm, landmark) = match (self.precision, backend, cpu.bf16()) {
             (Precision::Auto, InferenceBackend::Openvino, Some(flag)) => {
                 why.push(format!(
-                    "the CPU has {flag}: palm detector in bf16, landmark model in f32"
+                    "f32: the CPU has {flag}, but bf16 keypoints are 0.68 px from MediaPipe's \
+                     (precision = \"bf16\" for the speed)"
                 ));
-                (Precision::Bf16, Precision::F32)
+                (Precision::F32, Precision::F32)
             }
             (Precision::Auto, InferenceBackend::Openvino, None) => {
                 why.push(format!(
@@ -504,15 +506,21 @@ mod tests {
     }
 
     #[test]
-    fn auto_runs_the_palm_detector_in_bf16_and_the_landmarks_in_f32_where_the_cpu_has_bf16() {
-        for flags in [AMX, "avx2 avx512f avx512_bf16"] {
+    fn auto_stays_in_f32_where_the_cpu_has_bf16_and_says_bf16_can_be_asked_for() {
+        for (flags, flag) in [(AMX, "amx_bf16"), ("avx2 avx512f avx512_bf16", "avx512_bf16")] {
             let c = Inference::threads(1).choose(&cpu(flags), Ok(())).unwrap();
-            assert_eq!(c.palm, ask(InferenceBackend::Openvino, Precision::Bf16));
-            assert_eq!(c.landmark, ask(InferenceBackend::Openvino, Precision::F32));
-            assert_eq!(c.label(), "openvino-bf16/f32");
+            assert_eq!(c.palm, ask(InferenceBackend::Openvino, Precision::F32));
+            assert_eq!(c.landmark, c.palm);
+            assert_eq!(c.label(), "openvino");
+            assert!(c.why.contains(flag) && c.why.contains("\"bf16\""), "{}", c.why);
         }
-        let amx = Inference::threads(1).choose(&cpu(AMX), Ok(())).unwrap();
-        assert!(amx.why.contains("amx_bf16"), "{}", amx.why);
+        // what a palm detector and landmark model in different precisions are called
+        let mixed = Chosen {
+            palm: ask(InferenceBackend::Openvino, Precision::Bf16),
+            landmark: ask(InferenceBackend::Openvino, Precision::F32),
+            why: String::new(),
+        };
+        assert_eq!(mixed.label(), "openvino-bf16/f32");
     }
 
     #[test]

@@ -102,8 +102,8 @@ fn each_photo_has_one_hand_within_two_pixels_of_mediapipe_with_its_label() {
     }
 }
 
-/// What runs by default here (`auto`, decided on this machine's CPU: OpenVINO f32 on an
-/// AVX2-only CPU, its palm detector in bf16 where the CPU has AMX or AVX512-BF16) finds the
+/// What runs by default here (`auto`, decided on this machine: OpenVINO in f32 where it is
+/// installed, else ONNX Runtime) finds the
 /// keypoints MediaPipe finds within half a pixel on average over the photos and their mirrors
 /// (and within a pixel on each: the mirrored photos are the harder ones, 0.40-0.48 px in f32).
 #[test]

@@ -138,9 +138,8 @@ pub enum InferenceBackend {
 #[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "lowercase")]
 pub enum Precision {
-    /// Chosen from the CPU (the default): on OpenVINO where the CPU has AMX or AVX512-BF16 the
-    /// palm detector in bfloat16 and the landmark model in f32 (keypoints stay within 0.5 px
-    /// of MediaPipe); f32 otherwise.
+    /// Chosen on the machine (the default): f32 on every CPU for now (within 0.5 px of
+    /// MediaPipe); the pose node says when the CPU could run bf16.
     #[default]
     Auto,
     /// 32-bit floats, as the models were trained.

@@ -33,9 +33,9 @@ pub struct PoseConfig {
     /// installed, else ONNX Runtime), ort (ONNX Runtime) or openvino.
     #[arg(long, value_enum, default_value_t = InferenceBackend::Auto)]
     pub backend: InferenceBackend,
-    /// Arithmetic: auto (the default: on OpenVINO with a CPU with AMX or AVX512-BF16 the palm
-    /// detector in bf16 and the landmark model in f32, else f32), f32, or bf16 (both models;
-    /// fastest, keypoints 0.7 px from MediaPipe's; `pose-node bench` measures each).
+    /// Arithmetic: auto (the default: f32 on every CPU for now, within 0.5 px of MediaPipe),
+    /// f32, or bf16 (OpenVINO on CPUs with AMX or AVX512-BF16: fastest, keypoints 0.7 px from
+    /// MediaPipe's; `pose-node bench` measures each).
     #[arg(long, value_enum, default_value_t = Precision::Auto)]
     pub precision: Precision,
 }

@@ -59,8 +59,8 @@ pub struct PoseConfig {
     /// Inference library: `auto` (the default: OpenVINO where the pose-node has it, as the
     /// default build does, and the set-up installed it; else ONNX Runtime), `ort` or `openvino`.
     pub backend: InferenceBackend,
-    /// `auto` (the default: on OpenVINO with AMX or AVX512-BF16 the palm detector in bf16 and
-    /// the landmark model in f32, else f32), `f32` or `bf16` (both models, 0.7 px less exact).
+    /// `auto` (the default: f32 on every CPU for now), `f32` or `bf16` (OpenVINO on AMX or
+    /// AVX512-BF16 CPUs: 2.8x MediaPipe there, keypoints 0.7 px from MediaPipe's).
     pub precision: Precision,
     /// The monocular variant's hand-size constant C (1 = the model's average hand).
     pub hand_size_c: f64,
