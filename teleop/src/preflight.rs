@@ -211,7 +211,12 @@ pub fn check(config: &TeleopConfig) -> Result<(), PreflightError> {
     if crate::link::local_stages(config.link.role).contains(&shared_types::Stage::Pose) {
         stage_runtime::paths::require(stage_runtime::paths::onnxruntime_library(), "ONNX Runtime")?;
         check_models(config.pose.model)?;
-        pose_inference(config)?;
+        // Only OpenVINO asked for by name or bf16 can be refused; asking the pose-node binary
+        // costs ~0.15 s of every start, so the rest (the default, auto) is not asked.
+        use shared_types::config::{InferenceBackend, Precision};
+        if config.pose.backend == InferenceBackend::Openvino || config.pose.precision == Precision::Bf16 {
+            pose_inference(config)?;
+        }
     }
     Ok(())
 }
