@@ -43,6 +43,61 @@ impl Hysteresis {
         }
         self.on
     }
+
+    /// The state `value` would move it to, without moving it.
+    fn wants(&self, value: f64) -> bool {
+        if self.on {
+            value <= self.off_above
+        } else {
+            value < self.on_below
+        }
+    }
+}
+
+/// A [`Hysteresis`] that changes state only once its readings have stayed past the threshold
+/// for `confirm_s`: a keypoint flicker of a frame or two (a tracker crop oscillating on a still
+/// hand reads a held pinch as open every third frame) is not a gesture.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ConfirmedSwitch {
+    hysteresis: Hysteresis,
+    confirm_s: f64,
+    /// When the readings started to want the other state.
+    pending_since: Option<f64>,
+}
+
+impl ConfirmedSwitch {
+    /// Off, with the thresholds of [`Hysteresis::new`] and the confirmation time, seconds.
+    pub fn new(on_below: f64, off_above: f64, confirm_s: f64) -> Self {
+        Self {
+            hysteresis: Hysteresis::new(on_below, off_above),
+            confirm_s: confirm_s.max(0.0),
+            pending_since: None,
+        }
+    }
+
+    /// The state.
+    pub fn on(&self) -> bool {
+        self.hysteresis.on
+    }
+
+    /// Feeds the reading at `t` (seconds); returns the state.
+    pub fn update(&mut self, value: f64, t: f64) -> bool {
+        if self.hysteresis.wants(value) == self.hysteresis.on {
+            self.pending_since = None;
+        } else {
+            let since = *self.pending_since.get_or_insert(t);
+            if t - since >= self.confirm_s {
+                self.hysteresis.update(value);
+                self.pending_since = None;
+            }
+        }
+        self.hysteresis.on
+    }
+
+    /// Forgets readings not yet confirmed (after a gap in them, the next one starts afresh).
+    pub fn forget_pending(&mut self) {
+        self.pending_since = None;
+    }
 }
 
 #[cfg(test)]
@@ -57,5 +112,44 @@ mod tests {
         assert!(h.update(0.45), "stays on inside the band");
         assert!(!h.update(0.51));
         assert!(!h.update(0.35), "stays off inside the band");
+    }
+
+    #[test]
+    fn a_confirmed_switch_ignores_a_flicker_shorter_than_its_confirmation_time() {
+        // The thumb-index ratios the pose node gave on a still pinch at 30 Hz (a CI run's
+        // recording, where the unconfirmed gripper opened and dropped the peg).
+        let flicker = [
+            0.27, 0.61, 0.36, 0.34, 0.78, 0.75, 0.26, 0.49, 0.72, 0.69, 0.32, 0.61, 0.85, 0.25,
+        ];
+        let mut s = ConfirmedSwitch::new(0.35, 0.55, 0.09);
+        let mut t = 0.0;
+        let mut feed = |s: &mut ConfirmedSwitch, v: f64| {
+            t += 1.0 / 30.0;
+            s.update(v, t)
+        };
+        assert!(!feed(&mut s, 0.2), "one pinched frame is not yet a pinch");
+        assert!(!feed(&mut s, 0.2) && !feed(&mut s, 0.2));
+        assert!(feed(&mut s, 0.2), "pinched for 0.1 s closes");
+        for v in flicker {
+            assert!(feed(&mut s, v), "{v} opened it");
+        }
+        for _ in 0..3 {
+            assert!(feed(&mut s, 0.9));
+        }
+        assert!(!feed(&mut s, 0.9), "open for 0.1 s opens");
+    }
+
+    #[test]
+    fn a_confirmed_switch_starts_afresh_after_a_gap() {
+        let mut s = ConfirmedSwitch::new(0.35, 0.55, 0.09);
+        assert!(!s.update(0.2, 0.0));
+        s.forget_pending();
+        assert!(
+            !s.update(0.2, 1.0),
+            "a reading after a gap is the first of a new run"
+        );
+        assert!(s.update(0.2, 1.1));
+        let mut now = ConfirmedSwitch::new(0.35, 0.55, 0.0);
+        assert!(now.update(0.2, 0.0), "no confirmation time: at once");
     }
 }

@@ -15,7 +15,7 @@
 
 use crate::config::{Config, WcfPose};
 use crate::filter::{PositionFilter, RotationFilter};
-use crate::gestures::{kp, pinch_ratio, Hysteresis};
+use crate::gestures::{kp, pinch_ratio, ConfirmedSwitch, Hysteresis};
 use crate::mapping::OperatorFrame;
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use serde::Serialize;
@@ -79,7 +79,7 @@ struct ArmTrack {
     ignored: u32,
     position_filter: PositionFilter,
     rotation_filter: RotationFilter,
-    gripper: Hysteresis,
+    gripper: ConfirmedSwitch,
     resets: u32,
     alpha: f64,
     /// Where the arm really is (from its state stream), base frame.
@@ -103,7 +103,11 @@ impl ArmTrack {
             ignored: 0,
             position_filter: PositionFilter::new(config.position_filter),
             rotation_filter: RotationFilter::new(config.rotation_filter),
-            gripper: Hysteresis::new(config.gripper.close_below, config.gripper.open_above),
+            gripper: ConfirmedSwitch::new(
+                config.gripper.close_below,
+                config.gripper.open_above,
+                config.gripper.confirm_s,
+            ),
             resets: 0,
             alpha: f64::NAN,
             measured: None,
@@ -116,6 +120,7 @@ impl ArmTrack {
         self.ignored = 0;
         self.position_filter.reset();
         self.rotation_filter.reset();
+        self.gripper.forget_pending();
     }
 
     fn command(
@@ -135,7 +140,7 @@ impl ArmTrack {
             origin_resets: self.resets,
             target_pos_m: self.target.into(),
             target_quat_wxyz: [q.w, q.i, q.j, q.k],
-            gripper: if self.gripper.on { 1.0 } else { 0.0 },
+            gripper: if self.gripper.on() { 1.0 } else { 0.0 },
             alpha: if self.alpha.is_finite() {
                 self.alpha as f32
             } else {
@@ -459,7 +464,7 @@ impl Teleop {
         }
         // Gripper: right (or left, for arm 1) thumb tip to index tip.
         if let Some(ratio) = pinch_ratio(hand, kp::THUMB_TIP, kp::INDEX_TIP) {
-            arm.gripper.update(ratio);
+            arm.gripper.update(ratio, t);
         }
         arm.command(CommandMode::Track, kind, clutch, true, id)
     }

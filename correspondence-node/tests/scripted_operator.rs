@@ -234,9 +234,12 @@ fn the_target_never_jumps_and_holds_through_clutch_loss_and_flips() {
     );
     assert_eq!(moved("clutch"), 0.0, "the clutch holds the arm");
     assert!(phase("clutch").all(|c| c.clutch == 1 && c.alpha == 0.0));
+    // The pinch closes the gripper once it has lasted `confirm_s` (0.09 s: the fourth frame).
+    let released: Vec<_> = phase("released").map(|c| c.gripper).collect();
+    assert_eq!(released[..3], [0.0; 3], "{released:?}");
     assert!(
-        phase("released").all(|c| c.gripper == 1.0),
-        "the pinch closes the gripper"
+        released[3..].iter().all(|&g| g == 1.0),
+        "the pinch closes the gripper: {released:?}"
     );
     assert!(phase("coarse").all(|c| c.gripper == 0.0));
     assert!(phase("lost").all(|c| c.mode == CommandMode::Hold as u8 && c.tracking == 0));

@@ -92,6 +92,10 @@ pub struct GripperConfig {
     pub close_below: f64,
     /// Opens above this ratio.
     pub open_above: f64,
+    /// The ratio must stay past a threshold this long before the gripper follows, seconds
+    /// (four frames at 30 Hz): a keypoint flicker of a frame or two neither drops what the
+    /// gripper holds nor closes it early. 0 follows every frame.
+    pub confirm_s: f64,
 }
 
 impl Default for GripperConfig {
@@ -100,6 +104,7 @@ impl Default for GripperConfig {
         Self {
             close_below: 0.35,
             open_above: 0.55,
+            confirm_s: 0.09,
         }
     }
 }
@@ -285,6 +290,12 @@ impl Config {
             "gripper.close_below/open_above",
             (g.close_below, g.open_above),
             "hand-size ratios with close_below <= open_above",
+        )?;
+        check(
+            in_range(g.confirm_s, 0.0, 1.0),
+            "gripper.confirm_s",
+            g.confirm_s,
+            "seconds, 0..1",
         )?;
         let f = &self.safety;
         let boxed = (0..3).all(|i| {
