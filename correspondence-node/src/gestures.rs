@@ -36,18 +36,14 @@ impl Hysteresis {
 
     /// Feeds a value; returns the state.
     pub fn update(&mut self, value: f64) -> bool {
-        if self.on && value > self.off_above {
-            self.on = false;
-        } else if !self.on && value < self.on_below {
-            self.on = true;
-        }
+        self.on = self.wants(value);
         self.on
     }
 
     /// The state `value` would move it to, without moving it.
     fn wants(&self, value: f64) -> bool {
         if self.on {
-            value <= self.off_above
+            value.is_nan() || value <= self.off_above // NaN changes nothing
         } else {
             value < self.on_below
         }
