@@ -195,14 +195,7 @@ impl Report {
         out.insert("backend".to_owned(), serde_json::json!(self.primary));
         out.insert("backend_why".to_owned(), serde_json::json!(self.why));
         out.insert("default_backend".to_owned(), serde_json::json!(self.default));
-        out.insert(
-            "machine".to_owned(),
-            serde_json::json!({
-                "cpu": self.machine.model,
-                "vector_isa": self.machine.vector_isa(),
-                "bf16": self.machine.bf16(),
-            }),
-        );
+        out.insert("machine".to_owned(), self.machine.summary().into());
         let mut all = serde_json::Map::new();
         for (backend, ..) in &self.landmark_px {
             if !all.contains_key(backend) {

@@ -56,6 +56,15 @@ impl CpuInfo {
         .find(|(flag, _)| self.has(flag))
         .map_or("baseline x86-64", |(_, name)| name)
     }
+
+    /// What the benchmarks' reports say of the CPU: `{"cpu", "vector_isa", "bf16"}`.
+    pub fn summary(&self) -> serde_json::Map<String, serde_json::Value> {
+        let mut m = serde_json::Map::new();
+        m.insert("cpu".into(), self.model.clone().into());
+        m.insert("vector_isa".into(), self.vector_isa().into());
+        m.insert("bf16".into(), self.bf16().into());
+        m
+    }
 }
 
 #[cfg(test)]
@@ -80,6 +89,19 @@ mod tests {
         assert_eq!(xeon.vector_isa(), "AMX");
         let nothing = CpuInfo::parse("");
         assert_eq!((nothing.model.as_str(), nothing.flags.len()), ("unknown", 0));
+    }
+
+    #[test]
+    fn its_summary_names_the_cpu_its_vector_isa_and_bf16() {
+        let summary = |text| serde_json::Value::from(CpuInfo::parse(text).summary());
+        assert_eq!(
+            summary(XEON),
+            serde_json::json!({"cpu": "Intel(R) Xeon(R) Platinum 8480+", "vector_isa": "AMX", "bf16": "amx_bf16"})
+        );
+        assert_eq!(
+            summary(EPYC),
+            serde_json::json!({"cpu": "AMD EPYC", "vector_isa": "AVX2", "bf16": null})
+        );
     }
 
     #[test]

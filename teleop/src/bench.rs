@@ -58,14 +58,10 @@ impl Drop for Spinner {
 /// The CPU's model name, its widest vector instructions, whether it has bf16 (what decides the
 /// pose node's `auto` precision) and the number of cores, for the report.
 pub fn machine() -> serde_json::Value {
-    let cpu = stage_runtime::cpu::CpuInfo::this_machine();
+    let mut m = stage_runtime::cpu::CpuInfo::this_machine().summary();
     let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
-    serde_json::json!({
-        "cpu": cpu.model,
-        "cores": cores,
-        "vector_isa": cpu.vector_isa(),
-        "bf16": cpu.bf16(),
-    })
+    m.insert("cores".into(), cores.into());
+    m.into()
 }
 
 /// Runs the benchmark; returns the JSON it also prints as a table: one entry per run (depth,
