@@ -266,6 +266,24 @@ pub fn run_tools_script(dir: &str, name: &str, args: &[&str]) -> serde_json::Val
     serde_json::from_str(last).unwrap_or_else(|e| panic!("{name} printed no JSON line ({e}):\n{stdout}"))
 }
 
+/// The JSON a finished program printed on its standard output, parsed as `T`; panics with its
+/// standard error when it failed, and with what it printed when that was not such JSON.
+pub fn json_of<T: serde::de::DeserializeOwned>(out: &std::process::Output) -> T {
+    assert!(
+        out.status.success(),
+        "it failed ({}):\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
+        panic!(
+            "it printed no {} ({e}):\n{}",
+            std::any::type_name::<T>(),
+            String::from_utf8_lossy(&out.stdout)
+        )
+    })
+}
+
 /// Sends `signal` to process `pid`.
 pub fn kill(pid: u32, signal: rustix::process::Signal) {
     if let Some(pid) = rustix::process::Pid::from_raw(pid as i32) {

@@ -32,8 +32,7 @@ fn the_demo_moves_the_cube_and_its_recording_replays_to_the_same_hands() {
         .env("RUST_LOG", "warn")
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let summary: serde_json::Value = system_tests::json_of(&out);
     assert_eq!(summary["cube_moved"], true, "{summary:#}");
     // no stage died (a crash restarted by the supervisor is still a crash)
     assert_eq!(summary["stage_deaths"], serde_json::json!([]), "{summary:#}");
@@ -136,8 +135,7 @@ print(json.dumps(counts))
         .arg(&record)
         .output()
         .unwrap_or_else(|e| panic!("{}: {e} (run scripts/setup.sh)", python.display()));
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let counts: HashMap<String, u64> = serde_json::from_slice(&out.stdout).unwrap();
+    let counts: HashMap<String, u64> = system_tests::json_of(&out);
     for topic in recording::topics::TOPICS {
         assert!(
             counts.get(topic.name).copied().unwrap_or(0) > 0,
@@ -240,8 +238,7 @@ print(json.dumps(counts))
         .env("RUST_LOG", "warn")
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let summary: serde_json::Value = system_tests::json_of(&out);
     assert_eq!(summary["episodes"], 1, "{summary}");
     assert_eq!(
         summary["videos"],

@@ -39,8 +39,7 @@ fn export(dataset: &std::path::Path, recording: &std::path::Path) -> serde_json:
         .env("RUST_LOG", "warn")
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    serde_json::from_slice(&out.stdout).unwrap()
+    system_tests::json_of(&out)
 }
 
 #[test]

@@ -292,8 +292,7 @@ fn teleop_demo_drives_franky_sim_through_the_franka_backend() {
         .env("RUST_LOG", "warn")
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let demo: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let demo: serde_json::Value = system_tests::json_of(&out);
     let s = franky.status();
     let _ = std::fs::remove_dir_all(&dir);
     // franky-sim's arm, not the bridge, says the pipeline moved it: thousands of commands,

@@ -45,8 +45,7 @@ fn the_python_mirrors_match_the_rust_messages_field_by_field() {
         .arg(repo().join("python/rgbd_teleop/messages.py"))
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let py: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let py: serde_json::Value = system_tests::json_of(&out);
     let rust = [
         layout!(StageStamps, [publish_ns]),
         layout!(

@@ -30,8 +30,7 @@ fn test_bag() -> std::path::PathBuf {
 fn the_python_frame_header_matches_the_rust_one_field_by_field() {
     let script = stage_runtime::paths::repo_scripts_dir().join("../realsense/frame_layout.py");
     let out = Command::new(realsense_python()).arg(&script).output().unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let py: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let py: serde_json::Value = system_tests::json_of(&out);
     // SAFETY: type_name only returns the name given in #[type_name(...)]; calling it has no
     // precondition (the trait is unsafe to implement, not to call).
     let type_name = unsafe { <FrameHeader as ZeroCopySend>::type_name() };

@@ -181,8 +181,7 @@ fn goto(served: &Served, xyz: [f64; 3]) -> serde_json::Value {
         .env("RUST_LOG", "warn")
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    serde_json::from_slice(&out.stdout).unwrap()
+    system_tests::json_of(&out)
 }
 
 #[test]
@@ -313,8 +312,7 @@ fn teleop_demo_drives_serve_so100_through_the_so100_backend() {
         .env("RUST_LOG", "warn")
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let demo: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let demo: serde_json::Value = system_tests::json_of(&out);
     let summary = served.stop();
     let _ = std::fs::remove_dir_all(&dir);
     // the simulation behind the bus, not the bridge, says what happened

@@ -193,8 +193,7 @@ fn teleop_demo_drives_serve_ur_through_the_ur_backend() {
         .env("RUST_LOG", "warn")
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let demo: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let demo: serde_json::Value = system_tests::json_of(&out);
     let sim = served.stop();
     let _ = std::fs::remove_dir_all(&dir);
     assert!(sim["rtde_inputs_taken"].as_u64().unwrap() > 2000, "{sim}");
