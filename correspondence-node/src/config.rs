@@ -23,6 +23,7 @@ mod tests {
         Config::default().validate().unwrap();
         for (toml, key) in [
             ("stale_after_s = -1.0", "stale_after_s"),
+            ("settle_s = 2.0", "settle_s"),
             ("[scaling]\nalpha_fine = nan", "scaling.alpha_fine"),
             (
                 "[scaling]\nclutch_on_below = 0.9\nclutch_off_above = 0.5",

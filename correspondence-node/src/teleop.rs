@@ -70,6 +70,8 @@ struct ArmTrack {
     wcf: Isometry3<f64>,
     home_rotation: UnitQuaternion<f64>,
     origin_cam: Option<Vector3<f64>>,
+    /// Since when the hand has been tracked without an origin (settling, see `settle_s`).
+    acquiring_since: Option<f64>,
     target_at_reset: Vector3<f64>,
     rotation_at_reset: UnitQuaternion<f64>,
     wrist_rotation_at_reset: Option<UnitQuaternion<f64>>,
@@ -94,6 +96,7 @@ impl ArmTrack {
             wcf: iso,
             home_rotation: wcf.home_rotation(),
             origin_cam: None,
+            acquiring_since: None,
             target_at_reset: home,
             rotation_at_reset: wcf.home_rotation(),
             wrist_rotation_at_reset: None,
@@ -116,6 +119,7 @@ impl ArmTrack {
 
     fn lose(&mut self) {
         self.origin_cam = None;
+        self.acquiring_since = None;
         self.last_raw = None;
         self.ignored = 0;
         self.position_filter.reset();
@@ -409,6 +413,17 @@ impl Teleop {
         }
         arm.ignored = 0;
         arm.last_raw = Some(raw);
+        if arm.origin_cam.is_none() {
+            // (Re)acquired: hold until the tracker has settled, then start the origin and the
+            // filters from this frame (a microsecond's slack for frame times in float seconds)
+            let since = *arm.acquiring_since.get_or_insert(t);
+            if t - since + 1e-6 < self.config.settle_s {
+                arm.alpha = alpha; // what it will drive with, for the command to say
+                return arm.command(CommandMode::Hold, kind, clutch, true, id);
+            }
+            arm.position_filter.reset();
+            arm.rotation_filter.reset();
+        }
         let w = Vector3::from(arm.position_filter.filter(raw.into(), t));
         let wrist_rot = wrist_rotation(hand).map(|q| arm.rotation_filter.filter(q, t));
         // Origin reset: first sight, re-acquisition, alpha change, accepted jump.

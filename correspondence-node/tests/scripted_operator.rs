@@ -55,6 +55,10 @@ fn pos(c: &ArmCommand) -> Vector3<f64> {
     Vector3::from(c.target_pos_m)
 }
 
+/// Frames at 30 Hz a hand just acquired is held still before it drives the arm: the default
+/// `settle_s` (0.1 s) is the fourth frame, which sets the origin.
+const SETTLE_FRAMES: usize = 3;
+
 #[test]
 fn the_target_never_jumps_and_holds_through_clutch_loss_and_flips() {
     // Calibration: the operator's strokes are not orthogonal (as in the paper's Fig. 3).
@@ -101,6 +105,17 @@ fn the_target_never_jumps_and_holds_through_clutch_loss_and_flips() {
     let gone = |_: Vector3<f64>| None;
     // 5 mm per frame along the x stroke, as the calibration fitted it
     let along_x = cal.axes().column(0).into_owned() * 0.005;
+    // the hand is first seen still: the arm holds until it has been tracked for `settle_s`
+    run(
+        &mut teleop,
+        "settle",
+        SETTLE_FRAMES,
+        Vector3::zeros(),
+        &open,
+        &left_high,
+        &mut wrist,
+        &mut t,
+    );
     run(
         &mut teleop,
         "coarse",
@@ -232,6 +247,10 @@ fn the_target_never_jumps_and_holds_through_clutch_loss_and_flips() {
         "{}",
         moved("fine")
     );
+    assert!(
+        phase("settle").all(|c| c.mode == CommandMode::Hold as u8 && c.tracking == 1),
+        "a hand just acquired is seen but drives nothing yet"
+    );
     assert_eq!(moved("clutch"), 0.0, "the clutch holds the arm");
     assert!(phase("clutch").all(|c| c.clutch == 1 && c.alpha == 0.0));
     // The pinch closes the gripper once it has lasted `confirm_s` (0.09 s: the fourth frame).
@@ -301,8 +320,9 @@ fn in_dual_arm_mode_each_hand_drives_its_own_arm_at_a_fixed_alpha() {
     let mut teleop = Teleop::new(config, Some(OperatorFrame::new(&cal)));
     let mut first = None;
     let mut last = None;
-    for i in 0..20 {
-        let dx = 0.005 * i as f64;
+    for i in 0..20 + SETTLE_FRAMES {
+        // still while the hands settle, then 5 mm per frame
+        let dx = 0.005 * i.saturating_sub(SETTLE_FRAMES) as f64;
         // The right hand moves along x; the left hand along -y (robot +y); the left hand is
         // "low" and pinching pinky: no dynamic scaling, no clutch in dual-arm mode.
         let out = teleop.step(
@@ -332,11 +352,11 @@ fn a_constant_alpha_ignores_the_left_hand_no_fine_mode_no_clutch() {
     config.position_filter.enabled = false;
     let mut teleop = Teleop::new(config, Some(OperatorFrame::new(&cal)));
     let (mut first, mut last) = (None, None);
-    for i in 0..30 {
-        let dx = 0.004 * i as f64;
+    for i in 0..30 + SETTLE_FRAMES {
+        let dx = 0.004 * i.saturating_sub(SETTLE_FRAMES) as f64;
         // the left hand goes low, then pinches thumb to pinky: neither changes alpha
-        let left_y = if i < 10 { 0.0 } else { 0.3 };
-        let pinky = if i < 20 { 1.5 } else { 0.1 };
+        let left_y = if i < 10 + SETTLE_FRAMES { 0.0 } else { 0.3 };
+        let pinky = if i < 20 + SETTLE_FRAMES { 1.5 } else { 0.1 };
         let out = teleop.step(
             &poses(
                 Some(hand([dx, 0.0, 0.7], 1.0, 1.5)),
@@ -366,8 +386,10 @@ fn a_wrist_rotation_turns_the_end_effector_about_the_matching_robot_axis() {
         let mut teleop = Teleop::new(config, Some(OperatorFrame::new(&cal)));
         let angle: f64 = 0.4;
         let mut last = None;
-        for k in 0..=10 {
-            // the wrist turns about the camera's -z axis, which the operator defined as robot z
+        for i in 0..=10 + SETTLE_FRAMES {
+            // still while the hand settles, then the wrist turns about the camera's -z axis,
+            // which the operator defined as robot z
+            let k = i.saturating_sub(SETTLE_FRAMES);
             let r = Rotation3::from_axis_angle(&(-Vector3::z_axis()), angle * k as f64 / 10.0);
             let mut h = hand([0.0, 0.0, 0.7], 1.0, 1.5);
             let m = r.matrix();
@@ -376,7 +398,7 @@ fn a_wrist_rotation_turns_the_end_effector_about_the_matching_robot_axis() {
                 [m[(1, 0)], m[(1, 1)], m[(1, 2)]],
                 [m[(2, 0)], m[(2, 1)], m[(2, 2)]],
             ];
-            last = Some(teleop.step(&poses(Some(h), None), k as f64 / 30.0).commands[0]);
+            last = Some(teleop.step(&poses(Some(h), None), i as f64 / 30.0).commands[0]);
         }
         let q = last.unwrap().target_quat_wxyz;
         let got = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[0], q[1], q[2], q[3]));
@@ -391,4 +413,61 @@ fn a_wrist_rotation_turns_the_end_effector_about_the_matching_robot_axis() {
             got.angle_to(&expected)
         );
     }
+}
+
+#[test]
+fn a_hand_just_acquired_drives_the_arm_only_once_settled_so_its_first_frame_moves_nothing() {
+    use nalgebra::{Rotation3, UnitQuaternion};
+    // The tracker's first frame after a detection is off (seen after a camera restart: the
+    // wrist's orientation ~17° off, then steady): the origin must come from the steady hand.
+    let cal = axis_calibration(5, 0.0005);
+    let still = [0.0, 0.0, 0.7];
+    let frame = |i: usize| {
+        let mut h = hand(still, 1.0, 1.5);
+        if i == 0 {
+            h.wrist_cam_m = [0.02, 0.0, 0.7];
+            let m = Rotation3::from_axis_angle(&Vector3::y_axis(), 17f64.to_radians());
+            let m = m.matrix();
+            h.wrist_rot_cam = std::array::from_fn(|r| std::array::from_fn(|c| m[(r, c)]));
+        }
+        h
+    };
+    let drift = |settle_s: f64| {
+        let config = Config {
+            settle_s,
+            ..Config::default() // the filters on, as they run
+        };
+        let home = (
+            config.wcf.isometry().translation.vector,
+            config.wcf.home_rotation(),
+        );
+        let mut teleop = Teleop::new(config, Some(OperatorFrame::new(&cal)));
+        let mut worst: (f64, f64) = (0.0, 0.0);
+        for i in 0..30 {
+            let c = teleop
+                .step(&poses(Some(frame(i)), None), i as f64 / 30.0)
+                .commands[0];
+            let q = c.target_quat_wxyz;
+            let q = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[0], q[1], q[2], q[3]));
+            worst.0 = worst.0.max((pos(&c) - home.0).norm());
+            worst.1 = worst.1.max(q.angle_to(&home.1).to_degrees());
+            if settle_s > 0.0 && i < SETTLE_FRAMES {
+                assert_eq!((c.mode, c.tracking), (CommandMode::Hold as u8, 1), "frame {i}");
+            }
+        }
+        worst
+    };
+    let (metres, degrees) = drift(Config::default().settle_s);
+    assert!(
+        metres < 1e-9 && degrees < 1e-6,
+        "the still hand moved the arm {:.2} mm, {degrees:.2}°",
+        metres * 1e3
+    );
+    // the origin on the first frame (no settling), as before: the arm swings with the filters
+    let (metres, degrees) = drift(0.0);
+    assert!(
+        degrees > 5.0 && metres > 1e-3,
+        "without settling the first frame moves the arm: {:.2} mm, {degrees:.2}°",
+        metres * 1e3
+    );
 }

@@ -188,6 +188,11 @@ pub struct Config {
     pub wizard: WizardTiming,
     /// Seconds without hand poses after which the command says Hold.
     pub stale_after_s: f64,
+    /// A hand (re)acquired drives its arm only once it has been tracked this long, seconds;
+    /// the arm holds meanwhile. The origin and the filters start from a settled hand, not from
+    /// the tracker's first frames (landmarks from a detection crop: a wrist orientation ~17°
+    /// off was seen, which the arm then swung through as the filter caught up).
+    pub settle_s: f64,
 }
 
 impl Default for Config {
@@ -205,6 +210,7 @@ impl Default for Config {
             strokes: StrokeLimits::default(),
             wizard: WizardTiming::default(),
             stale_after_s: 0.3,
+            settle_s: 0.1,
         }
     }
 }
@@ -255,6 +261,12 @@ impl Config {
             "stale_after_s",
             self.stale_after_s,
             "0.01..10 seconds",
+        )?;
+        check(
+            in_range(self.settle_s, 0.0, 1.0),
+            "settle_s",
+            self.settle_s,
+            "seconds, 0..1",
         )?;
         let s = &self.scaling;
         for (key, v) in [

@@ -174,14 +174,21 @@ fn every_stage_restarts_without_a_jump_and_nothing_survives_the_supervisor() {
     for (program, pid) in &mut pids {
         *pid = run.pid(program);
     }
-    // A full pass of the task before anything is killed: the arm's normal motion.
+    // A full pass of the looping performance (the strokes, then the task) before anything is
+    // killed: the arm's normal motion, its fastest part included. Any window one pass long
+    // holds every part of a looping performance, wherever it starts. 14 s, as this was, held
+    // the strokes only when the pipeline came up late, and their peak (36 mm/s) is well under
+    // the task's (86 mm/s): the comparison below then failed without a jump.
+    let pass = camera_node::synthetic::script::Script::new()
+        .timeline()
+        .duration();
     let start = stage_runtime::time::monotonic_ns();
     assert!(
         applied.recovered_after(start, Duration::from_secs(20)).is_some(),
         "the pipeline runs: {:?}",
         run.seen
     );
-    std::thread::sleep(Duration::from_secs(14));
+    std::thread::sleep(Duration::from_secs_f64(pass + 1.0));
     let first_kill_ns = stage_runtime::time::monotonic_ns();
     for (i, stage) in Stage::ALL.iter().enumerate() {
         let (program, pid) = pids[i];
@@ -296,9 +303,8 @@ fn every_stage_restarts_without_a_jump_and_nothing_survives_the_supervisor() {
 
     // The recording (cut short by the killed supervisor): never faster than before the kills.
     // The task's own speed varies from pass to pass (pose noise, where in the task each
-    // restart lands, and the peak before the first kill is a short sample): up to 1.45x was
-    // seen in a clean run; a jump is several times faster (the old correspondence restart
-    // stepped at 356 mm/s against a normal 86 mm/s, 4x).
+    // restart lands): up to 1.45x was seen in a clean run; a jump is several times faster (the
+    // old correspondence restart stepped at 356 mm/s against a normal 86 mm/s, 4x).
     let speeds = ee_speeds(&rec);
     let before: f64 = speeds
         .iter()
