@@ -418,6 +418,11 @@ impl Teleop {
             // filters from this frame (a microsecond's slack for frame times in float seconds)
             let since = *arm.acquiring_since.get_or_insert(t);
             if t - since + 1e-6 < self.config.settle_s {
+                if let Some((p, q)) = arm.measured {
+                    // the hold says where the arm is, as the coming origin reset will
+                    arm.target = p;
+                    arm.target_rotation = q;
+                }
                 arm.alpha = alpha; // what it will drive with, for the command to say
                 return arm.command(CommandMode::Hold, kind, clutch, true, id);
             }

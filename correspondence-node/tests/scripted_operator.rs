@@ -437,11 +437,19 @@ fn a_hand_just_acquired_drives_the_arm_only_once_settled_so_its_first_frame_move
             settle_s,
             ..Config::default() // the filters on, as they run
         };
-        let home = (
-            config.wcf.isometry().translation.vector,
-            config.wcf.home_rotation(),
+        // the arm is not where {wcf} would put it: the holds and the origin say where it is
+        let at = nalgebra::Isometry3::from_parts(
+            nalgebra::Translation3::new(0.45, 0.05, 0.20),
+            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 0.3) * config.wcf.home_rotation(),
         );
+        let home = (at.translation.vector, at.rotation);
+        let mut states = shared_types::arm::ArmStates {
+            arm_count: 1,
+            ..Default::default()
+        };
+        states.arms[0].set_ee_pose(&at);
         let mut teleop = Teleop::new(config, Some(OperatorFrame::new(&cal)));
+        teleop.observe_arms(&states);
         let mut worst: (f64, f64) = (0.0, 0.0);
         for i in 0..30 {
             let c = teleop
@@ -460,7 +468,7 @@ fn a_hand_just_acquired_drives_the_arm_only_once_settled_so_its_first_frame_move
     let (metres, degrees) = drift(Config::default().settle_s);
     assert!(
         metres < 1e-9 && degrees < 1e-6,
-        "the still hand moved the arm {:.2} mm, {degrees:.2}°",
+        "the still hand's targets left the arm's pose by {:.2} mm, {degrees:.2}°",
         metres * 1e3
     );
     // the origin on the first frame (no settling), as before: the arm swings with the filters
