@@ -1,9 +1,10 @@
 //! The streaming node: hand poses in, commands out at the pose rate; Hold when poses go stale,
-//! while the calibration wizard runs, and until the arm's pose is known (so a restarted
+//! while the calibration wizard runs, while the arm is silent, and until the arm's pose is known (so a restarted
 //! correspondence continues from where the arm is). The wizard's requests come in and its
 //! state goes out on the calibration streams; a finished calibration is saved and switched to
 //! at once, without restarting any stage.
 
+use crate::arm_watch::{ArmNews, ArmWatch};
 use crate::mapping::OperatorFrame;
 use crate::teleop::Teleop;
 use crate::wizard::{Wizard, WizardEvent};
@@ -79,7 +80,8 @@ pub fn run(
     let mut stale_reported = false;
     let mut waiting_reported: Option<Instant> = None;
     let mut last_header = MessageHeader::unframed();
-    let mut last_arm: Option<(Instant, u64)> = None;
+    let mut arm = ArmWatch::new(stale_after.as_secs_f64());
+    let mut silence_reported = false;
     let mut calibration_path = opts.calibration_in.clone();
     let mut counters = Counters::default();
     tracing::info!(frame = ?teleop.config().frame, dual_arm = teleop.config().dual_arm.enabled, "correspondence-node ready");
@@ -92,14 +94,11 @@ pub fn run(
             if let Ok(Some(s)) = arm_states.latest() {
                 // A restarted arm (its clock starts again) or one that was silent: whatever the
                 // hands did meanwhile must not be applied as motion; continue from where it is.
-                let restarted = last_arm.is_some_and(|(at, ns): (Instant, u64)| {
-                    s.controller_time_ns < ns || at.elapsed() > stale_after
-                });
-                if restarted {
+                if arm.observe(s.controller_time_ns, t) == ArmNews::Back {
                     tracing::warn!("the arm restarted or was silent: continuing from where it is");
                     teleop.lose_all();
                 }
-                last_arm = Some((Instant::now(), s.controller_time_ns));
+                silence_reported = false;
                 teleop.observe_arms(&s);
             }
             match wake {
@@ -116,6 +115,19 @@ pub fn run(
                     wizard.observe(&msg);
                     let commands = if wizard.is_active() {
                         // The right hand is calibrating: it must not drive the arm.
+                        teleop.lose_all();
+                        teleop.hold_seeing(&msg)
+                    } else if arm.silent(t) {
+                        // Its bridge died or stalled: the motion of the hands meanwhile would
+                        // reach a restarted bridge as fresh commands towards where the old arm
+                        // never got (1.6 cm ahead, seen), so nothing tracks until it speaks.
+                        if !silence_reported {
+                            tracing::warn!(
+                                after_s = stale_after.as_secs_f64(),
+                                "no arm state: holding until the arm is back"
+                            );
+                            silence_reported = true;
+                        }
                         teleop.lose_all();
                         teleop.hold_seeing(&msg)
                     } else if !teleop.knows_arms() {

@@ -190,12 +190,14 @@ fn every_stage_restarts_without_a_jump_and_nothing_survives_the_supervisor() {
     );
     std::thread::sleep(Duration::from_secs_f64(pass + 1.0));
     let first_kill_ns = stage_runtime::time::monotonic_ns();
+    let mut kills: Vec<(Stage, u64)> = Vec::new();
     for (i, stage) in Stage::ALL.iter().enumerate() {
         let (program, pid) = pids[i];
         let from = run.seen.len();
         run.drain();
         kill(pid, Signal::KILL);
         let killed = stage_runtime::time::monotonic_ns();
+        kills.push((*stage, killed));
         let line = run
             .wait_for_after(from, &format!("{program} restarted"), Duration::from_secs(5))
             .unwrap_or_else(|| panic!("{program} was not restarted: {:?}", &run.seen[from..]));
@@ -311,19 +313,31 @@ fn every_stage_restarts_without_a_jump_and_nothing_survives_the_supervisor() {
         .filter(|(t, _)| *t < first_kill_ns)
         .map(|(_, v)| *v)
         .fold(0.0, f64::max);
-    let after: f64 = speeds
+    let (after_at, after) =
+        speeds
+            .iter()
+            .filter(|(t, _)| *t >= first_kill_ns)
+            .fold(
+                (first_kill_ns, 0.0),
+                |best, &(t, v)| if v > best.1 { (t, v) } else { best },
+            );
+    // which restart it followed, for a failure to point at
+    let (stage, killed) = kills
         .iter()
-        .filter(|(t, _)| *t >= first_kill_ns)
-        .map(|(_, v)| *v)
-        .fold(0.0, f64::max);
+        .rev()
+        .find(|(_, k)| *k <= after_at)
+        .expect("a kill first");
     eprintln!(
-        "end-effector peak speed: {:.3} m/s before the kills, {:.3} m/s after",
-        before, after
+        "end-effector peak speed: {:.3} m/s before the kills, {:.3} m/s after ({:.2} s after {stage} was killed)",
+        before,
+        after,
+        (after_at - killed) as f64 / 1e9
     );
     assert!(before > 0.02, "the arm moved before the kills: {before} m/s");
     assert!(
         after <= before * 2.0,
-        "a restart made the arm move faster ({after:.3} m/s) than it normally does ({before:.3} m/s)"
+        "a restart made the arm move faster ({after:.3} m/s, {:.2} s after {stage} was killed) than it normally does ({before:.3} m/s)",
+        (after_at - killed) as f64 / 1e9
     );
 }
 
