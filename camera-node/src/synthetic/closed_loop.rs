@@ -103,9 +103,14 @@ pub struct Params {
     pub handle_slip_m: [f64; 2],
     /// Dual arm: the container counts as lifted once this far above its start, metres.
     pub container_lifted_m: f64,
-    /// Dual arm: setting the container down, a handle that slid this far in its gripper since
-    /// the grasp means it rests on something: the operator stops pushing, metres.
+    /// Dual arm: setting the container down, a handle that slid this far in its gripper while
+    /// the container was low (see `set_down_band_m`) means it rests on something: the operator
+    /// stops pushing, metres.
     pub set_down_slide_m: f64,
+    /// Dual arm: the container is low, set down, within this height above where it is put,
+    /// metres. A handle also slides in the air (CI saw 16 mm as a carry past the target
+    /// reversed): that is no table, and letting go there dropped the container 3 cm.
+    pub set_down_band_m: f64,
     /// A move makes progress when its error shrinks by at least this, metres (patience counts
     /// from the last progress).
     pub progress_m: f64,
@@ -148,6 +153,7 @@ impl Default for Params {
             handle_slip_m: [0.04, 0.07],
             container_lifted_m: 0.015,
             set_down_slide_m: 0.012,
+            set_down_band_m: 0.02,
             progress_m: 0.001,
             clutch_above_m: 0.002,
             recentre_fraction: 0.6,
@@ -306,8 +312,8 @@ pub struct ClosedLoop {
     /// Dual arm: arm 1's end effector from arm 0's (world frame) when the carry began; the
     /// carry keeps it, so the two grippers never pull the container apart or tip it.
     carry_spread: Option<Vector3<f64>>,
-    /// Dual arm: each handle from its end effector when the carry began (a set-down that
-    /// slides them in the grippers has met the table).
+    /// Dual arm: each handle from its end effector when the container was last above its
+    /// set-down band (a set-down that slides them in the grippers has met the table).
     grip_offsets: Option<[Vector3<f64>; 2]>,
     mode: Mode,
     mode_since: f64,
@@ -572,14 +578,18 @@ impl ClosedLoop {
             self.give_up(on_slip, t);
             return phase;
         }
-        let at_grasp = *self.grip_offsets.get_or_insert(offsets);
-        let slid = (0..2)
-            .map(|i| (offsets[i] - at_grasp[i]).norm())
-            .fold(0.0, f64::max);
         let to = *self.fixed_carry.get_or_insert(match to {
             CarryTo::Point(p) => p,
             CarryTo::Up(dz) => c + Vector3::new(0.0, 0.0, dz),
         });
+        // only a slide while low, being set down, is the table's
+        if c.z > to.z + p.set_down_band_m {
+            self.grip_offsets = Some(offsets);
+        }
+        let at_grasp = *self.grip_offsets.get_or_insert(offsets);
+        let slid = (0..2)
+            .map(|i| (offsets[i] - at_grasp[i]).norm())
+            .fold(0.0, f64::max);
         let error = to - c;
         if error.norm() < self.best.0 - p.progress_m || self.best.1 < self.step_since {
             self.best = (error.norm(), t);
@@ -1242,6 +1252,8 @@ mod tests {
         max_off_gripped: f64,
         /// Grasps started again.
         retries: u32,
+        /// How high above its target the container was when first let go.
+        released_above_m: Option<f64>,
     }
 
     /// Two ideal arms at one constant alpha, each following its own hand from where it was
@@ -1251,7 +1263,9 @@ mod tests {
     /// The carry with two ideal arms, arm 1 moving `left_gain` times what its hand means; the
     /// container never goes below `floor_z` near its target (a surface it meets while set
     /// down), if given.
-    fn carry_with_two_ideal_arms(left_gain: f64, floor_z: Option<f64>) -> Carried {
+    /// Held high near its target, the container slides `air_slip_m` back in the grippers in
+    /// all (a reversing carry's inertia, as CI saw).
+    fn carry_with_two_ideal_arms(left_gain: f64, floor_z: Option<f64>, air_slip_m: f64) -> Carried {
         let script = Script::new();
         let axes = script.stroke_axes();
         let inv = axes.try_inverse().expect("strokes span 3D");
@@ -1273,6 +1287,9 @@ mod tests {
         let mut finished = false;
         let mut max_off_handle = 0.0f64;
         let mut max_off_gripped = 0.0f64;
+        let mut slipped = 0.0f64;
+        let (mut held, mut released_above_m) = (false, None);
+        let target = v(task.objects()[0].target_m());
         for k in 0..(120.0 / dt) as usize {
             let t = k as f64 * dt;
             let mut s = ArmStates {
@@ -1316,16 +1333,25 @@ mod tests {
             let off_handle = (0..2)
                 .map(|i| (view.handle(i).unwrap() - before[i]).norm())
                 .fold(0.0, f64::max);
-            if pose.right_pinch > 0.9 && pose.left_grip > 0.9 && off_handle < 0.02 {
+            let holding = pose.right_pinch > 0.9 && pose.left_grip > 0.9 && off_handle < 0.02;
+            if holding {
                 // held: it moves with the two arms' mean; how far the arms drift apart is
                 // what the operator must correct
                 container += (ee[0] - before[0] + ee[1] - before[1]) / 2.0;
-                let target = v(task.objects()[0].target_m());
-                if let (Some(z), true) = (floor_z, (container - target).xy().norm() < 0.05) {
+                let near = (container - target).xy().norm() < 0.05;
+                if let (Some(z), true) = (floor_z, near) {
                     container.z = container.z.max(z);
                 }
+                if near && container.z > target.z + 0.025 && slipped < air_slip_m {
+                    let step = (air_slip_m - slipped).min(0.001);
+                    container.x -= step;
+                    slipped += step;
+                }
                 max_off_handle = max_off_handle.max(off_handle);
+            } else if held && released_above_m.is_none() {
+                released_above_m = Some(container.z - target.z);
             }
+            held = holding;
             if pose.right_pinch > 0.9 && pose.left_grip > 0.9 {
                 max_off_gripped = max_off_gripped.max(off_handle);
             }
@@ -1340,12 +1366,13 @@ mod tests {
             max_off_handle,
             max_off_gripped,
             retries: op.retries,
+            released_above_m,
         }
     }
 
     #[test]
     fn with_two_hands_it_carries_the_container_onto_the_second_table() {
-        let c = carry_with_two_ideal_arms(1.0, None);
+        let c = carry_with_two_ideal_arms(1.0, None, 0.0);
         assert!(c.finished, "the plan ran to its end in time (at step {})", c.step);
         assert!(
             c.lifted > CARRY.table_b_rise_m + 0.02,
@@ -1364,7 +1391,7 @@ mod tests {
     /// off its handle over the lift and the carry: the operator keeps the two together.
     #[test]
     fn carrying_it_keeps_the_two_grippers_as_they_were_when_they_closed() {
-        let c = carry_with_two_ideal_arms(1.2, None);
+        let c = carry_with_two_ideal_arms(1.2, None, 0.0);
         assert!(c.finished, "the plan ran to its end in time (at step {})", c.step);
         assert!(
             c.max_off_handle < 0.012,
@@ -1382,7 +1409,7 @@ mod tests {
     #[test]
     fn a_container_that_stops_short_as_it_is_set_down_is_let_go_not_pushed() {
         let target = v(Task::DualArm.objects()[0].target_m());
-        let c = carry_with_two_ideal_arms(1.0, Some(target.z + 0.015));
+        let c = carry_with_two_ideal_arms(1.0, Some(target.z + 0.015), 0.0);
         assert!(c.finished, "the plan ran to its end in time (at step {})", c.step);
         assert_eq!(c.retries, 0, "grasped again");
         assert!(
@@ -1391,5 +1418,17 @@ mod tests {
             c.max_off_gripped * 1e3
         );
         assert!((c.container - target).xy().norm() < CARRY.tolerance_m);
+    }
+
+    /// The handles slide 16 mm in the grippers while the container is still high over its
+    /// target (CI: a carry past the target, reversing): the operator sets it down all the same
+    /// and lets go there, not in the air (which dropped it 3 cm and 3.3 cm off the target).
+    #[test]
+    fn a_container_whose_handles_slide_in_the_air_is_set_down_before_it_is_let_go() {
+        let c = carry_with_two_ideal_arms(1.0, None, 0.016);
+        assert!(c.finished, "the plan ran to its end in time (at step {})", c.step);
+        let above = c.released_above_m.expect("let go");
+        assert!(above < 0.01, "let go {:.1} mm above the target", above * 1e3);
+        assert_eq!(c.retries, 0, "grasped again");
     }
 }
