@@ -1,8 +1,8 @@
 //! The streaming node: hand poses in, commands out at the pose rate; Hold when poses go stale,
-//! while the calibration wizard runs, while the arm is silent, and until the arm's pose is known (so a restarted
-//! correspondence continues from where the arm is). The wizard's requests come in and its
-//! state goes out on the calibration streams; a finished calibration is saved and switched to
-//! at once, without restarting any stage.
+//! while the calibration wizard runs, while the arm is silent, and until the arm's pose is
+//! known (so a restarted correspondence continues from where the arm is). The wizard's
+//! requests come in and its state goes out on the calibration streams; a finished calibration
+//! is saved and switched to at once, without restarting any stage.
 
 use crate::arm_watch::{ArmNews, ArmWatch};
 use crate::mapping::OperatorFrame;
