@@ -415,7 +415,8 @@ impl Teleop {
         arm.last_raw = Some(raw);
         if arm.origin_cam.is_none() {
             // (Re)acquired: hold until the tracker has settled, then start the origin and the
-            // filters from this frame (a microsecond's slack for frame times in float seconds)
+            // filters from this frame: they were reset when the hand was lost and are fed
+            // nothing while it settles (a microsecond's slack for frame times in float seconds)
             let since = *arm.acquiring_since.get_or_insert(t);
             if t - since + 1e-6 < self.config.settle_s {
                 if let Some((p, q)) = arm.measured {
@@ -426,8 +427,6 @@ impl Teleop {
                 arm.alpha = alpha; // what it will drive with, for the command to say
                 return arm.command(CommandMode::Hold, kind, clutch, true, id);
             }
-            arm.position_filter.reset();
-            arm.rotation_filter.reset();
         }
         let w = Vector3::from(arm.position_filter.filter(raw.into(), t));
         let wrist_rot = wrist_rotation(hand).map(|q| arm.rotation_filter.filter(q, t));
