@@ -225,7 +225,8 @@ pub struct LinkConfig {
     /// Carry the robot cameras' frames to the operator station (the console shows them, the
     /// recording keeps them); each costs about width x height x 5 bytes per frame.
     pub robot_cameras: bool,
-    /// The tunnel program (default: the set-up's build of iox2-link-tunnel-zenoh).
+    /// The tunnel program (default: `link-tunnel` next to `teleop`; another must take its
+    /// arguments).
     pub tunnel: Option<PathBuf>,
     /// The folder `teleop link keys` wrote (the lab's CA and each machine's certificate): the
     /// link then runs over TLS, and each side refuses a peer without a certificate of that CA.

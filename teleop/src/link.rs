@@ -1,10 +1,10 @@
 //! Two machines, one pipeline: the operator station (camera, pose, correspondence, console)
 //! and the robot computer (arm-bridge and its cameras) each run their own iceoryx2 domain, and
-//! iceoryx2's Zenoh tunnel (`iox2-link-tunnel-zenoh`, pinned to [`TUNNEL_VERSION`]) mirrors
-//! the streams that cross between them: commands to the robot, arm state and the robot
-//! cameras' frames back. Everything about the tunnel (where its program is, its two
-//! configuration files, which streams it carries) is in this module: upstream calls the link a
-//! prototype, so it stays behind this one seam.
+//! our tunnel (`link-tunnel`, on iceoryx2's link library and its Zenoh carrier) mirrors the
+//! streams that cross between them: commands to the robot, arm state and the robot cameras'
+//! frames back. Everything about the tunnel (where its program is, its Zenoh configuration,
+//! which streams it carries and what wakes it) is in this module: upstream calls the link
+//! library a prototype, so it stays behind this one seam.
 //!
 //! Zenoh runs in peer mode with multicast scouting and gossip off: the machines find each
 //! other only through the endpoints given (`link.peer`, `link.listen`).
@@ -21,19 +21,19 @@ use shared_types::Stage;
 use std::path::{Path, PathBuf};
 use transport::services;
 
-/// The version of `iceoryx2-integrations-zenoh-link-tunnel-cli` the set-up builds (it must
-/// match the iceoryx2 the stages are built with).
-pub const TUNNEL_VERSION: &str = "0.10.0";
-
-/// Overrides where the tunnel program is (default: the set-up's build).
+/// Overrides where the tunnel program is (default: `link-tunnel` next to `teleop`).
 pub const TUNNEL_ENV: &str = "RGBD_TELEOP_TUNNEL";
+
+/// The tunnel's program name (the workspace's `link-tunnel` crate).
+pub const TUNNEL_PROGRAM: &str = "link-tunnel";
 
 /// The port a robot computer's tunnel listens on unless `link.listen` says otherwise.
 pub const DEFAULT_PORT: u16 = 7447;
 
-/// How often the tunnel looks for new local services and samples, milliseconds: discovery
-/// needs it; samples also wake it at once through the streams' event services.
-const POLL_MS: u64 = 100;
+/// How often the tunnel looks for services that came or went on either machine, ms. Samples
+/// never wait for it: each wakes the tunnel through its stream's event service (or, coming from
+/// the other machine, through the carrier).
+const DISCOVER_MS: u64 = 500;
 
 /// The stages that run on this machine for `role`.
 pub fn local_stages(role: Role) -> &'static [Stage] {
@@ -251,26 +251,22 @@ pub fn make_keys(out: &Path, machines: &[String], force: bool) -> anyhow::Result
     Ok(written)
 }
 
-/// The tunnel program: `link.tunnel`, else `$RGBD_TELEOP_TUNNEL`, else the set-up's build.
+/// The tunnel program: `link.tunnel`, else `$RGBD_TELEOP_TUNNEL`, else `link-tunnel` next to
+/// `teleop` (the workspace's build).
 pub fn tunnel_program(link: &LinkConfig) -> Result<PathBuf, stage_runtime::paths::MissingInstall> {
     let path = link
         .tunnel
         .clone()
         .or_else(|| std::env::var_os(TUNNEL_ENV).map(PathBuf::from))
-        .unwrap_or_else(|| {
-            stage_runtime::paths::home()
-                .join(format!("iox2-tunnel-{TUNNEL_VERSION}"))
-                .join("bin")
-                .join("iox2-link-tunnel-zenoh")
+        .unwrap_or_else(|| match crate::stages::bin_dir() {
+            Ok(dir) => dir.join(TUNNEL_PROGRAM),
+            Err(_) => PathBuf::from(TUNNEL_PROGRAM),
         });
-    stage_runtime::paths::require(
-        path,
-        &format!("the Zenoh tunnel (iox2-link-tunnel-zenoh {TUNNEL_VERSION})"),
-    )
+    stage_runtime::paths::require(path, "the link tunnel (link-tunnel, built with the workspace)")
 }
 
-/// A tunnel ready to start: its program, arguments and working folder (which holds the
-/// iceoryx2 configuration the tunnel reads, `config/iceoryx2.toml`, and the Zenoh one).
+/// A tunnel ready to start: its program, arguments and working folder (which holds the Zenoh
+/// configuration it reads).
 #[derive(Debug, Clone)]
 pub struct TunnelLaunch {
     /// The program.
@@ -284,26 +280,23 @@ pub struct TunnelLaunch {
 /// Writes the tunnel's configuration for `domain` under `dir` and says how to start it.
 pub fn prepare(link: &LinkConfig, domain: &str, dir: &Path) -> anyhow::Result<TunnelLaunch> {
     let program = tunnel_program(link)?;
-    let iceoryx = transport::domain_config(domain).map_err(anyhow::Error::msg)?;
-    std::fs::create_dir_all(dir.join("config"))?;
-    std::fs::write(
-        dir.join("config").join("iceoryx2.toml"),
-        toml::to_string(&iceoryx)?,
-    )?;
+    transport::domain_config(domain).map_err(anyhow::Error::msg)?;
+    std::fs::create_dir_all(dir)?;
     let zenoh = dir.join("zenoh.json5");
     std::fs::write(&zenoh, zenoh_config(link).map_err(anyhow::Error::msg)?)?;
     let mut args = vec![
+        "--domain".to_owned(),
+        domain.to_owned(),
         "--zenoh-config".to_owned(),
         zenoh.display().to_string(),
-        "--reactive".to_owned(),
-        "--poll".to_owned(),
-        POLL_MS.to_string(),
+        "--discover-every-ms".to_owned(),
+        DISCOVER_MS.to_string(),
     ];
     for s in bridged_streams(link) {
         args.extend(["--allow".to_owned(), s]);
     }
     for e in wake_events(link) {
-        args.extend(["--listener".to_owned(), e]);
+        args.extend(["--wake".to_owned(), e]);
     }
     Ok(TunnelLaunch {
         program,
@@ -325,14 +318,21 @@ mod tests {
     }
 
     #[test]
-    fn the_tunnel_version_is_the_set_ups_and_the_workspaces_iceoryx2() {
-        let setup = include_str!("../../scripts/setup.sh");
-        assert!(setup.contains(&format!("\nTUNNEL_VERSION={TUNNEL_VERSION}\n")));
+    fn the_tunnel_is_built_on_the_stages_iceoryx2() {
         let lock = include_str!("../../Cargo.lock");
-        assert!(
-            lock.contains(&format!("name = \"iceoryx2\"\nversion = \"{TUNNEL_VERSION}\"")),
-            "the tunnel must speak the stages' iceoryx2"
-        );
+        let version = |name: &str| {
+            let at = lock
+                .find(&format!("name = \"{name}\"\nversion = \""))
+                .unwrap_or_else(|| panic!("{name} is in Cargo.lock"));
+            lock[at..].lines().nth(1).unwrap().to_owned()
+        };
+        for link_crate in ["iceoryx2-link", "iceoryx2-integrations-zenoh-link-carrier"] {
+            assert_eq!(
+                version(link_crate),
+                version("iceoryx2"),
+                "the tunnel must speak the stages' iceoryx2"
+            );
+        }
     }
 
     #[test]
@@ -448,24 +448,29 @@ mod tests {
     }
 
     #[test]
-    fn the_tunnels_iceoryx2_config_names_the_domain_and_our_limits() {
+    fn the_tunnel_is_told_its_domain_its_zenoh_config_and_what_wakes_it() {
         let dir = std::env::temp_dir().join(format!("teleop-link-test-{}", std::process::id()));
         let mut l = link(Role::Robot, None);
         l.insecure = true;
         l.tunnel = Some(std::env::current_exe().unwrap());
         let launch = prepare(&l, "dom_a", &dir).unwrap();
-        let text = std::fs::read_to_string(dir.join("config/iceoryx2.toml")).unwrap();
-        let back: iceoryx2::config::Config = toml::from_str(&text).unwrap();
-        assert_eq!(back.global.prefix.to_string(), "dom_a_");
-        assert_eq!(
-            back.defaults.publish_subscribe.max_publishers,
-            services::MAX_PUBLISHERS
-        );
-        assert_eq!(back.defaults.event.max_notifiers, services::MAX_NOTIFIERS);
-        assert!(launch
-            .args
-            .windows(2)
-            .any(|w| w[0] == "--listener" && w[1].ends_with("/notify")));
+        let after = |flag: &str| -> Vec<&str> {
+            launch
+                .args
+                .windows(2)
+                .filter(|w| w[0] == flag)
+                .map(|w| w[1].as_str())
+                .collect()
+        };
+        assert_eq!(after("--domain"), ["dom_a"]);
+        let zenoh = after("--zenoh-config");
+        let written: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(zenoh[0]).unwrap()).unwrap();
+        assert_eq!(written["mode"], "peer");
+        assert_eq!(after("--allow").len(), bridged_streams(&l).len());
+        let wakes = after("--wake");
+        assert!(!wakes.is_empty() && wakes.iter().all(|w| w.ends_with("/notify")));
+        assert!(prepare(&l, "bad domain", &dir).is_err());
         std::fs::remove_dir_all(&dir).ok();
     }
 }

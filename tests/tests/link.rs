@@ -1,9 +1,10 @@
 //! Two machines on one: `teleop run --role robot` (arm-bridge and its cameras) and `teleop run
 //! --role operator --peer` (camera, pose, correspondence, console) in two iceoryx2 domains, each
-//! with its own file prefix, joined by iceoryx2's Zenoh tunnel over 127.0.0.1 with multicast
-//! scouting off. A probe in each domain timestamps every command, arm state and tripod frame
-//! with one clock, so the test sees what crossed, in what order, and how long the crossing took
-//! (printed per hop; the numbers are not asserted: the machine is shared). Then the operator's
+//! with its own file prefix, joined by our `link-tunnel` (iceoryx2's link library over Zenoh) on
+//! 127.0.0.1 with multicast scouting off. A probe in each domain timestamps every command, arm
+//! state and tripod frame with one clock, so the test sees what crossed, in what order, and how
+//! long the crossing took (printed per hop with each tunnel's CPU; the numbers are not
+//! asserted: the machine is shared). Then the operator's
 //! tunnel is killed: the arm on the robot side must hold, and follow again once the supervisor
 //! has started the tunnel again.
 
@@ -152,6 +153,15 @@ fn crossing(from: &[(u64, u64)], to: &[(u64, u64)], window: (u64, u64)) -> Cross
     }
 }
 
+/// The CPU time a process has used (user + system), seconds; None once it is gone.
+fn cpu_s(pid: u32) -> Option<f64> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    // the fields after the command name, which is in parentheses and may hold spaces
+    let fields: Vec<&str> = stat.rsplit_once(')')?.1.split_whitespace().collect();
+    let ticks: u64 = fields.get(11)?.parse::<u64>().ok()? + fields.get(12)?.parse::<u64>().ok()?;
+    Some(ticks as f64 / rustix::param::clock_ticks_per_second() as f64)
+}
+
 fn free_port() -> u16 {
     std::net::TcpListener::bind("127.0.0.1:0")
         .unwrap()
@@ -223,7 +233,9 @@ fn operator_and_robot_in_two_domains_over_the_zenoh_tunnel() {
         "the robot side starts its arm: {:?}",
         robot.seen
     );
-    robot.wait_for("link tunnel", Duration::from_secs(5));
+    let robot_tunnel_pid = robot
+        .wait_for("link tunnel", Duration::from_secs(5))
+        .map(|l| pid_in(l.split(" (link.role").next().unwrap()));
     assert!(
         robot
             .seen
@@ -246,9 +258,11 @@ fn operator_and_robot_in_two_domains_over_the_zenoh_tunnel() {
     }
     let link_up_s = start.elapsed().as_secs_f64();
     std::thread::sleep(Duration::from_secs(1));
+    let cpu_before = [Some(tunnel_pid), robot_tunnel_pid].map(|p| p.and_then(cpu_s));
     let t0 = stage_runtime::time::monotonic_ns();
     std::thread::sleep(Duration::from_secs(12));
     let t1 = stage_runtime::time::monotonic_ns();
+    let cpu_after = [Some(tunnel_pid), robot_tunnel_pid].map(|p| p.and_then(cpu_s));
     std::thread::sleep(Duration::from_millis(500)); // what was in flight at t1
     let (commands, states, frames) = {
         let r = robot_probe.seen.lock().unwrap();
@@ -276,6 +290,18 @@ fn operator_and_robot_in_two_domains_over_the_zenoh_tunnel() {
     print_hop("operator -> robot, commands", &commands);
     print_hop("robot -> operator, arm state", &states);
     print_hop("robot -> operator, tripod frames", &frames);
+    for (side, (a, b)) in ["operator", "robot"]
+        .iter()
+        .zip(cpu_before.iter().zip(cpu_after.iter()))
+    {
+        if let (Some(a), Some(b)) = (a, b) {
+            let window_s = (t1 - t0) as f64 / 1e9;
+            println!(
+                "link tunnel CPU, {side} side: {:.1}% of a core",
+                100.0 * (b - a) / window_s
+            );
+        }
+    }
     // (what, crossing, sent at least, share that must cross): commands all cross (a margin for
     // the window's edges); of the 100 Hz arm states 99.0-99.9% did over the runs measured here
     // (the tunnel's inbox holds 64), each superseded 10 ms later; of the tripod frames (the

@@ -11,11 +11,11 @@ use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
 use iceoryx2::service::port_factory::PortFactory as _;
 use std::fmt::Debug;
 
-/// Programs that only relay a stream between machines (iceoryx2's Zenoh tunnel, which `teleop
-/// run --role` starts): on the robot computer it writes the commands the operator station's
+/// Programs that only relay a stream between machines (the link's tunnel, which `teleop run
+/// --role` starts): on the robot computer it writes the commands the operator station's
 /// correspondence published, so it is no second writer. One writer across the two machines is
 /// each machine's own check.
-const RELAYS: [&str; 1] = ["iox2-link-tunnel-zenoh"];
+const RELAYS: [&str; 1] = ["link-tunnel"];
 
 /// Refuses when another live process has a publisher on `service` (the stream `name`).
 pub(crate) fn ensure_sole_writer<P, H>(
