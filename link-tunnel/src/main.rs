@@ -6,7 +6,7 @@
 //! It is built on iceoryx2's link library (`iceoryx2-link`, its Zenoh carrier), as is upstream's
 //! `iox2-link-tunnel-zenoh`, with one difference that matters on a teleoperation link:
 //! upstream re-runs discovery (it lists every service of the domain) on every wake-up, that is
-//! on every sample, which cost ~40% of a core and 6-14 ms a hop here. This tunnel discovers on
+//! on every sample, which cost ~40% of a core and 6-25 ms a hop here. This tunnel discovers on
 //! a timer (`--discover-every-ms`) and, on a wake-up (a local stream's notification or data
 //! from the other machine), only forwards what is pending ([`cadence`]).
 
@@ -134,17 +134,12 @@ fn run(args: Args) -> anyhow::Result<()> {
         "link tunnel up; waiting for the other machine"
     );
     let mut bridged = false;
-    let mut failing = false;
+    let (mut discovery, mut forwarding) = (Failures::default(), Failures::default());
     loop {
         let now = Instant::now();
         let work = cadence.due(now);
         if work.discover {
-            if let Err(e) = tunnel.discover() {
-                tracing::warn!(
-                    "discovery failed: {e} (tried again in {} ms)",
-                    args.discover_every_ms
-                );
-            }
+            discovery.note("discovery", tunnel.discover());
             let up = !tunnel.bridges().empty();
             if up != bridged {
                 if up {
@@ -159,14 +154,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         // pending crosses (samples before their notifications, in the library's order).
         drain(&remote);
         locals.iter().for_each(drain);
-        match tunnel.propagate() {
-            Ok(()) => failing = false,
-            Err(e) if !failing => {
-                tracing::warn!("forwarding failed: {e} (retried on every wake-up; logged once)");
-                failing = true;
-            }
-            Err(_) => {}
-        }
+        forwarding.note("forwarding", tunnel.propagate());
         let timeout = cadence.until_next(Instant::now());
         match waitset.wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, timeout) {
             Ok(WaitSetRunResult::TerminationRequest | WaitSetRunResult::StopRequest) => break,
@@ -176,6 +164,27 @@ fn run(args: Args) -> anyhow::Result<()> {
     }
     tracing::info!("link tunnel stopped");
     Ok(())
+}
+
+/// Logs a failing step once when it starts failing and once when it works again, not on every
+/// retry (discovery retries twice a second, forwarding on every wake-up).
+#[derive(Default)]
+struct Failures {
+    failing: bool,
+}
+
+impl Failures {
+    fn note<E: std::fmt::Display>(&mut self, step: &str, result: Result<(), E>) {
+        let failed = result.is_err();
+        match result {
+            Err(e) if !self.failing => {
+                tracing::warn!("{step} failed: {e} (retried; logged again once it works)")
+            }
+            Ok(()) if self.failing => tracing::info!("{step} works again"),
+            _ => {}
+        }
+        self.failing = failed;
+    }
 }
 
 fn drain<S: Service>(listener: &iceoryx2::port::listener::Listener<S>) {
