@@ -29,7 +29,7 @@ type ZenohTunnel = Link<ipc::Service, Tunnel<ZenohCarrier>>;
 /// Mirrors the named iceoryx2 streams between this machine's domain and the other machine's,
 /// over Zenoh.
 #[derive(Parser, Debug)]
-#[command(name = "link-tunnel", version, about, long_about = None)]
+#[command(name = transport::LINK_TUNNEL_PROGRAM, version, about, long_about = None)]
 struct Args {
     /// The iceoryx2 domain of this machine's stages (what `RGBD_TELEOP_DOMAIN` names for them).
     #[arg(long, value_name = "NAME")]
@@ -56,7 +56,7 @@ struct Args {
 }
 
 fn main() {
-    stage_runtime::cli::run_main("link-tunnel", "info", || run(Args::parse()));
+    stage_runtime::cli::run_main(transport::LINK_TUNNEL_PROGRAM, "info", || run(Args::parse()));
 }
 
 fn open(args: &Args) -> anyhow::Result<ZenohTunnel> {
@@ -70,7 +70,7 @@ fn open(args: &Args) -> anyhow::Result<ZenohTunnel> {
             )
         })?;
     let node = NodeBuilder::new()
-        .name(&NodeName::new("link-tunnel").context("node name")?)
+        .name(&NodeName::new(transport::LINK_TUNNEL_PROGRAM).context("node name")?)
         .config(&iceoryx)
         .create::<ipc::Service>()
         .map_err(|e| anyhow::anyhow!("cannot join the iceoryx2 domain `{}`: {e:?}", args.domain))?;

@@ -25,7 +25,7 @@ use transport::services;
 pub const TUNNEL_ENV: &str = "RGBD_TELEOP_TUNNEL";
 
 /// The tunnel's program name (the workspace's `link-tunnel` crate).
-pub const TUNNEL_PROGRAM: &str = "link-tunnel";
+pub const TUNNEL_PROGRAM: &str = transport::LINK_TUNNEL_PROGRAM;
 
 /// The port a robot computer's tunnel listens on unless `link.listen` says otherwise.
 pub const DEFAULT_PORT: u16 = 7447;

@@ -33,6 +33,7 @@ pub use error::TransportError;
 pub use event_loop::{run_event_loop, LoopExit, Wake};
 pub use frames::{payload_words, FramePublisher, FrameSample, FrameSubscriber, LoanedFrame, PAYLOAD_WORD};
 pub use node::{domain_config, remove_stuck_services, termination_requested, TeleopNode, DOMAIN_ENV};
+pub use sole::LINK_TUNNEL_PROGRAM;
 pub use streams::{Stream, StreamPublisher, StreamSubscriber};
 
 /// The iceoryx2 service flavour every stream uses: inter-process shared memory.

@@ -15,7 +15,11 @@ use std::fmt::Debug;
 /// --role` starts): on the robot computer it writes the commands the operator station's
 /// correspondence published, so it is no second writer. One writer across the two machines is
 /// each machine's own check.
-const RELAYS: [&str; 1] = ["link-tunnel"];
+const RELAYS: [&str; 1] = [LINK_TUNNEL_PROGRAM];
+
+/// The link tunnel's program name (the workspace's `link-tunnel` crate): what `teleop` starts
+/// and what the one-writer check exempts.
+pub const LINK_TUNNEL_PROGRAM: &str = "link-tunnel";
 
 /// Refuses when another live process has a publisher on `service` (the stream `name`).
 pub(crate) fn ensure_sole_writer<P, H>(
