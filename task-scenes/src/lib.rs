@@ -168,6 +168,12 @@ pub const PEG_RADIUS_M: f64 = 0.010;
 /// How deep the peg must be in the hole for the task to count as done, metres.
 pub const INSERTION_DEPTH_M: f64 = 0.020;
 
+/// How deep a peg with its centre at `pos_m` reaches below the block's top, metres (negative:
+/// above it).
+fn insertion_m(peg: &TaskObject, pos_m: [f64; 3]) -> f64 {
+    HOLE.top_z_m() - (pos_m[2] - peg.shape.half_height_m())
+}
+
 /// The lift demo's one cube: 5 cm, on the table in front of the arm, gym-xarm's block colour
 /// (its `block_mat`). It has no target: the demo only shows it moved.
 const LIFT: [TaskObject; 1] = [TaskObject {
@@ -505,6 +511,29 @@ impl Task {
         }
     }
 
+    /// Whether `object` with its centre at `pos_m` (arm 0's base frame) is where this task
+    /// wants it: in its zone and resting (pick and place), in the socket at least
+    /// [`INSERTION_DEPTH_M`] deep (peg in hole). What the other tasks want takes more than one
+    /// object's position (the container's tilt, the drawer): false there.
+    pub fn in_place(self, object: &TaskObject, pos_m: [f64; 3]) -> bool {
+        let [tx, ty] = object.target_xy_m;
+        let (dx, dy) = (pos_m[0] - tx, pos_m[1] - ty);
+        match self {
+            Task::PickAndPlace => {
+                dx.abs() <= ZONE_HALF_M
+                    && dy.abs() <= ZONE_HALF_M
+                    && pos_m[2] <= object.target_m()[2] + RESTING_TOLERANCE_M
+            }
+            // Only a peg inside the socket can be this low this close to its axis.
+            Task::PegInHole => {
+                dx.abs() <= HOLE.inner_half_m
+                    && dy.abs() <= HOLE.inner_half_m
+                    && insertion_m(object, pos_m) >= INSERTION_DEPTH_M
+            }
+            Task::Lift | Task::Drawer | Task::DualArm => false,
+        }
+    }
+
     /// How far along the task is, given the simulation's object poses (arm 0's base frame).
     pub fn progress(self, objects: &[ObjectPose]) -> Progress {
         if self == Task::Drawer {
@@ -522,11 +551,7 @@ impl Task {
             distance.push((dx * dx + dy * dy).sqrt());
             let ok = match self {
                 Task::Lift | Task::Drawer => false, // the drawer: see drawer_progress
-                Task::PickAndPlace => {
-                    dx.abs() <= ZONE_HALF_M
-                        && dy.abs() <= ZONE_HALF_M
-                        && p[2] <= spec.target_m()[2] + RESTING_TOLERANCE_M
-                }
+                Task::PickAndPlace => self.in_place(spec, p),
                 Task::DualArm => {
                     let [_, x, y, _] = pose.quat_wxyz;
                     // the angle between the container's z axis and the world's
@@ -539,13 +564,8 @@ impl Task {
                         && tilt <= CARRY.max_tilt_deg
                 }
                 Task::PegInHole => {
-                    let bottom = p[2] - spec.shape.half_height_m();
-                    let depth = HOLE.top_z_m() - bottom;
-                    insertion = Some(depth);
-                    // Only a peg inside the socket can be this low this close to its axis.
-                    dx.abs() <= HOLE.inner_half_m
-                        && dy.abs() <= HOLE.inner_half_m
-                        && depth >= INSERTION_DEPTH_M
+                    insertion = Some(insertion_m(spec, p));
+                    self.in_place(spec, p)
                 }
             };
             done += usize::from(ok);

@@ -188,6 +188,16 @@ enum Impatience {
     /// Opens the hand and starts again from this step (a drawer that will not move: the handle
     /// is held askew, or the fingers catch on the cabinet; grasp it again).
     Regrasp(usize),
+    /// A stuck insertion: on if the object is already in place (a peg deep enough, if not as
+    /// deep as aimed for: let go of it, never pull it out), else line up again `back` steps
+    /// before; after `realigns` of those since the object was grasped, open the hand and grasp
+    /// it again from step `regrasp` (a peg that slid or tilted in the gripper jams however it
+    /// is lined up: CI saw eight tries jam at 8 mm).
+    Realign {
+        back: usize,
+        realigns: u32,
+        regrasp: usize,
+    },
 }
 
 /// One step of a plan.
@@ -205,6 +215,10 @@ enum Step {
     Gripper { close: bool, phase: Phase },
     /// Check that object `i` came up with the gripper; if not, retry from step `retry`.
     CheckLifted { object: usize, retry: usize },
+    /// Check, after letting go and moving away, that object `i` stayed where the task wants it
+    /// (a tall bar can tip over as it is let go: CI saw one lie 7 cm from its zone); if not,
+    /// pick it up again from step `retry`.
+    CheckPlaced { object: usize, retry: usize },
     /// Dual arm: each end effector to its handle of the container (as seen when the step
     /// starts), `dz` above the grasp point.
     Handles { dz: f64, tol_m: f64, phase: Phase },
@@ -325,6 +339,8 @@ pub struct ClosedLoop {
     pub clutches: u32,
     /// Grasps retried.
     pub retries: u32,
+    /// Stuck insertions lined up again since the object was last grasped.
+    realigned: u32,
 }
 
 fn v(a: [f64; 3]) -> Vector3<f64> {
@@ -376,6 +392,7 @@ impl ClosedLoop {
             start: None,
             clutches: 0,
             retries: 0,
+            realigned: 0,
         }
     }
 
@@ -460,6 +477,7 @@ impl ClosedLoop {
         match self.plan[self.step] {
             Step::Gripper { close, phase } => self.pinch(close, phase, &view, t, dt),
             Step::CheckLifted { object, retry } => self.check_lifted(object, retry, &view, t),
+            Step::CheckPlaced { object, retry } => self.check_placed(object, retry, &view, t),
             Step::Handles { dz, tol_m, phase } => self.onto_handles(dz, tol_m, phase, &view, t, dt),
             Step::Carry {
                 to,
@@ -504,6 +522,9 @@ impl ClosedLoop {
             && (follows || waited > p.gripper_wait_s)
             && waited > p.pinch_s + p.pinch_hold_s[0]
         {
+            if close {
+                self.realigned = 0; // a fresh grasp
+            }
             self.next(t);
         }
         phase
@@ -524,6 +545,25 @@ impl ClosedLoop {
             self.retry(retry, t, true);
         }
         Phase::Grasp
+    }
+
+    /// [`Step::CheckPlaced`]: on if object `object` is where the task wants it; if not, pick
+    /// it up again.
+    fn check_placed(&mut self, object: usize, retry: usize, view: &View, t: f64) -> Phase {
+        if self.in_place(object, view) {
+            self.next(t);
+        } else {
+            self.retry(retry, t, true);
+        }
+        Phase::Retreat
+    }
+
+    /// Whether the operator sees object `object` where the task wants it.
+    fn in_place(&self, object: usize, view: &View) -> bool {
+        let spec = self.task.objects().get(object);
+        let seen = view.objects.get(object);
+        spec.zip(seen)
+            .is_some_and(|(o, p)| self.task.in_place(o, (*p).into()))
     }
 
     /// [`Step::Handles`]: each end effector onto its handle, `dz` above the grasp point.
@@ -575,7 +615,7 @@ impl ClosedLoop {
         };
         let offsets = [h0 - view.ee, h1 - arm1.0];
         if offsets.iter().any(|o| o.norm() >= slip_m) {
-            self.give_up(on_slip, t);
+            self.give_up(on_slip, false, t);
             return phase;
         }
         let to = *self.fixed_carry.get_or_insert(match to {
@@ -600,7 +640,7 @@ impl ClosedLoop {
         }
         if let Some((secs, what)) = patience {
             if t - self.best.1.max(self.step_since) > secs || slid > p.set_down_slide_m {
-                self.give_up(what, t);
+                self.give_up(what, false, t);
                 return phase;
             }
         }
@@ -614,12 +654,19 @@ impl ClosedLoop {
         phase
     }
 
-    /// What a step does when it runs out of patience (or its object out of the hand).
-    fn give_up(&mut self, what: Impatience, t: f64) {
+    /// What a step does when it runs out of patience (or its object out of the hand);
+    /// `in_place`: the step's object is already where the task wants it.
+    fn give_up(&mut self, what: Impatience, in_place: bool, t: f64) {
         match what {
             Impatience::Proceed => self.next(t),
             Impatience::Back(n) => self.retry(self.step.saturating_sub(n), t, false),
             Impatience::Regrasp(step) => self.retry(step, t, true),
+            Impatience::Realign { .. } if in_place => self.next(t),
+            Impatience::Realign { back, realigns, .. } if self.realigned < realigns => {
+                self.realigned += 1;
+                self.retry(self.step.saturating_sub(back), t, false);
+            }
+            Impatience::Realign { regrasp, .. } => self.retry(regrasp, t, true),
         }
     }
 
@@ -639,7 +686,11 @@ impl ClosedLoop {
     ) -> Phase {
         if let Some((secs, what)) = patience {
             if t - self.best.1.max(self.step_since) > secs && self.clutch.is_none() {
-                self.give_up(what, t);
+                let in_place = match aim {
+                    Aim::Object(i, ..) => self.in_place(i, view),
+                    _ => false,
+                };
+                self.give_up(what, in_place, t);
                 return phase;
             }
         }
@@ -991,12 +1042,23 @@ fn plan(task: Task) -> Vec<Step> {
                     tol_m: h.depth_m - INSERTION_DEPTH_M - 0.002,
                     precise: true,
                     phase: Phase::Insert,
-                    patience: Some((20.0, Impatience::Back(1))),
+                    patience: Some((
+                        20.0,
+                        Impatience::Realign {
+                            back: 1,
+                            realigns: 2,
+                            regrasp: retry,
+                        },
+                    )),
                 });
             }
             None => set_down(&mut steps, i, o, Vector3::from(o.target_m()), retry),
         }
         let_go(&mut steps, o.carry_z_m() + o.grasp_offset_m() + 0.03);
+        if matches!(task, Task::PickAndPlace | Task::PegInHole) {
+            // (the lift demo's cube has no place to be put)
+            steps.push(Step::CheckPlaced { object: i, retry });
+        }
     }
     steps
 }
@@ -1430,5 +1492,192 @@ mod tests {
         let above = c.released_above_m.expect("let go");
         assert!(above < 0.01, "let go {:.1} mm above the target", above * 1e3);
         assert_eq!(c.retries, 0, "grasped again");
+    }
+
+    /// One ideal arm (see [`IdealPipeline`]) whose gripper follows the pinch and holds what it
+    /// closes on: an object within 1 cm of its grasp point as the gripper closes moves with
+    /// the end effector until it opens. A let-go object comes to rest on the table, or stays
+    /// where it is in the socket. The peg stops `jam` deep in the socket while held, for the
+    /// first `jam_grasps` grasps (it slid or tilted in the gripper); object `knock.0` is
+    /// moved by `knock.1` the first time it is let go (a bar that tips over).
+    struct OneArm {
+        pipe: IdealPipeline,
+        task: Task,
+        gripper: f64,
+        held: Option<(usize, Vector3<f64>)>,
+        grasps: u32,
+        jam: Option<(f64, u32)>,
+        knock: Option<(usize, Vector3<f64>)>,
+        /// The peg's deepest insertion so far and the least it had afterwards, metres.
+        insertion: (f64, f64),
+    }
+
+    impl OneArm {
+        fn new(task: Task, jam: Option<(f64, u32)>, knock: Option<(usize, Vector3<f64>)>) -> Self {
+            let axes = Script::new().stroke_axes();
+            Self {
+                pipe: IdealPipeline {
+                    axes_inv: axes.try_inverse().expect("strokes span 3D"),
+                    ee: v(task.start_ee_m().expect("a start")),
+                    origin: None,
+                    objects: task.objects().iter().map(|o| v(o.start_m())).collect(),
+                },
+                task,
+                gripper: 0.0,
+                held: None,
+                grasps: 0,
+                jam,
+                knock,
+                insertion: (f64::NEG_INFINITY, f64::INFINITY),
+            }
+        }
+
+        fn in_socket(p: Vector3<f64>) -> bool {
+            let [x, y] = task_scenes::HOLE.center_xy_m;
+            (p.x - x).abs() <= task_scenes::HOLE.inner_half_m
+                && (p.y - y).abs() <= task_scenes::HOLE.inner_half_m
+        }
+
+        fn step(&mut self, pose: &Pose, scaling: Scaling) {
+            self.pipe.step(pose, scaling);
+            let closed = pose.right_pinch > 0.5;
+            let was_closed = self.gripper > 0.5;
+            self.gripper = pose.right_pinch;
+            let specs = self.task.objects();
+            if closed && !was_closed {
+                let ee = self.pipe.ee;
+                self.held = self.pipe.objects.iter().enumerate().find_map(|(i, o)| {
+                    let grasp = o + Vector3::new(0.0, 0.0, specs[i].grasp_offset_m());
+                    ((grasp - ee).norm() < 0.01).then_some((i, o - ee))
+                });
+                self.grasps += u32::from(self.held.is_some());
+            }
+            if !closed {
+                if let Some((i, _)) = self.held.take() {
+                    let o = &mut self.pipe.objects[i];
+                    if let Some((k, by)) = self.knock.filter(|k| k.0 == i) {
+                        *o += by;
+                        self.knock = None;
+                    }
+                    if !(self.task == Task::PegInHole && Self::in_socket(*o)) {
+                        o.z = TABLE_TOP_Z_M + specs[i].shape.half_height_m();
+                    }
+                }
+            }
+            if let Some((i, off)) = self.held {
+                let mut o = self.pipe.ee + off;
+                if self.task == Task::PegInHole && Self::in_socket(o) {
+                    let hole = task_scenes::HOLE;
+                    let deepest = match self.jam {
+                        Some((depth, grasps)) if self.grasps <= grasps => depth,
+                        _ => hole.depth_m,
+                    };
+                    let lowest = hole.top_z_m() - deepest + specs[i].shape.half_height_m();
+                    if o.z < lowest {
+                        o.z = lowest;
+                        self.pipe.ee.z = o.z - off.z; // the arm is stopped with it
+                    }
+                }
+                self.pipe.objects[i] = o;
+            }
+            if self.task == Task::PegInHole
+                && (self.insertion.0 > 0.0 || Self::in_socket(self.pipe.objects[0]))
+            {
+                let peg = self.pipe.objects[0];
+                let depth = task_scenes::HOLE.top_z_m() - (peg.z - specs[0].shape.half_height_m());
+                if depth >= INSERTION_DEPTH_M {
+                    self.insertion.0 = self.insertion.0.max(depth);
+                }
+                if self.insertion.0 >= INSERTION_DEPTH_M {
+                    self.insertion.1 = self.insertion.1.min(depth);
+                }
+            }
+        }
+
+        fn state(&self) -> ArmStates {
+            let mut s = self.pipe.state();
+            s.arms[0].gripper = self.gripper as f32;
+            s
+        }
+
+        fn all_in_place(&self) -> bool {
+            let specs = self.task.objects();
+            specs
+                .iter()
+                .zip(&self.pipe.objects)
+                .all(|(o, p)| self.task.in_place(o, (*p).into()))
+        }
+    }
+
+    /// Runs the closed-loop operator on `world` with the paper's dynamic scaling until its plan
+    /// ends (true) or the time limit passes (false).
+    fn perform(world: &mut OneArm) -> (ClosedLoop, bool) {
+        let script = Script::new();
+        // the demo's alphas: pick-and-place's long carries at a coarse 0.6
+        let coarse = if world.task == Task::PickAndPlace {
+            0.6
+        } else {
+            0.3
+        };
+        let scaling = Scaling::Dynamic { coarse, fine: 0.02 };
+        let params = Params::default();
+        let mut op = ClosedLoop::new(world.task, scaling, script.stroke_axes(), params, script.rest);
+        let dt = 1.0 / 30.0;
+        for k in 0..((params.time_limit_s + 1.0) / dt) as usize {
+            let t = k as f64 * dt;
+            op.observe(&world.state(), t);
+            let Some((pose, _)) = op.at(t, dt) else { break };
+            world.step(&pose, scaling);
+        }
+        let finished = op.step >= op.plan.len();
+        (op, finished)
+    }
+
+    /// The peg, slid in the gripper, jams 8 mm into the socket however it is lined up (CI saw
+    /// eight tries): after two tries the operator lets go of it, grasps it again, and in it
+    /// goes.
+    #[test]
+    fn a_peg_that_jams_every_time_it_is_lined_up_is_grasped_again() {
+        let mut world = OneArm::new(Task::PegInHole, Some((0.008, 1)), None);
+        let (op, finished) = perform(&mut world);
+        assert!(finished, "the plan ran to its end in time (at step {})", op.step);
+        assert!(world.all_in_place(), "the peg is at {}", world.pipe.objects[0]);
+        assert_eq!(world.grasps, 2, "grasped again once");
+        assert_eq!(op.retries, 3, "two tries lined up again, then one grasp again");
+    }
+
+    /// The peg stops 21 mm in, deep enough for the task if not as deep as aimed for: the
+    /// operator lets go of it there, and never pulls it out to line it up again (which left it
+    /// jammed at 8 mm for the rest of a CI run).
+    #[test]
+    fn a_peg_stuck_deep_enough_is_let_go_not_pulled_out() {
+        let mut world = OneArm::new(Task::PegInHole, Some((0.021, u32::MAX)), None);
+        let (op, finished) = perform(&mut world);
+        assert!(finished, "the plan ran to its end in time (at step {})", op.step);
+        assert!(world.all_in_place(), "the peg is at {}", world.pipe.objects[0]);
+        assert_eq!((world.grasps, op.retries), (1, 0), "grasped again");
+        let (deepest, least) = world.insertion;
+        assert!(
+            least >= INSERTION_DEPTH_M,
+            "in {:.1} mm, later pulled up to {:.1} mm",
+            deepest * 1e3,
+            least * 1e3
+        );
+    }
+
+    /// The bar tips over as it is let go and lies 7 cm away, out of its zone: the operator sees
+    /// it and carries it there again.
+    #[test]
+    fn an_object_that_falls_out_of_its_zone_as_it_is_let_go_is_placed_again() {
+        let mut world = OneArm::new(Task::PickAndPlace, None, Some((2, Vector3::new(0.0, 0.07, 0.0))));
+        let (op, finished) = perform(&mut world);
+        assert!(finished, "the plan ran to its end in time (at step {})", op.step);
+        assert!(world.knock.is_none(), "the bar was never let go");
+        assert!(
+            world.all_in_place(),
+            "the objects are at {:?}",
+            world.pipe.objects
+        );
+        assert_eq!(world.grasps, 4, "three objects, the bar twice");
     }
 }
