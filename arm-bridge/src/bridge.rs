@@ -15,6 +15,15 @@ pub struct Bridge<B> {
     pub backend: B,
     gates: Vec<CommandGate>,
     last_rejection: Option<CommandError>,
+    session: u32,
+}
+
+/// A number for this run of the bridge, never 0, different from run to run (std's hasher keys
+/// are random per process).
+fn new_session() -> u32 {
+    use std::hash::BuildHasher;
+    let h = std::collections::hash_map::RandomState::new().hash_one(std::process::id());
+    ((h ^ (h >> 32)) as u32).max(1)
 }
 
 impl<B: ArmBackend> Bridge<B> {
@@ -27,7 +36,14 @@ impl<B: ArmBackend> Bridge<B> {
             backend,
             gates,
             last_rejection: None,
+            session: new_session(),
         }
+    }
+
+    /// This run's number, in every state it publishes
+    /// ([`shared_types::arm::ArmState::bridge_session`]).
+    pub fn session(&self) -> u32 {
+        self.session
     }
 
     /// Gives arm `arm` a command (from frame `sequence`); a refused command holds the arm.
@@ -116,7 +132,7 @@ impl<B: ArmBackend> Bridge<B> {
             gripper: s.gripper as f32,
             tracking_error_m: s.tracking_error_m as f32,
             clamped_m: gate.clamped_m() as f32,
-            reserved2: 0,
+            bridge_session: self.session,
             applied_frame_sequence: gate.applied_sequence(),
         }
     }

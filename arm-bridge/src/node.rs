@@ -6,7 +6,7 @@
 use crate::backend::ArmBackend;
 use crate::bridge::Bridge;
 use shared_types::arm::ArmStates;
-use shared_types::command::ArmCommands;
+use shared_types::command::{ArmCommand, ArmCommands, CommandMode};
 use shared_types::scene::SceneState;
 use shared_types::{MessageHeader, Stage};
 use stage_runtime::time::monotonic_ns;
@@ -47,6 +47,7 @@ pub fn run<B: ArmBackend>(
     let mut header = MessageHeader::unframed();
     let mut ticks = 0u64;
     let mut reported_rejections = 0u64;
+    let mut foreign_reported = false;
     tracing::info!(
         backend = bridge.backend.name(),
         arms = bridge.backend.arm_count(),
@@ -66,7 +67,23 @@ pub fn run<B: ArmBackend>(
             match commands.wait_latest(wait) {
                 Ok(Some(msg)) => {
                     bridge.backend.command_captured(msg.header.capture_time_ns);
+                    // Computed from an earlier bridge's state (this one restarted before the
+                    // correspondence saw it): where that arm was is no target for this one.
+                    let foreign = !msg.meant_for(bridge.session());
+                    if foreign && !foreign_reported {
+                        tracing::warn!(
+                            session = msg.bridge_session,
+                            mine = bridge.session(),
+                            "commands computed from an earlier arm-bridge's state: holding until they follow this one's"
+                        );
+                    }
+                    foreign_reported = foreign;
                     for (i, cmd) in msg.active().iter().enumerate().take(bridge.backend.arm_count()) {
+                        let hold = ArmCommand {
+                            mode: CommandMode::Hold as u8,
+                            ..*cmd
+                        };
+                        let cmd = if foreign { &hold } else { cmd };
                         if let Err(e) = bridge.command(i, cmd, msg.header.frame_sequence) {
                             let n = bridge.counts().rejected;
                             if n.is_power_of_two() {

@@ -29,7 +29,7 @@ fn goto_prints_the_documented_json_and_refuses_bad_input() {
 }
 
 #[test]
-fn the_streaming_bridge_follows_commands_and_holds_when_they_stop() {
+fn the_streaming_bridge_follows_its_own_runs_commands_and_holds_when_they_stop() {
     let domain = "test_arm_streaming";
     let node = TeleopNode::in_domain("test-correspondence", domain).unwrap();
     let states = StreamSubscriber::<ArmStates>::with_buffer(&node, 16).unwrap();
@@ -48,13 +48,10 @@ fn the_streaming_bridge_follows_commands_and_holds_when_they_stop() {
         target_quat_wxyz: [q.w, q.i, q.j, q.k],
         ..ArmCommand::HOLD
     };
-    let start = Instant::now();
-    let mut reached = None;
-    let mut seq = 0;
-    while start.elapsed() < Duration::from_secs(5) && reached.is_none() {
-        seq += 1;
+    let message = |seq: u64, bridge_session: u32| {
         let mut msg = ArmCommands {
             arm_count: 1,
+            bridge_session,
             ..Default::default()
         };
         msg.header = shared_types::MessageHeader::new(
@@ -65,6 +62,52 @@ fn the_streaming_bridge_follows_commands_and_holds_when_they_stop() {
             stage_runtime::time::monotonic_ns(),
             Default::default(),
         );
+        msg.arms[0] = cmd;
+        msg
+    };
+    // Its first state says which run it is, and where the arm starts.
+    let deadline = Instant::now() + Duration::from_secs(10);
+    let first = loop {
+        if let Some(s) = states.next().unwrap() {
+            break s;
+        }
+        assert!(Instant::now() < deadline, "no arm state");
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    let session = first.bridge_session();
+    assert_ne!(session, 0, "a bridge names its run");
+    // Commands computed from another run's state (a bridge restarted before the correspondence
+    // saw it) are held, never followed.
+    let mut seq = 0;
+    let start = Instant::now();
+    while start.elapsed() < Duration::from_secs(1) {
+        seq += 1;
+        commands
+            .publish(&message(seq, session.wrapping_add(1).max(1)))
+            .unwrap();
+        std::thread::sleep(Duration::from_millis(33));
+    }
+    let mut last = None;
+    while let Some(s) = states.next().unwrap() {
+        last = Some(s);
+    }
+    let held = last.expect("states while commanded");
+    let moved = (nalgebra::Vector3::from(held.arms[0].ee_pos_m)
+        - nalgebra::Vector3::from(first.arms[0].ee_pos_m))
+    .norm();
+    assert!(moved < 0.002, "followed another run's commands: moved {moved} m");
+    assert_eq!(held.arms[0].status, ArmStatus::Holding as u8);
+    assert!(
+        held.counts.held > 10 && held.counts.applied == 0,
+        "{:?}",
+        held.counts
+    );
+    // Its own run's commands (and those of a producer that names none) are followed.
+    let start = Instant::now();
+    let mut reached = None;
+    while start.elapsed() < Duration::from_secs(5) && reached.is_none() {
+        seq += 1;
+        let mut msg = message(seq, if seq % 2 == 0 { session } else { 0 });
         msg.arms[0] = cmd;
         commands.publish(&msg).unwrap();
         std::thread::sleep(Duration::from_millis(33));

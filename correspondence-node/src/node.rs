@@ -22,11 +22,12 @@ use transport::{
     run_event_loop, LoopExit, StreamPublisher, StreamSubscriber, TeleopNode, TransportError, Wake,
 };
 
-/// Builds the message for one step.
-pub fn commands_message(header: MessageHeader, commands: &[ArmCommand]) -> ArmCommands {
+/// Builds the message for one step, computed from bridge run `bridge_session`'s state.
+pub fn commands_message(header: MessageHeader, commands: &[ArmCommand], bridge_session: u32) -> ArmCommands {
     let mut msg = ArmCommands {
         header,
         arm_count: commands.len().min(MAX_ARMS) as u32,
+        bridge_session,
         ..Default::default()
     };
     for (slot, c) in msg.arms.iter_mut().zip(commands) {
@@ -94,7 +95,7 @@ pub fn run(
             if let Ok(Some(s)) = arm_states.latest() {
                 // A restarted arm (its clock starts again) or one that was silent: whatever the
                 // hands did meanwhile must not be applied as motion; continue from where it is.
-                if arm.observe(s.controller_time_ns, t) == ArmNews::Back {
+                if arm.observe(s.controller_time_ns, s.bridge_session(), t) == ArmNews::Back {
                     tracing::warn!("the arm restarted or was silent: continuing from where it is");
                     teleop.lose_all();
                 }
@@ -145,7 +146,7 @@ pub fn run(
                     };
                     let mut header = msg.header;
                     header.stamps.set(Stage::Correspondence, monotonic_ns());
-                    publisher.publish(&commands_message(header, &commands))?;
+                    publisher.publish(&commands_message(header, &commands, arm.session()))?;
                     counters.published += 1;
                 }
                 Wake::Stream(_) => {
@@ -179,7 +180,7 @@ pub fn run(
                         teleop.lose_all();
                         let mut header = MessageHeader::unframed();
                         header.stamps.set(Stage::Correspondence, monotonic_ns());
-                        publisher.publish(&commands_message(header, &teleop.hold()))?;
+                        publisher.publish(&commands_message(header, &teleop.hold(), arm.session()))?;
                         if !stale_reported {
                             tracing::warn!(
                                 after_s = stale_after.as_secs_f64(),

@@ -51,6 +51,7 @@ cmd = messages.ArmCommands()
 cmd.header.version = messages.MESSAGE_VERSION
 cmd.header.camera_epoch = 0x706F6C696379  # this policy's own "session"
 cmd.arm_count = 1
+cmd.bridge_session = state.arms[0].bridge_session  # computed from this bridge's state
 a = cmd.arms[0]
 a.mode = messages.TRACK
 a.frame = messages.CARTESIAN

@@ -90,7 +90,8 @@ class ArmCommands(ctypes.Structure):
     _fields_ = [
         ("header", MessageHeader),
         ("arm_count", ctypes.c_uint32),
-        ("reserved", ctypes.c_uint32),
+        # the arm bridge run the targets were computed from (ArmState.bridge_session); 0: any
+        ("bridge_session", ctypes.c_uint32),
         ("arms", ArmCommand * MAX_ARMS),
     ]
 
@@ -112,7 +113,7 @@ class ArmState(ctypes.Structure):
         ("gripper", ctypes.c_float),
         ("tracking_error_m", ctypes.c_float),
         ("clamped_m", ctypes.c_float),
-        ("reserved2", ctypes.c_uint32),
+        ("bridge_session", ctypes.c_uint32),
         ("applied_frame_sequence", ctypes.c_uint64),
     ]
 

@@ -81,8 +81,10 @@ pub struct ArmState {
     pub tracking_error_m: f32,
     /// How far the last target was moved to bring it into the workspace box, metres (0 = not).
     pub clamped_m: f32,
-    /// Reserved, 0.
-    pub reserved2: u32,
+    /// The arm bridge's run: a number it picks when it starts, never 0, the same for every arm
+    /// of a message (0: a producer that does not say). Commands name the run they were
+    /// computed against ([`crate::command::ArmCommands::bridge_session`]).
+    pub bridge_session: u32,
     /// Frame sequence of the command currently applied (0 = none).
     pub applied_frame_sequence: u64,
 }
@@ -99,7 +101,7 @@ zero_copy_send!(ArmState {
     gripper,
     tracking_error_m,
     clamped_m,
-    reserved2,
+    bridge_session,
     applied_frame_sequence
 });
 
@@ -222,6 +224,11 @@ impl ArmStates {
             }
         }
         Ok(())
+    }
+
+    /// The bridge run that sent this (see [`ArmState::bridge_session`]; 0 if it does not say).
+    pub fn bridge_session(&self) -> u32 {
+        self.active().first().map_or(0, |a| a.bridge_session)
     }
 
     /// The arms in use.

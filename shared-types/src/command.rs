@@ -144,13 +144,16 @@ pub struct ArmCommands {
     pub header: MessageHeader,
     /// How many entries of `arms` are in use (1 or 2).
     pub arm_count: u32,
-    /// Reserved, 0.
-    pub reserved: u32,
+    /// The arm bridge run whose state these targets were computed from
+    /// ([`crate::arm::ArmState::bridge_session`]); 0: any (a producer that does not follow the
+    /// arm's state, such as a policy). A bridge holds on commands meant for another run: a
+    /// restarted bridge never follows motion computed from where its predecessor was.
+    pub bridge_session: u32,
     /// Arm 0 is driven by the right hand; arm 1, in dual-arm mode, by the left.
     pub arms: [ArmCommand; MAX_ARMS],
 }
 
-zero_copy_send!(ArmCommands { header, arm_count, reserved, arms } as "rgbd_teleop::ArmCommands::v2");
+zero_copy_send!(ArmCommands { header, arm_count, bridge_session, arms } as "rgbd_teleop::ArmCommands::v2");
 
 impl ArmCommands {
     /// Checks version, count and tags.
@@ -167,6 +170,12 @@ impl ArmCommands {
             arm.frame()?;
         }
         Ok(())
+    }
+
+    /// Whether a bridge in run `session` may follow these commands: they were computed from
+    /// its state, or from no bridge's in particular.
+    pub fn meant_for(&self, session: u32) -> bool {
+        self.bridge_session == 0 || self.bridge_session == session
     }
 
     /// The commands in use.

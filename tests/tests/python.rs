@@ -93,7 +93,7 @@ fn the_python_mirrors_match_the_rust_messages_field_by_field() {
                 calibration_id
             ]
         ),
-        layout!(ArmCommands, [header, arm_count, reserved, arms]),
+        layout!(ArmCommands, [header, arm_count, bridge_session, arms]),
         layout!(
             ArmState,
             [
@@ -108,7 +108,7 @@ fn the_python_mirrors_match_the_rust_messages_field_by_field() {
                 gripper,
                 tracking_error_m,
                 clamped_m,
-                reserved2,
+                bridge_session,
                 applied_frame_sequence
             ]
         ),
