@@ -183,8 +183,6 @@ enum Aim {
 enum Impatience {
     /// Goes on to the next step as if the goal were reached (a person tries anyway).
     Proceed,
-    /// Goes back this many steps (a stuck insertion: line up again).
-    Back(usize),
     /// Opens the hand and starts again from this step (a drawer that will not move: the handle
     /// is held askew, or the fingers catch on the cabinet; grasp it again).
     Regrasp(usize),
@@ -659,7 +657,6 @@ impl ClosedLoop {
     fn give_up(&mut self, what: Impatience, in_place: bool, t: f64) {
         match what {
             Impatience::Proceed => self.next(t),
-            Impatience::Back(n) => self.retry(self.step.saturating_sub(n), t, false),
             Impatience::Regrasp(step) => self.retry(step, t, true),
             Impatience::Realign { .. } if in_place => self.next(t),
             Impatience::Realign { back, realigns, .. } if self.realigned < realigns => {
@@ -1555,7 +1552,7 @@ mod tests {
             if !closed {
                 if let Some((i, _)) = self.held.take() {
                     let o = &mut self.pipe.objects[i];
-                    if let Some((k, by)) = self.knock.filter(|k| k.0 == i) {
+                    if let Some((_, by)) = self.knock.filter(|k| k.0 == i) {
                         *o += by;
                         self.knock = None;
                     }
