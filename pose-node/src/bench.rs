@@ -247,7 +247,7 @@ pub fn run(paths: &[PathBuf], n: usize, backends: &[Inference]) -> anyhow::Resul
     let mut rows = Vec::new();
     let mut landmark_px = Vec::new();
     println!(
-        "{:<14} {:<6} {:<10} {:>12} {:>12} {:>14} {:>14} {:>8} {:>9}",
+        "{:<18} {:<6} {:<10} {:>12} {:>12} {:>14} {:>14} {:>8} {:>9}",
         "backend",
         "model",
         "frames",
@@ -298,7 +298,7 @@ pub fn run(paths: &[PathBuf], n: usize, backends: &[Inference]) -> anyhow::Resul
                 let m = mp_times.as_deref().and_then(Percentiles::of);
                 let cell = |v: Option<f64>| v.map_or_else(|| "-".to_owned(), |v| format!("{v:.2}"));
                 println!(
-                    "{:<14} {:<6} {:<10} {:>12.2} {:>12.2} {:>14} {:>14} {:>8} {:>9}",
+                    "{:<18} {:<6} {:<10} {:>12.2} {:>12.2} {:>14} {:>14} {:>8} {:>9}",
                     backend,
                     value_name(&model),
                     frames,

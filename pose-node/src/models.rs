@@ -173,7 +173,7 @@ impl Inference {
             threads: 1,
         }];
         if cfg!(feature = "openvino") {
-            for precision in [Precision::F32, Precision::Bf16] {
+            for precision in [Precision::F32, Precision::Bf16, Precision::Bf16Palm] {
                 explicit.push(Self {
                     backend: InferenceBackend::Openvino,
                     precision,
@@ -194,7 +194,7 @@ impl Inference {
 
     /// Whether this build can run it, and if not what to do (before the machine is asked).
     pub fn check(&self) -> Result<(), ModelError> {
-        if self.backend == InferenceBackend::Ort && self.precision == Precision::Bf16 {
+        if self.backend == InferenceBackend::Ort && self.precision.wants_bf16() {
             return Err(ModelError::Unsupported(
                 "ONNX Runtime runs these models in f32 only: set precision = \"f32\" (or \"auto\") or backend = \"openvino\"".into(),
             ));
@@ -252,16 +252,20 @@ impl Inference {
                 (Precision::F32, Precision::F32)
             }
             (Precision::Auto, _, _) => (Precision::F32, Precision::F32),
-            (Precision::Bf16, InferenceBackend::Ort, _) => {
-                return Err(ModelError::Unsupported(
-                    "precision = \"bf16\" needs OpenVINO, which cannot run here: use precision = \"auto\" or \"f32\"".into(),
-                ))
+            (p, InferenceBackend::Ort, _) if p.wants_bf16() => {
+                return Err(ModelError::Unsupported(format!(
+                    "precision = \"{}\" needs OpenVINO, which cannot run here: use precision = \"auto\" or \"f32\"",
+                    value_name(&p)
+                )))
             }
             (p, _, bf16) => {
-                if p == Precision::Bf16 && bf16.is_none() {
+                if p.wants_bf16() && bf16.is_none() {
                     why.push("bf16 asked for, but the CPU has neither AMX nor AVX512-BF16: OpenVINO runs f32".into());
                 }
-                (p, p)
+                match p {
+                    Precision::Bf16Palm => (Precision::Bf16, Precision::F32),
+                    p => (p, p),
+                }
             }
         };
         let with = |precision| Self {
@@ -281,6 +285,7 @@ impl Inference {
         let backend = value_name(&self.backend);
         match self.precision {
             Precision::Bf16 => format!("{backend}-bf16"),
+            Precision::Bf16Palm => format!("{backend}-bf16/f32"),
             Precision::F32 | Precision::Auto => backend,
         }
     }
@@ -547,10 +552,23 @@ mod tests {
             .unwrap();
         assert_eq!(c.label(), "openvino-bf16");
         assert!(c.why.contains("runs f32"), "{}", c.why);
+        // bf16 for the palm detector alone
+        let c = ask(InferenceBackend::Openvino, Precision::Bf16Palm)
+            .choose(&cpu(AMX), Ok(()))
+            .unwrap();
+        assert_eq!(c.palm, ask(InferenceBackend::Openvino, Precision::Bf16));
+        assert_eq!(c.landmark, ask(InferenceBackend::Openvino, Precision::F32));
+        assert_eq!(c.label(), "openvino-bf16/f32");
+        assert_eq!(
+            c.label(),
+            ask(InferenceBackend::Openvino, Precision::Bf16Palm).label()
+        );
         let refused = |i: Inference, openvino: Result<(), String>| {
             i.choose(&cpu(AMX), openvino).unwrap_err().to_string()
         };
         let e = refused(ask(InferenceBackend::Ort, Precision::Bf16), Ok(()));
+        assert!(e.contains("f32 only"), "{e}");
+        let e = refused(ask(InferenceBackend::Ort, Precision::Bf16Palm), Ok(()));
         assert!(e.contains("f32 only"), "{e}");
         let e = refused(
             ask(InferenceBackend::Auto, Precision::Bf16),

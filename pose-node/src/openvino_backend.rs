@@ -71,8 +71,9 @@ impl OpenvinoModel {
         };
         let mut core = Core::new().map_err(|e| corrupt(&e))?;
         let precision = match inference.precision {
-            // (`auto` is decided before a model loads: f32 if it were not)
-            Precision::F32 | Precision::Auto => "f32",
+            // (`auto` and the per-model `bf16-palm` are decided before a model loads: f32 if
+            // they were not)
+            Precision::F32 | Precision::Auto | Precision::Bf16Palm => "f32",
             Precision::Bf16 => "bf16",
         };
         let threads = (inference.threads.max(1) * copies).to_string();

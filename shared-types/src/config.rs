@@ -147,6 +147,18 @@ pub enum Precision {
     /// bfloat16 for both models where the CPU has it (AVX512-BF16 / AMX; OpenVINO only):
     /// fastest, keypoints 0.7 px from MediaPipe's.
     Bf16,
+    /// bfloat16 for the palm detector, f32 for the landmark model (OpenVINO only): detection
+    /// frames faster where the CPU has bf16, tracking frames as in f32.
+    #[serde(rename = "bf16-palm")]
+    #[cfg_attr(feature = "cli", value(name = "bf16-palm"))]
+    Bf16Palm,
+}
+
+impl Precision {
+    /// Whether either model is asked to run in bf16 (which only OpenVINO can).
+    pub fn wants_bf16(self) -> bool {
+        matches!(self, Self::Bf16 | Self::Bf16Palm)
+    }
 }
 
 /// The name a configuration file (serde) and a command line (clap, feature `cli`) both give a

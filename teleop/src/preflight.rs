@@ -213,8 +213,8 @@ pub fn check(config: &TeleopConfig) -> Result<(), PreflightError> {
         check_models(config.pose.model)?;
         // Only OpenVINO asked for by name or bf16 can be refused; asking the pose-node binary
         // costs ~0.15 s of every start, so the rest (the default, auto) is not asked.
-        use shared_types::config::{InferenceBackend, Precision};
-        if config.pose.backend == InferenceBackend::Openvino || config.pose.precision == Precision::Bf16 {
+        use shared_types::config::InferenceBackend;
+        if config.pose.backend == InferenceBackend::Openvino || config.pose.precision.wants_bf16() {
             pose_inference(config)?;
         }
     }
