@@ -57,6 +57,14 @@ pub fn install(program: &str) {
     let mut warm = [std::ptr::null_mut::<c_void>(); 4];
     // SAFETY: the buffer holds 4 pointers, as told.
     unsafe { libc::backtrace(warm.as_mut_ptr(), warm.len() as c_int) };
+    // The C library binds its call into the dynamic linker (`_dl_find_dso_for_object`, behind
+    // `dladdr` and `backtrace_symbols_fd`) lazily, on the first call, and the binding saves the
+    // CPU's whole extended state on the stack: on a small signal stack with AVX-512 that
+    // overflows, and the process died in the middle of its report. Bind it now.
+    // SAFETY: dladdr only fills `info`.
+    let mut info: libc::Dl_info = unsafe { std::mem::zeroed() };
+    unsafe { libc::dladdr(install as *const c_void, &mut info) };
+    roomy_signal_stack();
     let mut previous = Vec::new();
     for sig in FATAL {
         // SAFETY: a zeroed sigaction is a valid "no flags, empty mask" value that is then
@@ -73,6 +81,51 @@ pub fn install(program: &str) {
         }
     }
     let _ = PREVIOUS.set(previous);
+}
+
+/// The signal stack [`install`] gives the thread that calls it (a stage's main thread, where
+/// most of its work runs), bytes. The Rust runtime's is 8 KiB, and the kernel's signal frame
+/// alone holds the CPU's extended state: 3.4 KB with AVX-512, over 11 KB where AMX tiles are in
+/// use, which does not fit, and then the process dies without a word.
+pub const SIGNAL_STACK_BYTES: usize = 128 << 10;
+
+/// Gives the calling thread a signal stack of [`SIGNAL_STACK_BYTES`] (and a guard page) unless
+/// it has one that large. The memory is never unmapped: the thread may take a signal until it
+/// ends, and a stage's main thread ends with the process.
+fn roomy_signal_stack() {
+    // SAFETY: sigaltstack reads or sets this thread's signal stack; mmap maps fresh anonymous
+    // memory that nothing else uses; the stack given lies inside it, above the guard page.
+    unsafe {
+        let mut current: libc::stack_t = std::mem::zeroed();
+        if libc::sigaltstack(std::ptr::null(), &mut current) == 0
+            && current.ss_flags & libc::SS_DISABLE == 0
+            && current.ss_size >= SIGNAL_STACK_BYTES
+        {
+            return;
+        }
+        let page = usize::try_from(libc::sysconf(libc::_SC_PAGESIZE)).unwrap_or(4096);
+        let len = SIGNAL_STACK_BYTES + page;
+        let base = libc::mmap(
+            std::ptr::null_mut(),
+            len,
+            libc::PROT_READ | libc::PROT_WRITE,
+            libc::MAP_PRIVATE | libc::MAP_ANONYMOUS | libc::MAP_STACK,
+            -1,
+            0,
+        );
+        if base == libc::MAP_FAILED {
+            return;
+        }
+        libc::mprotect(base, page, libc::PROT_NONE);
+        let stack = libc::stack_t {
+            ss_sp: base.cast::<u8>().add(page).cast(),
+            ss_flags: 0,
+            ss_size: SIGNAL_STACK_BYTES,
+        };
+        if libc::sigaltstack(&stack, std::ptr::null_mut()) != 0 {
+            libc::munmap(base, len);
+        }
+    }
 }
 
 /// A fixed buffer written with `write!` and flushed to stderr with one `write(2)`: no
