@@ -209,11 +209,11 @@ impl Inference {
 
     /// Decides `auto` on a machine whose CPU is `cpu` and where OpenVINO is `openvino`
     /// ([`openvino_available`]): the backend is OpenVINO where it can run, else ONNX Runtime;
-    /// the precision f32, on every CPU for now: both models in bf16 put the keypoints 0.68 px
-    /// from MediaPipe's (over the 0.5 px bound), and the palm detector alone in bf16 has not
-    /// been measured on a CPU with bf16 yet (the reason says when the CPU has it, and that
-    /// `precision = "bf16"` is there to be asked for). An explicit choice is kept, or refused
-    /// if it cannot run.
+    /// the precision f32, on every CPU for now: both models in bf16 put the keypoints 0.61-0.68
+    /// px from MediaPipe's (over the 0.5 px bound), and the palm detector alone in bf16
+    /// (`bf16-palm`) 0.44 px for a gain on detection frames only (1.14x, on an AVX-512 EPYC);
+    /// the reason says when the CPU has bf16, and that `precision = "bf16"` is there to be
+    /// asked for. An explicit choice is kept, or refused if it cannot run.
     pub fn choose(&self, cpu: &CpuInfo, openvino: Result<(), String>) -> Result<Chosen, ModelError> {
         self.check()?;
         let mut why = Vec::new();
