@@ -4,6 +4,8 @@
 use std::os::unix::process::ExitStatusExt;
 use std::process::Command;
 
+mod common;
+
 const CHILD: &str = "RGBD_TELEOP_CRASH_TEST_CHILD";
 
 #[inline(never)]
@@ -47,17 +49,12 @@ fn report_file(how: &str) -> std::path::PathBuf {
 fn crash(how: &str) -> (std::process::ExitStatus, String, u32) {
     let report = report_file(how);
     let _ = std::fs::remove_file(&report);
-    let child = Command::new(std::env::current_exe().unwrap())
-        .args(["--exact", "crash_child", "--nocapture", "--test-threads=1"])
-        .env(CHILD, how)
-        .env(stage_runtime::report::REPORT_ENV, &report)
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    let pid = child.id();
-    let out = child.wait_with_output().unwrap();
-    (out.status, String::from_utf8_lossy(&out.stderr).into_owned(), pid)
+    common::run_to_its_end(
+        Command::new(std::env::current_exe().unwrap())
+            .args(["--exact", "crash_child", "--nocapture", "--test-threads=1"])
+            .env(CHILD, how)
+            .env(stage_runtime::report::REPORT_ENV, &report),
+    )
 }
 
 #[test]

@@ -9,6 +9,8 @@
 use std::os::unix::process::ExitStatusExt;
 use std::process::Command;
 
+mod common;
+
 const CHILD: &str = "RGBD_TELEOP_CRASH_MAIN_CHILD";
 
 fn main() {
@@ -25,21 +27,9 @@ fn main() {
         return;
     }
     print!("test a_sigsegv_on_a_fresh_main_thread_is_reported_in_full ... ");
-    let child = Command::new(std::env::current_exe().unwrap())
-        .env(CHILD, "1")
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    let pid = child.id();
-    let out = child.wait_with_output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(
-        out.status.signal(),
-        Some(libc::SIGSEGV),
-        "{:?}\n{err}",
-        out.status
-    );
+    let (status, err, pid) =
+        common::run_to_its_end(Command::new(std::env::current_exe().unwrap()).env(CHILD, "1"));
+    assert_eq!(status.signal(), Some(libc::SIGSEGV), "{status:?}\n{err}");
     assert!(
         err.contains(&format!("crash-main: fatal signal SIGSEGV sent by process {pid}")),
         "{err}"
