@@ -145,12 +145,27 @@ impl Chosen {
         if self.palm == self.landmark {
             return self.palm.label();
         }
-        format!(
-            "{}-{}/{}",
-            value_name(&self.palm.backend),
-            value_name(&self.palm.precision),
-            value_name(&self.landmark.precision)
-        )
+        split_label(self.palm.backend, self.palm.precision, self.landmark.precision)
+    }
+}
+
+/// `openvino-bf16/f32`: a backend running the palm detector and the landmark model in
+/// different precisions (palm/landmark).
+fn split_label(backend: InferenceBackend, palm: Precision, landmark: Precision) -> String {
+    format!(
+        "{}-{}/{}",
+        value_name(&backend),
+        value_name(&palm),
+        value_name(&landmark)
+    )
+}
+
+/// The palm detector's and the landmark model's precisions that `precision` asks for:
+/// `bf16-palm` splits them, the others ask the same of both.
+fn per_model(precision: Precision) -> (Precision, Precision) {
+    match precision {
+        Precision::Bf16Palm => (Precision::Bf16, Precision::F32),
+        p => (p, p),
     }
 }
 
@@ -262,10 +277,7 @@ impl Inference {
                 if p.wants_bf16() && bf16.is_none() {
                     why.push("bf16 asked for, but the CPU has neither AMX nor AVX512-BF16: OpenVINO runs f32".into());
                 }
-                match p {
-                    Precision::Bf16Palm => (Precision::Bf16, Precision::F32),
-                    p => (p, p),
-                }
+                per_model(p)
             }
         };
         let with = |precision| Self {
@@ -280,13 +292,13 @@ impl Inference {
         })
     }
 
-    /// `auto`, `ort`, `openvino`, `openvino-bf16`: how the bench and the logs name it.
+    /// `auto`, `ort`, `openvino`, `openvino-bf16`, `openvino-bf16/f32`: how the bench and the
+    /// logs name it.
     pub fn label(&self) -> String {
-        let backend = value_name(&self.backend);
-        match self.precision {
-            Precision::Bf16 => format!("{backend}-bf16"),
-            Precision::Bf16Palm => format!("{backend}-bf16/f32"),
-            Precision::F32 | Precision::Auto => backend,
+        match per_model(self.precision) {
+            (palm, landmark) if palm != landmark => split_label(self.backend, palm, landmark),
+            (Precision::Bf16, _) => format!("{}-bf16", value_name(&self.backend)),
+            _ => value_name(&self.backend),
         }
     }
 }
