@@ -183,6 +183,7 @@ pub fn run(cli: Cli) -> Result<()> {
             crate::node::run(
                 &node,
                 &mut est,
+                std::time::Duration::from_secs_f64(estimator.max_wait_ms / 1e3),
                 std::time::Duration::from_secs_f64(log_every.max(0.1)),
             )?;
             tracing::info!("pose-node stopped");

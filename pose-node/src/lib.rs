@@ -19,6 +19,7 @@ pub mod offline;
 #[cfg(feature = "openvino")]
 pub mod openvino_backend;
 pub mod output;
+pub mod pace;
 pub mod palm;
 pub mod pipeline;
 pub mod wrist;

@@ -38,6 +38,14 @@ pub struct PoseConfig {
     /// MediaPipe's; `pose-node bench` measures each).
     #[arg(long, value_enum, default_value_t = Precision::Auto)]
     pub precision: Precision,
+    /// `run`: how long (ms) a frame that arrives while another is being posed may wait its
+    /// turn. While the node keeps up with the camera on average, frames that waited at most
+    /// this long are posed in order: a slow frame delays the next few a little, and none is
+    /// lost (a 60 Hz camera keeps every frame). A longer backlog is skipped for the newest
+    /// frame, and so is every backlog while the node cannot keep up (a busy machine). 0:
+    /// always the newest frame, skipping the rest.
+    #[arg(long, default_value_t = 50.0, value_name = "MS")]
+    pub max_wait_ms: f64,
 }
 
 crate::defaults_from_clap!(PoseConfig);
@@ -52,6 +60,9 @@ pub enum PoseConfigError {
     /// `max_hands` is not 1 or 2.
     #[error("max_hands = {0}: look for 1 or 2 hands")]
     MaxHands(u8),
+    /// `max_wait_ms` is not 0..=1000.
+    #[error("max_wait_ms = {0}: give 0 to 1000 ms (0: always the newest frame)")]
+    MaxWait(f64),
 }
 
 impl PoseConfig {
@@ -62,6 +73,9 @@ impl PoseConfig {
         }
         if !(1..=2).contains(&self.max_hands) {
             return Err(PoseConfigError::MaxHands(self.max_hands));
+        }
+        if !(0.0..=1000.0).contains(&self.max_wait_ms) {
+            return Err(PoseConfigError::MaxWait(self.max_wait_ms));
         }
         Ok(())
     }

@@ -64,6 +64,10 @@ pub struct PoseConfig {
     pub precision: Precision,
     /// The monocular variant's hand-size constant C (1 = the model's average hand).
     pub hand_size_c: f64,
+    /// How long (ms) a frame may wait behind a slow one and still be posed, in order, while
+    /// the pose node keeps up with the camera (the default 50 keeps every frame of a 60 Hz
+    /// camera through an occasional slow one); 0: always the newest frame.
+    pub max_wait_ms: f64,
 }
 
 impl Default for PoseConfig {
@@ -75,6 +79,7 @@ impl Default for PoseConfig {
             backend: InferenceBackend::Auto,
             precision: Precision::Auto,
             hand_size_c: 1.0,
+            max_wait_ms: stage_config::PoseConfig::default().max_wait_ms,
         }
     }
 }
@@ -460,6 +465,13 @@ impl TeleopConfig {
                 "pose.hand_size_c",
                 self.pose.hand_size_c,
                 "a factor near 1 (0.1..10)",
+            ));
+        }
+        if !(0.0..=1000.0).contains(&self.pose.max_wait_ms) {
+            return Err(value(
+                "pose.max_wait_ms",
+                self.pose.max_wait_ms,
+                "0..1000 ms (0: always the newest frame)",
             ));
         }
         if let Some(p) = self.arm.start_ee_m {

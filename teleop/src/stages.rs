@@ -145,6 +145,7 @@ pub fn stage_settings(stage: Stage, c: &TeleopConfig, state: &RunState) -> Stage
             backend: c.pose.backend,
             precision: c.pose.precision,
             hand_size_c: c.pose.hand_size_c,
+            max_wait_ms: c.pose.max_wait_ms,
             ..Default::default()
         }),
         Stage::Correspondence => StageSettings::Correspondence(stage_config::CorrespondenceConfig {

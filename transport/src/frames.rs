@@ -363,6 +363,21 @@ impl FrameSubscriber {
         super::wake::newest(&self.skipped, || self.next())
     }
 
+    /// The oldest unread frame the camera published at most `max_wait` ago, releasing the
+    /// older ones (counted in [`Self::skipped`]); the newest when every waiting frame is older.
+    /// With a buffer of more than one, frames that arrive while a slow one is processed are
+    /// taken in order, and only a backlog longer than `max_wait` is skipped.
+    pub fn oldest_within(&self, max_wait: Duration) -> Result<Option<FrameSample>, TransportError> {
+        let now = monotonic_ns();
+        let max_wait_ns = u64::try_from(max_wait.as_nanos()).unwrap_or(u64::MAX);
+        let fresh = |s: &FrameSample| {
+            // A stamp from the future (another clock) counts as fresh: the buffer still bounds
+            // the backlog.
+            now.saturating_sub(s.header().stamps.get(Stage::Camera)) <= max_wait_ns
+        };
+        super::wake::oldest_fresh(&self.skipped, fresh, || self.next())
+    }
+
     /// Blocks until a frame arrives or `timeout` passes, then returns the newest.
     pub fn wait_latest(&self, timeout: Duration) -> Result<Option<FrameSample>, TransportError> {
         super::wake::wait_latest(&self.listener, &self.wake_pending, timeout, &self.service, || {

@@ -62,6 +62,27 @@ pub(crate) fn newest<T>(
     Ok(newest)
 }
 
+/// The oldest of the samples `next` yields that `fresh` accepts, releasing the older ones it
+/// passes on the way (counted in `skipped`); the newest when `fresh` accepts none. The samples
+/// after the one returned stay unread, for the next call.
+pub(crate) fn oldest_fresh<T>(
+    skipped: &Cell<u64>,
+    fresh: impl Fn(&T) -> bool,
+    mut next: impl FnMut() -> Result<Option<T>, TransportError>,
+) -> Result<Option<T>, TransportError> {
+    let mut stale = None;
+    while let Some(sample) = next()? {
+        if stale.is_some() {
+            skipped.set(skipped.get() + 1);
+        }
+        if fresh(&sample) {
+            return Ok(Some(sample));
+        }
+        stale = Some(sample);
+    }
+    Ok(stale)
+}
+
 /// Blocks until `latest` yields a sample or `timeout` passes. Reads first and consumes the
 /// wake-up on the next call (off the latency path); consumes pending wake-ups before looking
 /// for samples, so a sample sent meanwhile brings a wake-up of its own and none is lost.
@@ -95,5 +116,50 @@ pub(crate) fn wait_latest<T>(
         if let Some(newest) = latest()? {
             return Ok(Some(newest));
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Samples (value, fresh) handed out oldest first, as a subscriber's buffer does.
+    fn queue(items: &[(u32, bool)]) -> impl FnMut() -> Result<Option<(u32, bool)>, TransportError> + '_ {
+        let mut it = items.iter().copied();
+        move || Ok(it.next())
+    }
+
+    #[test]
+    fn the_oldest_fresh_sample_comes_first_and_stale_ones_before_it_are_skipped() {
+        let skipped = Cell::new(0);
+        let items = [(1, false), (2, false), (3, true), (4, true)];
+        let mut next = queue(&items);
+        let got = oldest_fresh(&skipped, |s| s.1, &mut next).unwrap();
+        assert_eq!(got, Some((3, true)));
+        assert_eq!(skipped.get(), 2);
+        // 4 is still waiting: the next call takes it, skipping nothing
+        assert_eq!(
+            oldest_fresh(&skipped, |s| s.1, &mut next).unwrap(),
+            Some((4, true))
+        );
+        assert_eq!(skipped.get(), 2);
+        assert_eq!(oldest_fresh(&skipped, |s| s.1, &mut next).unwrap(), None);
+    }
+
+    #[test]
+    fn when_every_sample_is_stale_the_newest_is_taken() {
+        let skipped = Cell::new(0);
+        let items = [(1, false), (2, false), (3, false)];
+        assert_eq!(
+            oldest_fresh(&skipped, |s| s.1, queue(&items)).unwrap(),
+            Some((3, false))
+        );
+        assert_eq!(skipped.get(), 2);
+        let lone = [(7, false)];
+        assert_eq!(
+            oldest_fresh(&skipped, |s| s.1, queue(&lone)).unwrap(),
+            Some((7, false))
+        );
+        assert_eq!(skipped.get(), 2);
     }
 }
