@@ -8,7 +8,7 @@ use crate::monitor::{percentiles, Trip};
 use crate::stages::StageEvent;
 use crate::supervise::Supervisor;
 use metrics::stats::Percentiles;
-use shared_types::config::{value_name, InferenceBackend, Performance, PoseVariant, Precision};
+use shared_types::config::{value_name, Performance, PoseVariant};
 use shared_types::Stage;
 use std::time::{Duration, Instant};
 
@@ -70,8 +70,7 @@ pub fn run(
     robot: shared_types::config::RobotKind,
     seconds: f64,
     rate: f64,
-    backend: InferenceBackend,
-    precision: Precision,
+    pose: crate::config::PoseConfig,
 ) -> anyhow::Result<serde_json::Value> {
     anyhow::ensure!(
         seconds > 0.0 && seconds.is_finite(),
@@ -91,8 +90,8 @@ pub fn run(
     results.insert("machine".into(), m);
     let mut base = TeleopConfig::default();
     base.arm.robot = robot;
-    base.pose.backend = backend;
-    base.pose.precision = precision;
+    base.pose = pose;
+    let (backend, precision) = (base.pose.backend, base.pose.precision);
     crate::preflight::check(&base)?;
     let (chosen, why) = crate::preflight::pose_inference(&base)?;
     println!(
@@ -104,6 +103,11 @@ pub fn run(
         "pose_inference".into(),
         serde_json::json!({ "backend": backend, "precision": precision, "chosen": chosen, "why": why }),
     );
+    println!(
+        "pose queue: a frame waits behind a slow one for up to {} ms ([pose] max_wait_ms)",
+        base.pose.max_wait_ms
+    );
+    results.insert("pose_max_wait_ms".into(), base.pose.max_wait_ms.into());
     let cal = crate::calibrate::scripted_calibration(&crate::run_dir("bench-calibration"))?;
     for spec in [
         RunSpec {
@@ -241,13 +245,14 @@ fn run_one(
         );
     let pose_rate = c.poses as f64 / wall;
     println!(
-            "{name:<6} rates: camera {:.1} Hz, poses {pose_rate:.1} Hz, commands {:.1} Hz, applied {:.1}/s; dropped: pose {}, correspondence {}, arm {}",
+            "{name:<6} rates: camera {:.1} Hz, poses {pose_rate:.1} Hz, commands {:.1} Hz, applied {:.1}/s; dropped: pose {}, correspondence {}, arm {} (and {} replaced by a newer one within their control tick)",
             c.frames as f64 / wall,
             c.commands as f64 / wall,
             trips.len() as f64 / wall,
             c.pose_dropped,
             c.correspondence_dropped,
-            c.arm_dropped
+            c.arm_dropped,
+            c.arm_superseded
         );
     let mut procs = serde_json::Map::new();
     let programs: Vec<String> = Stage::ALL
@@ -269,6 +274,7 @@ fn run_one(
         "end_to_end_ms": e2e, "stages_ms": { "camera": camera, "pose": pose, "correspondence": corr, "arm": arm },
         "pose_rate_hz": pose_rate, "camera_rate_hz": c.frames as f64 / wall,
         "dropped": { "pose": c.pose_dropped, "correspondence": c.correspondence_dropped, "arm": c.arm_dropped },
+        "arm_superseded": c.arm_superseded,
         "processes": procs, "seconds": wall,
         "startup_s": startup_s, "follow_lag_ms": lag.map(|l| l.lag_ms),
         "follow_rms_mm": lag.map(|l| l.rms_mm), "under_load": spec.load,

@@ -324,6 +324,10 @@ pub enum Command {
         /// Its precision (as `[pose] precision`).
         #[arg(long, value_enum, default_value_t = shared_types::config::Precision::Auto)]
         precision: shared_types::config::Precision,
+        /// How long a frame may wait behind a slow one and still be posed, ms (as `[pose]
+        /// max_wait_ms`; 0: always the newest frame).
+        #[arg(long, default_value_t = crate::config::PoseConfig::default().max_wait_ms)]
+        max_wait_ms: f64,
     },
 }
 
@@ -716,8 +720,15 @@ pub fn run(cli: Cli) -> Result<()> {
             rate,
             backend,
             precision,
+            max_wait_ms,
         } => {
-            let results = crate::bench::run(robot.unwrap_or_default(), seconds, rate, backend, precision)?;
+            let pose = crate::config::PoseConfig {
+                backend,
+                precision,
+                max_wait_ms,
+                ..Default::default()
+            };
+            let results = crate::bench::run(robot.unwrap_or_default(), seconds, rate, pose)?;
             if let Some(path) = json {
                 std::fs::write(&path, serde_json::to_string_pretty(&results)? + "\n")?;
                 println!("wrote {}", path.display());

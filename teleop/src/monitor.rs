@@ -68,6 +68,9 @@ pub struct Counts {
     pub correspondence_dropped: u64,
     /// Commands the arm never applied.
     pub arm_dropped: u64,
+    /// Commands the arm took and replaced by a newer one within the same control tick (an arm
+    /// state names only its tick's last command): not lost, never stepped.
+    pub arm_superseded: u64,
     /// Applied commands whose trip was measured.
     pub trips: u64,
     /// The arm's counts, summed over arm restarts.
@@ -116,6 +119,7 @@ pub struct Monitor {
     command_seq: SequenceTracker,
     applied_seq: SequenceTracker,
     arm_counts_last: Option<CommandCounts>,
+    superseding: Superseding,
     trips: VecDeque<(Instant, u64, Trip)>,
     /// Counters.
     pub counts: Counts,
@@ -131,11 +135,41 @@ pub struct Monitor {
     pub paths: Option<Paths>,
 }
 
+/// Commands the arm took, one way or another (applied, held or refused).
+fn taken(c: CommandCounts) -> u64 {
+    c.applied + c.held + c.rejected
+}
+
 fn add_counts(a: CommandCounts, b: CommandCounts) -> CommandCounts {
     CommandCounts {
         applied: a.applied + b.applied,
         held: a.held + b.held,
         rejected: a.rejected + b.rejected,
+    }
+}
+
+/// Tells the commands an arm never took from those it took and replaced within one control
+/// tick: each arm state names only the last command of its tick, so a gap in the commands the
+/// states name is a loss only where the arm's counters did not take as many.
+#[derive(Debug, Default)]
+struct Superseding {
+    /// Commands taken since the last state that named a new command.
+    taken: u64,
+}
+
+impl Superseding {
+    /// One arm state: `taken` commands since the previous state, and where it names a newer
+    /// command than the last, how many it skipped over (`None`: the same command as before).
+    /// Returns (dropped, superseded).
+    fn observe(&mut self, taken: u64, skipped: Option<u64>) -> (u64, u64) {
+        self.taken += taken;
+        let Some(skipped) = skipped else {
+            return (0, 0);
+        };
+        // the named command is one of those taken; the others were replaced within its tick
+        let superseded = skipped.min(self.taken.saturating_sub(1));
+        self.taken = 0;
+        (skipped - superseded, superseded)
     }
 }
 
@@ -155,6 +189,7 @@ impl Monitor {
             command_seq: SequenceTracker::new(),
             applied_seq: SequenceTracker::new(),
             arm_counts_last: None,
+            superseding: Superseding::default(),
             trips: VecDeque::new(),
             counts: Counts::default(),
             last_command: None,
@@ -174,6 +209,7 @@ impl Monitor {
     pub fn reset(&mut self) {
         self.counts = Counts::default();
         self.trips.clear();
+        self.superseding = Superseding::default();
         self.arm_counts_last = self.last_state.map(|s| s.counts);
     }
 
@@ -215,17 +251,6 @@ impl Monitor {
                 paths.clock_offset_ns = Some(paths.clock_offset_ns.map_or(seen, |o| o.min(seen)));
                 paths.ee.push((s.controller_time_ns, s.arms[0].ee_pos_m));
             }
-            let h = s.header;
-            match self.applied_seq.observe(h.frame()) {
-                p @ (Progress::First | Progress::Next { .. } | Progress::NewEpoch) => {
-                    self.counts.arm_dropped += p.skipped();
-                    if let Some(trip) = Trip::from_header(&h) {
-                        self.counts.trips += 1;
-                        self.trips.push_back((Instant::now(), self.counts.trips, trip));
-                    }
-                }
-                Progress::Stale | Progress::Unframed => {}
-            }
             // The arm's counters restart with the arm: add what is new.
             let delta = match self.arm_counts_last {
                 Some(last)
@@ -242,6 +267,19 @@ impl Monitor {
                 Some(_) => s.counts,
                 None => CommandCounts::default(),
             };
+            let h = s.header;
+            let progress = self.applied_seq.observe(h.frame());
+            let (dropped, superseded) = self
+                .superseding
+                .observe(taken(delta), progress.is_new().then(|| progress.skipped()));
+            self.counts.arm_dropped += dropped;
+            self.counts.arm_superseded += superseded;
+            if progress.is_new() {
+                if let Some(trip) = Trip::from_header(&h) {
+                    self.counts.trips += 1;
+                    self.trips.push_back((Instant::now(), self.counts.trips, trip));
+                }
+            }
             self.counts.arm = add_counts(self.counts.arm, delta);
             self.arm_counts_last = Some(s.counts);
             self.last_state = Some(s);
@@ -290,4 +328,32 @@ fn next_valid<T: transport::Stream>(sub: &StreamSubscriber<T>) -> Option<T> {
 /// Percentiles of one field of the trips.
 pub fn percentiles(trips: &[Trip], f: impl Fn(&Trip) -> f64) -> Option<Percentiles> {
     Percentiles::of(&trips.iter().map(f).collect::<Vec<_>>())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Superseding;
+
+    #[test]
+    fn a_command_replaced_within_its_tick_is_superseded_not_dropped() {
+        let mut s = Superseding::default();
+        // frame 1 named, one taken
+        assert_eq!(s.observe(1, Some(0)), (0, 0));
+        // ticks with no new command
+        assert_eq!(s.observe(0, None), (0, 0));
+        // frames 2 and 3 both taken in one tick: the state names 3, skipping 2
+        assert_eq!(s.observe(2, Some(1)), (0, 1));
+    }
+
+    #[test]
+    fn a_command_the_arm_never_took_is_dropped() {
+        let mut s = Superseding::default();
+        assert_eq!(s.observe(1, Some(0)), (0, 0));
+        // frame 3 named, 2 never arrived: one taken, one skipped over
+        assert_eq!(s.observe(1, Some(1)), (1, 0));
+        // 5 named after 4 was taken in the tick before with no state naming it (the arm's
+        // counters say two), and 6..8 never arrived: 4 superseded, 3 dropped
+        assert_eq!(s.observe(1, None), (0, 0));
+        assert_eq!(s.observe(1, Some(4)), (3, 1));
+    }
 }
