@@ -44,8 +44,12 @@ impl Pace {
 
     /// Whether the node poses a frame (the median of the last [`WINDOW`]) in at most
     /// [`KEEP_UP_SHARE`] of the camera's period (its mean over them: a camera that delivers
-    /// in bursts has the period of its rate); true until both are measured.
+    /// in bursts has the period of its rate); true until half a window is measured (the
+    /// first frames, slow while the models warm up, say nothing of the pace to come).
     pub fn keeps_up(&self) -> bool {
+        if self.busy_s.len() < WINDOW / 2 {
+            return true;
+        }
         match (self.busy_median_s(), self.period_s()) {
             (Some(busy), Some(period)) => busy <= KEEP_UP_SHARE * period,
             _ => true,
@@ -139,6 +143,16 @@ mod tests {
         assert!(!pace.keeps_up());
         feed(&mut pace, 200, 2, 1e3 / 60.0, 6.0);
         assert!(pace.keeps_up(), "{:?}", pace.busy_and_period_ms());
+    }
+
+    #[test]
+    fn the_slow_first_frames_of_a_warming_up_node_are_no_verdict() {
+        let mut pace = Pace::new();
+        // the first detection frames take 40 ms at 60 Hz
+        feed(&mut pace, 1, WINDOW as u64 / 2 - 1, 1e3 / 60.0, 40.0);
+        assert!(pace.keeps_up());
+        feed(&mut pace, WINDOW as u64 / 2, 1, 1e3 / 60.0, 40.0);
+        assert!(!pace.keeps_up(), "a window's half of slow frames is a verdict");
     }
 
     #[test]
