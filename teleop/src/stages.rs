@@ -886,6 +886,7 @@ mod tests {
         c.camera.performance = shared_types::config::Performance::FollowWizard;
         c.pose.threads = 2;
         c.pose.hand_size_c = 1.25;
+        c.pose.max_wait_ms = 10.0;
         c.pose.model = shared_types::config::ModelKind::Lite;
         c.correspondence.config = Some("/etc/corr.toml".into());
         let mut corr = stage_config::correspondence_settings::Config {
@@ -954,7 +955,10 @@ mod tests {
         let StageSettings::Pose(pose) = stage_settings(Stage::Pose, &c, &state) else {
             panic!("pose-node runs the pose stage");
         };
-        assert_eq!((pose.variant, pose.threads), (PoseVariant::Mono, 2));
+        assert_eq!(
+            (pose.variant, pose.threads, pose.max_wait_ms),
+            (PoseVariant::Mono, 2, 10.0)
+        );
         let StageSettings::Arm(arm) = stage_settings(Stage::Arm, &c, &state) else {
             panic!("arm-bridge runs the arm");
         };
