@@ -5,36 +5,68 @@ use pose_node::image::load_rgb;
 use shared_types::frame::{FrameFormat, Intrinsics};
 use shared_types::hands::HandPoses;
 use shared_types::Stage;
-use std::process::{Command, Stdio};
+use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 use transport::{FramePublisher, StreamSubscriber, TeleopNode};
 
-#[test]
-fn the_node_publishes_the_hand_of_each_frame_it_receives() {
-    let domain = "test_pose_streaming";
-    let mut child = Command::new(env!("CARGO_BIN_EXE_pose-node"))
+/// `pose-node run` for one hand in `domain`, with `extra_args`.
+fn start_pose_node(domain: &str, extra_args: &[&str]) -> Child {
+    Command::new(env!("CARGO_BIN_EXE_pose-node"))
         .args(["run", "--max-hands", "1"])
+        .args(extra_args)
         .env("RGBD_TELEOP_DOMAIN", domain)
         .env("RUST_LOG", "warn")
         .stdout(Stdio::null())
         .spawn()
-        .expect("start pose-node");
+        .expect("start pose-node")
+}
+
+/// A camera whose every frame is the real photo of one hand (depth 0.6 m).
+struct PhotoCamera {
+    publisher: FramePublisher,
+    photo: Vec<u8>,
+    intrinsics: Intrinsics,
+}
+
+impl PhotoCamera {
+    fn new(node: &TeleopNode) -> Self {
+        let img = load_rgb(&stage_runtime::paths::data_dir().join("photos/handDst.jpg")).unwrap();
+        Self {
+            publisher: FramePublisher::new(node, FrameFormat::rgbd(640, 480)).unwrap(),
+            photo: img.data,
+            intrinsics: Intrinsics::d435_like(640, 480),
+        }
+    }
+
+    /// Publishes a frame captured now; returns its sequence number.
+    fn send(&mut self) -> u64 {
+        let photo = &self.photo;
+        self.publisher
+            .publish(
+                stage_runtime::time::monotonic_ns(),
+                self.intrinsics,
+                0.001,
+                |color, depth| {
+                    color.copy_from_slice(photo);
+                    depth.unwrap().fill(600);
+                },
+            )
+            .unwrap()
+    }
+}
+
+#[test]
+fn the_node_publishes_the_hand_of_each_frame_it_receives() {
+    let domain = "test_pose_streaming";
+    let mut child = start_pose_node(domain, &[]);
     let node = TeleopNode::in_domain("test-camera", domain).unwrap();
     let poses = StreamSubscriber::<HandPoses>::new(&node).unwrap();
-    let mut publisher = FramePublisher::new(&node, FrameFormat::rgbd(640, 480)).unwrap();
-    let img = load_rgb(&stage_runtime::paths::data_dir().join("photos/handDst.jpg")).unwrap();
-    let k = Intrinsics::d435_like(640, 480);
+    let mut camera = PhotoCamera::new(&node);
 
     let start = Instant::now();
     let mut got = Vec::new();
     while got.len() < 5 && start.elapsed() < Duration::from_secs(30) {
-        let t = stage_runtime::time::monotonic_ns();
-        publisher
-            .publish(t, k, 0.001, |color, depth| {
-                color.copy_from_slice(&img.data);
-                depth.unwrap().fill(600);
-            })
-            .unwrap();
+        camera.send();
         if let Some(msg) = poses.wait_latest(Duration::from_millis(300)).unwrap() {
             got.push(msg);
         }
@@ -69,27 +101,11 @@ fn the_node_publishes_the_hand_of_each_frame_it_receives() {
 /// Sends `bursts` bursts of three frames of the real hand photo, back to back (faster than any
 /// frame can be posed), 150 ms apart; returns the frame sequence numbers that came back posed.
 fn posed_of_bursts(domain: &str, extra_args: &[&str], bursts: u64) -> Vec<u64> {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_pose-node"))
-        .args(["run", "--max-hands", "1"])
-        .args(extra_args)
-        .env("RGBD_TELEOP_DOMAIN", domain)
-        .env("RUST_LOG", "warn")
-        .stdout(Stdio::null())
-        .spawn()
-        .expect("start pose-node");
+    let mut child = start_pose_node(domain, extra_args);
     let node = TeleopNode::in_domain("test-camera", domain).unwrap();
     let poses = StreamSubscriber::<HandPoses>::with_buffer(&node, 64).unwrap();
-    let mut publisher = FramePublisher::new(&node, FrameFormat::rgbd(640, 480)).unwrap();
-    let img = load_rgb(&stage_runtime::paths::data_dir().join("photos/handDst.jpg")).unwrap();
-    let k = Intrinsics::d435_like(640, 480);
-    let mut send = || {
-        publisher
-            .publish(stage_runtime::time::monotonic_ns(), k, 0.001, |color, depth| {
-                color.copy_from_slice(&img.data);
-                depth.unwrap().fill(600);
-            })
-            .unwrap()
-    };
+    let mut camera = PhotoCamera::new(&node);
+    let mut send = || camera.send();
     // the node is up (its models loaded) once a lone frame comes back
     let start = Instant::now();
     let mut first = None;
