@@ -50,16 +50,9 @@ const MAX_SLICE: Duration = Duration::from_millis(10);
 /// The newest of the samples `next` yields, counting the older ones it skipped in `skipped`.
 pub(crate) fn newest<T>(
     skipped: &Cell<u64>,
-    mut next: impl FnMut() -> Result<Option<T>, TransportError>,
+    next: impl FnMut() -> Result<Option<T>, TransportError>,
 ) -> Result<Option<T>, TransportError> {
-    let mut newest = None;
-    while let Some(sample) = next()? {
-        if newest.is_some() {
-            skipped.set(skipped.get() + 1);
-        }
-        newest = Some(sample);
-    }
-    Ok(newest)
+    oldest_fresh(skipped, |_| false, next)
 }
 
 /// The oldest of the samples `next` yields that `fresh` accepts, releasing the older ones it
@@ -161,5 +154,10 @@ mod tests {
             Some((7, false))
         );
         assert_eq!(skipped.get(), 2);
+        // which is what `newest` always takes, fresh or not
+        let fresh = [(1, true), (2, true), (3, true)];
+        assert_eq!(newest(&skipped, queue(&fresh)).unwrap(), Some((3, true)));
+        assert_eq!(skipped.get(), 4);
+        assert_eq!(newest(&skipped, queue(&[])).unwrap(), None);
     }
 }
