@@ -34,7 +34,7 @@ mod realsense;
 pub use arm::{parse_point, ArmConfig, RENDER_MAX_FACES};
 pub use camera::CameraConfig;
 pub use correspondence::{CorrespondenceConfig, OperatorFrameKind};
-pub use pose::{PoseConfig, PoseConfigError};
+pub use pose::{PoseConfig, PoseConfigError, MAX_WAIT_MS};
 pub use realsense::RealsenseConfig;
 
 /// The flag a stage reads its handed-over configuration from (`--stage-config FILE`).

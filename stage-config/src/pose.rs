@@ -50,6 +50,9 @@ pub struct PoseConfig {
 
 crate::defaults_from_clap!(PoseConfig);
 
+/// The `max_wait_ms` that make sense, ms: up to a second behind a slow frame.
+pub const MAX_WAIT_MS: std::ops::RangeInclusive<f64> = 0.0..=1000.0;
+
 /// A pose configuration out of its range (the flags' own ranges, checked again for a
 /// handed-over file, which clap never sees).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -74,7 +77,7 @@ impl PoseConfig {
         if !(1..=2).contains(&self.max_hands) {
             return Err(PoseConfigError::MaxHands(self.max_hands));
         }
-        if !(0.0..=1000.0).contains(&self.max_wait_ms) {
+        if !MAX_WAIT_MS.contains(&self.max_wait_ms) {
             return Err(PoseConfigError::MaxWait(self.max_wait_ms));
         }
         Ok(())

@@ -467,7 +467,7 @@ impl TeleopConfig {
                 "a factor near 1 (0.1..10)",
             ));
         }
-        if !(0.0..=1000.0).contains(&self.pose.max_wait_ms) {
+        if !stage_config::MAX_WAIT_MS.contains(&self.pose.max_wait_ms) {
             return Err(value(
                 "pose.max_wait_ms",
                 self.pose.max_wait_ms,
