@@ -188,8 +188,11 @@ fn teleop_demo_drives_serve_ur_through_the_ur_backend() {
     )
     .unwrap();
     let out = Command::new(binary("teleop"))
-        .args(["demo", "--console", "off", "--config"])
+        .args(["demo", "--console", "off", "--no-images", "--config"])
         .arg(&config)
+        // into the scratch folder, not the user's runs folder (a demo's default recording)
+        .arg("--record")
+        .arg(dir.join("demo.mcap"))
         .env("RUST_LOG", "warn")
         .output()
         .unwrap();
