@@ -56,7 +56,12 @@ pub fn pad_to_aspect(rect: &mut NormRect, image: &RgbImage, out_w: usize, out_h:
     }
 }
 
-/// Writes the region `rect` of `image` into `out` (out_h x out_w x 3 floats in [0, 1]).
+/// Writes the region `rect` of `image` into `out` (out_h x out_w x 3 floats in [0, 1]) as
+/// MediaPipe does: cv::warpPerspective, bilinear, onto 8-bit pixels, then scaled by 1/255.
+/// Its fixed-point interpolation and rounding to 8 bits included, the models see MediaPipe's
+/// own input: the keypoints came within 0.01 px of MediaPipe's, against 0.19 px with the
+/// float bilinear loop this replaces, and a tracking frame took 6.1 ms against 7.9 ms with it
+/// (`pose-node bench`, one run each; this warp takes 0.35 ms).
 pub fn crop_to_tensor(
     image: &RgbImage,
     rect: &NormRect,
@@ -64,61 +69,60 @@ pub fn crop_to_tensor(
     out_h: usize,
     border: Border,
     out: &mut [f32],
-) {
-    assert_eq!(
-        out.len(),
-        out_w * out_h * 3,
-        "output buffer must hold out_w * out_h * 3 floats"
-    );
-    let (iw, ih) = (image.width as f32, image.height as f32);
-    let (cx, cy) = (rect.x_center * iw, rect.y_center * ih);
-    let (w, h) = (rect.width * iw, rect.height * ih);
-    let (s, c) = rect.rotation.sin_cos();
-    // src = centre + R * ((u / out_w - 0.5) * w, (v / out_h - 0.5) * h)
-    let (ax, ay) = (c * w / out_w as f32, s * w / out_w as f32); // d src / d u
-    let (bx, by) = (-s * h / out_h as f32, c * h / out_h as f32); // d src / d v
+) -> Result<(), opencv::Error> {
+    use opencv::core::{
+        Mat, MatTraitConst, MatTraitConstManual, Scalar, Size, BORDER_CONSTANT, BORDER_REPLICATE,
+    };
+    use opencv::imgproc;
+    if out.len() != out_w * out_h * 3 || image.data.len() != image.width * image.height * 3 {
+        return Err(opencv::Error::new(
+            opencv::core::StsBadSize,
+            format!(
+                "a {}x{} RGB image of {} bytes into a {out_w}x{out_h} RGB tensor of {} floats",
+                image.width,
+                image.height,
+                image.data.len(),
+                out.len()
+            ),
+        ));
+    }
+    let [ox, oy, ax, ay, bx, by] = source_of_grid(image, rect, out_w, out_h);
+    // destination grid (u, v) -> source pixel: the map warpPerspective inverts, given as is
+    let m = Mat::from_slice_2d(&[[ax, bx, ox], [ay, by, oy], [0.0, 0.0, 1.0]])?;
+    let src = Mat::from_slice(image.data)?;
+    let src = src.reshape(3, image.height as i32)?;
+    let mut warped = Mat::default();
+    imgproc::warp_perspective(
+        &src,
+        &mut warped,
+        &m,
+        Size::new(out_w as i32, out_h as i32),
+        imgproc::INTER_LINEAR | imgproc::WARP_INVERSE_MAP,
+        match border {
+            Border::Zero => BORDER_CONSTANT,
+            Border::Replicate => BORDER_REPLICATE,
+        },
+        Scalar::all(0.0),
+    )?;
+    let bytes = warped.data_bytes()?;
+    for (o, &b) in out.iter_mut().zip(bytes) {
+        *o = f32::from(b) * (1.0 / 255.0);
+    }
+    Ok(())
+}
+
+/// Where the output grid samples the source: pixel (u, v) of the output reads source pixel
+/// (ox + ax u + bx v, oy + ay u + by v), the region's corners on the grid's corners.
+fn source_of_grid(image: &RgbImage, rect: &NormRect, out_w: usize, out_h: usize) -> [f64; 6] {
+    let (iw, ih) = (image.width as f64, image.height as f64);
+    let (cx, cy) = (f64::from(rect.x_center) * iw, f64::from(rect.y_center) * ih);
+    let (w, h) = (f64::from(rect.width) * iw, f64::from(rect.height) * ih);
+    let (s, c) = f64::from(rect.rotation).sin_cos();
+    let (ax, ay) = (c * w / out_w as f64, s * w / out_w as f64); // d src / d u
+    let (bx, by) = (-s * h / out_h as f64, c * h / out_h as f64); // d src / d v
     let ox = cx - 0.5 * (c * w) + 0.5 * (s * h);
     let oy = cy - 0.5 * (s * w) - 0.5 * (c * h);
-    let (width, height) = (image.width as i64, image.height as i64);
-    let data = image.data;
-    let fetch = |x: i64, y: i64| -> [f32; 3] {
-        let (x, y) = match border {
-            Border::Zero if x < 0 || y < 0 || x >= width || y >= height => return [0.0; 3],
-            Border::Zero => (x, y),
-            Border::Replicate => (x.clamp(0, width - 1), y.clamp(0, height - 1)),
-        };
-        let i = (y * width + x) as usize * 3;
-        [f32::from(data[i]), f32::from(data[i + 1]), f32::from(data[i + 2])]
-    };
-    for v in 0..out_h {
-        for u in 0..out_w {
-            let sx = ox + ax * u as f32 + bx * v as f32;
-            let sy = oy + ay * u as f32 + by * v as f32;
-            let (x0, y0) = (sx.floor(), sy.floor());
-            let (fx, fy) = (sx - x0, sy - y0);
-            let (x0, y0) = (x0 as i64, y0 as i64);
-            let (p00, p10, p01, p11) = if x0 >= 0 && y0 >= 0 && x0 + 1 < width && y0 + 1 < height {
-                // Inside: read the 2x2 neighbourhood directly.
-                let i = (y0 * width + x0) as usize * 3;
-                let j = i + width as usize * 3;
-                let px = |k: usize| [f32::from(data[k]), f32::from(data[k + 1]), f32::from(data[k + 2])];
-                (px(i), px(i + 3), px(j), px(j + 3))
-            } else {
-                (
-                    fetch(x0, y0),
-                    fetch(x0 + 1, y0),
-                    fetch(x0, y0 + 1),
-                    fetch(x0 + 1, y0 + 1),
-                )
-            };
-            let o = (v * out_w + u) * 3;
-            for k in 0..3 {
-                let top = p00[k] + (p10[k] - p00[k]) * fx;
-                let bottom = p01[k] + (p11[k] - p01[k]) * fx;
-                out[o + k] = (top + (bottom - top) * fy) / 255.0;
-            }
-        }
-    }
+    [ox, oy, ax, ay, bx, by]
 }
 
 #[cfg(test)]
@@ -136,11 +140,107 @@ mod tests {
         };
         let rect = NormRect::WHOLE;
         let mut out = vec![0.0; 4 * 2 * 3];
-        crop_to_tensor(&image, &rect, 4, 2, Border::Zero, &mut out);
+        crop_to_tensor(&image, &rect, 4, 2, Border::Zero, &mut out).unwrap();
         for i in 0..8 {
             assert!((out[i * 3] - (i as f32 * 10.0) / 255.0).abs() < 1e-6, "pixel {i}");
             assert!((out[i * 3 + 2] - 1.0).abs() < 1e-6);
         }
+    }
+
+    /// Bilinear sampling in floating point, pixel by pixel: what the warp approximates (OpenCV
+    /// interpolates at 1/32 px in fixed point and rounds to 8 bits).
+    fn bilinear(image: &RgbImage, x: f64, y: f64, border: Border) -> [f64; 3] {
+        let (w, h) = (image.width as i64, image.height as i64);
+        let at = |xi: i64, yi: i64| -> [f64; 3] {
+            let (xi, yi) = match border {
+                Border::Zero if xi < 0 || yi < 0 || xi >= w || yi >= h => return [0.0; 3],
+                Border::Zero => (xi, yi),
+                Border::Replicate => (xi.clamp(0, w - 1), yi.clamp(0, h - 1)),
+            };
+            let i = (yi * w + xi) as usize * 3;
+            [0, 1, 2].map(|k| f64::from(image.data[i + k]))
+        };
+        let (x0, y0) = (x.floor(), y.floor());
+        let (fx, fy) = (x - x0, y - y0);
+        let (x0, y0) = (x0 as i64, y0 as i64);
+        let (p00, p10, p01, p11) = (at(x0, y0), at(x0 + 1, y0), at(x0, y0 + 1), at(x0 + 1, y0 + 1));
+        [0, 1, 2].map(|k| {
+            let top = p00[k] + (p10[k] - p00[k]) * fx;
+            let bottom = p01[k] + (p11[k] - p01[k]) * fx;
+            top + (bottom - top) * fy
+        })
+    }
+
+    #[test]
+    fn a_rotated_scaled_crop_is_the_bilinear_sample_of_its_region_to_8_bits() {
+        // a smooth 64x48 image (a sharp one would magnify the 1/32 px step) and a region
+        // rotated by 0.6 rad that reaches past the image's corner
+        let (w, h) = (64usize, 48usize);
+        let data: Vec<u8> = (0..w * h)
+            .flat_map(|i| {
+                let (x, y) = ((i % w) as f64, (i / w) as f64);
+                [
+                    (120.0 + 100.0 * (x / 9.0).sin()) as u8,
+                    (3.0 * y) as u8,
+                    (x + 2.0 * y) as u8,
+                ]
+            })
+            .collect();
+        let image = RgbImage {
+            width: w,
+            height: h,
+            data: &data,
+        };
+        let rect = NormRect {
+            x_center: 0.7,
+            y_center: 0.6,
+            width: 0.6,
+            height: 0.8,
+            rotation: 0.6,
+        };
+        let (ow, oh) = (24usize, 24usize);
+        for border in [Border::Zero, Border::Replicate] {
+            let mut out = vec![0.0; ow * oh * 3];
+            crop_to_tensor(&image, &rect, ow, oh, border, &mut out).unwrap();
+            let [ox, oy, ax, ay, bx, by] = source_of_grid(&image, &rect, ow, oh);
+            let mut outside = 0;
+            for v in 0..oh {
+                for u in 0..ow {
+                    let (x, y) = (
+                        ox + ax * u as f64 + bx * v as f64,
+                        oy + ay * u as f64 + by * v as f64,
+                    );
+                    outside += usize::from(x < 0.0 || y < 0.0 || x > (w - 1) as f64 || y > (h - 1) as f64);
+                    let want = bilinear(&image, x, y, border);
+                    for k in 0..3 {
+                        let got = f64::from(out[(v * ow + u) * 3 + k]) * 255.0;
+                        // 1/32 px on the zero border's step (up to 220 levels a pixel): 3.4
+                        assert!(
+                            (got - want[k]).abs() <= 4.0,
+                            "{border:?} ({u}, {v}) channel {k}: {got} vs {}",
+                            want[k]
+                        );
+                    }
+                }
+            }
+            assert!(
+                outside > 20,
+                "the region reaches past the image: {outside} samples"
+            );
+        }
+    }
+
+    #[test]
+    fn a_tensor_of_the_wrong_size_is_an_error_not_a_panic() {
+        let data = vec![0u8; 4 * 2 * 3];
+        let image = RgbImage {
+            width: 4,
+            height: 2,
+            data: &data,
+        };
+        let mut out = vec![0.0; 10];
+        let e = crop_to_tensor(&image, &NormRect::WHOLE, 4, 2, Border::Zero, &mut out).unwrap_err();
+        assert!(e.message.contains("4x2 RGB tensor of 10 floats"), "{e}");
     }
 
     #[test]

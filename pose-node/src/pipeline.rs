@@ -208,6 +208,13 @@ fn thread_panicked() -> ModelError {
     }
 }
 
+fn crop_failed(model: &'static str, e: &opencv::Error) -> ModelError {
+    ModelError::Run {
+        model,
+        message: format!("cannot crop its input from the frame (OpenCV: {e})"),
+    }
+}
+
 /// The palm detector on the whole image (letterboxed to its square input).
 fn detect_palms(
     model: &mut Model,
@@ -218,7 +225,8 @@ fn detect_palms(
 ) -> Result<Vec<palm::Palm>, ModelError> {
     let mut rect = NormRect::WHOLE;
     let pad = pad_to_aspect(&mut rect, image, palm::INPUT, palm::INPUT);
-    crop_to_tensor(image, &rect, palm::INPUT, palm::INPUT, Border::Zero, input);
+    crop_to_tensor(image, &rect, palm::INPUT, palm::INPUT, Border::Zero, input)
+        .map_err(|e| crop_failed("palm detector", &e))?;
     let outputs = model.run(input, palm::INPUT)?;
     let boxes = output(&outputs, "Identity", palm::ANCHORS * palm::COORDS, path)?;
     let scores = output(&outputs, "Identity_1", palm::ANCHORS, path)?;
@@ -230,8 +238,7 @@ fn detect_palms(
 }
 
 /// The landmark model's outputs for each region, one session each: the first on this thread,
-/// the others each on a thread of its own at the same time (each hand's crop with it: the crop
-/// is a fifth of a hand's time).
+/// the others each on a thread of its own at the same time (each hand's crop with it).
 fn run_landmarks(
     sessions: &mut [(Model, Vec<f32>)],
     image: &RgbImage,
@@ -246,7 +253,8 @@ fn run_landmarks(
             landmark::INPUT,
             Border::Replicate,
             input,
-        );
+        )
+        .map_err(|e| crop_failed("landmark model", &e))?;
         model.run(input, landmark::INPUT)
     };
     let n = regions.len().min(sessions.len());

@@ -4,6 +4,7 @@
 use pose_node::estimator::{Estimator, EstimatorConfig, HandEstimate, Side, Variant};
 use pose_node::image::{load_rgb, scaled_on_canvas, DepthImage, OwnedRgb};
 use pose_node::models::{Inference, ModelKind};
+use shared_types::config::Precision;
 use shared_types::frame::Intrinsics;
 use stage_runtime::paths;
 use std::path::PathBuf;
@@ -96,6 +97,18 @@ fn each_photo_has_one_hand_within_two_pixels_of_mediapipe_with_its_label() {
                     err < 2.0,
                     "{ref_key} ({key}, {on}): mean keypoint error {err:.2} px"
                 );
+                // In f32 the models see MediaPipe's own input (its warp, to 8 bits), so only the
+                // kernels' rounding is left between us: 0.00-0.01 px measured, 0.19 px (full)
+                // and 0.56 px (lite) with a crop that interpolated in floating point.
+                if [est.chosen().palm, est.chosen().landmark]
+                    .iter()
+                    .all(|i| i.precision == Precision::F32)
+                {
+                    assert!(
+                        err < 0.1,
+                        "{ref_key} ({key}, {on}): {err:.3} px from MediaPipe in f32: the crop is not MediaPipe's"
+                    );
+                }
                 assert!(hand.hand.landmarks.presence > 0.5);
             }
         }
@@ -105,7 +118,7 @@ fn each_photo_has_one_hand_within_two_pixels_of_mediapipe_with_its_label() {
 /// What runs by default here (`auto`, decided on this machine: OpenVINO in f32 where it is
 /// installed, else ONNX Runtime) finds the
 /// keypoints MediaPipe finds within half a pixel on average over the photos and their mirrors
-/// (and within a pixel on each: the mirrored photos are the harder ones, 0.40-0.48 px in f32).
+/// (and within a pixel on each; f32 is 0.00-0.01 px off, bf16 0.6-0.8 px).
 #[test]
 fn the_default_inference_is_within_half_a_pixel_of_mediapipe() {
     let reference = reference();
