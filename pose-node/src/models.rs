@@ -224,9 +224,9 @@ impl Inference {
 
     /// Decides `auto` on a machine whose CPU is `cpu` and where OpenVINO is `openvino`
     /// ([`openvino_available`]): the backend is OpenVINO where it can run, else ONNX Runtime;
-    /// the precision f32, on every CPU for now: both models in bf16 put the keypoints 0.61-0.68
+    /// the precision f32, on every CPU for now: both models in bf16 put the keypoints 0.6-0.8
     /// px from MediaPipe's (over the 0.5 px bound), and the palm detector alone in bf16
-    /// (`bf16-palm`) 0.44 px for a gain on detection frames only (1.14x, on an AVX-512 EPYC);
+    /// (`bf16-palm`) 0.44 px for a gain on detection frames only (1.1-1.6x, on an AVX-512 EPYC);
     /// the reason says when the CPU has bf16, and that `precision = "bf16"` is there to be
     /// asked for. An explicit choice is kept, or refused if it cannot run.
     pub fn choose(&self, cpu: &CpuInfo, openvino: Result<(), String>) -> Result<Chosen, ModelError> {
@@ -254,7 +254,7 @@ impl Inference {
         let (palm, landmark) = match (self.precision, backend, cpu.bf16()) {
             (Precision::Auto, InferenceBackend::Openvino, Some(flag)) => {
                 why.push(format!(
-                    "f32: the CPU has {flag}, but bf16 keypoints are 0.68 px from MediaPipe's \
+                    "f32: the CPU has {flag}, but bf16 keypoints are 0.6-0.8 px from MediaPipe's \
                      (precision = \"bf16\" for the speed)"
                 ));
                 (Precision::F32, Precision::F32)
