@@ -231,6 +231,36 @@ mod tests {
     }
 
     #[test]
+    fn a_degenerate_region_reads_the_border_and_never_crashes() {
+        let data: Vec<u8> = (0..64 * 48 * 3).map(|i| (i % 251) as u8).collect();
+        let image = RgbImage {
+            width: 64,
+            height: 48,
+            data: &data,
+        };
+        let r = |x_center, width, rotation| NormRect {
+            x_center,
+            y_center: 0.5,
+            width,
+            height: 0.5,
+            rotation,
+        };
+        for rect in [
+            r(f32::NAN, 0.5, 0.0),
+            r(0.5, f32::INFINITY, 0.0),
+            r(0.5, 0.5, f32::NAN),
+            r(1e30, 1e30, 1.0),
+            r(0.5, 0.0, 0.0),
+        ] {
+            for border in [Border::Zero, Border::Replicate] {
+                let mut out = vec![-1.0; 16 * 16 * 3];
+                crop_to_tensor(&image, &rect, 16, 16, border, &mut out).unwrap();
+                assert!(out.iter().all(|v| (0.0..=1.0).contains(v)), "{rect:?} {border:?}");
+            }
+        }
+    }
+
+    #[test]
     fn a_tensor_of_the_wrong_size_is_an_error_not_a_panic() {
         let data = vec![0u8; 4 * 2 * 3];
         let image = RgbImage {
