@@ -129,15 +129,15 @@ fn source_of_grid(image: &RgbImage, rect: &NormRect, out_w: usize, out_h: usize)
 mod tests {
     use super::*;
 
+    fn rgb(width: usize, height: usize, data: &[u8]) -> RgbImage<'_> {
+        RgbImage { width, height, data }
+    }
+
     #[test]
     fn an_unrotated_full_image_crop_samples_the_pixel_grid() {
         // 4x2 image, crop it whole to 4x2: pixel (x, y) of the output samples (x, y).
         let data: Vec<u8> = (0..8).flat_map(|i| [i * 10, 0, 255]).collect();
-        let image = RgbImage {
-            width: 4,
-            height: 2,
-            data: &data,
-        };
+        let image = rgb(4, 2, &data);
         let rect = NormRect::WHOLE;
         let mut out = vec![0.0; 4 * 2 * 3];
         crop_to_tensor(&image, &rect, 4, 2, Border::Zero, &mut out).unwrap();
@@ -186,11 +186,7 @@ mod tests {
                 ]
             })
             .collect();
-        let image = RgbImage {
-            width: w,
-            height: h,
-            data: &data,
-        };
+        let image = rgb(w, h, &data);
         let rect = NormRect {
             x_center: 0.7,
             y_center: 0.6,
@@ -233,11 +229,7 @@ mod tests {
     #[test]
     fn a_degenerate_region_reads_the_border_and_never_crashes() {
         let data: Vec<u8> = (0..64 * 48 * 3).map(|i| (i % 251) as u8).collect();
-        let image = RgbImage {
-            width: 64,
-            height: 48,
-            data: &data,
-        };
+        let image = rgb(64, 48, &data);
         let r = |x_center, width, rotation| NormRect {
             x_center,
             y_center: 0.5,
@@ -263,11 +255,7 @@ mod tests {
     #[test]
     fn a_tensor_of_the_wrong_size_is_an_error_not_a_panic() {
         let data = vec![0u8; 4 * 2 * 3];
-        let image = RgbImage {
-            width: 4,
-            height: 2,
-            data: &data,
-        };
+        let image = rgb(4, 2, &data);
         let mut out = vec![0.0; 10];
         let e = crop_to_tensor(&image, &NormRect::WHOLE, 4, 2, Border::Zero, &mut out).unwrap_err();
         assert!(e.message.contains("4x2 RGB tensor of 10 floats"), "{e}");
@@ -276,11 +264,7 @@ mod tests {
     #[test]
     fn letterboxing_a_landscape_image_pads_top_and_bottom() {
         let data = vec![0u8; 640 * 480 * 3];
-        let image = RgbImage {
-            width: 640,
-            height: 480,
-            data: &data,
-        };
+        let image = rgb(640, 480, &data);
         let mut rect = NormRect::WHOLE;
         let pad = pad_to_aspect(&mut rect, &image, 192, 192);
         assert!((pad.top - 0.125).abs() < 1e-6 && pad.left == 0.0);
