@@ -1,7 +1,7 @@
 //! MediaPipe's ImageToTensorCalculator (OpenCV back end): the rotated region is warped onto the
-//! model's input grid with bilinear sampling, pixel values scaled to [0, 1], NHWC float RGB.
-//! Destination pixel (x, y) samples the source where the region's corners map to the grid's
-//! corners (0, 0) .. (W, H), exactly as cv::warpPerspective with cv::boxPoints does there.
+//! model's input grid by cv::warpPerspective (bilinear, 8-bit), pixel values scaled to [0, 1],
+//! NHWC float RGB. Destination pixel (x, y) samples the source where the region's corners map
+//! to the grid's corners (0, 0) .. (W, H), as MediaPipe's matrix from cv::boxPoints does.
 
 use crate::geometry::NormRect;
 use crate::image::RgbImage;
@@ -60,7 +60,7 @@ pub fn pad_to_aspect(rect: &mut NormRect, image: &RgbImage, out_w: usize, out_h:
 /// MediaPipe does: cv::warpPerspective, bilinear, onto 8-bit pixels, then scaled by 1/255.
 /// Its fixed-point interpolation and rounding to 8 bits included, the models see MediaPipe's
 /// own input: the keypoints came within 0.01 px of MediaPipe's, against 0.19 px with the
-/// float bilinear loop this replaces, and a tracking frame took 6.1 ms against 7.9 ms with it
+/// float bilinear loop this replaces, and a tracking frame took 6.1 ms against 7.8 ms with it
 /// (`pose-node bench`, one run each; this warp takes 0.35 ms).
 pub fn crop_to_tensor(
     image: &RgbImage,
