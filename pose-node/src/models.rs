@@ -12,6 +12,7 @@ use std::sync::OnceLock;
 use shared_types::config::value_name;
 pub use shared_types::config::{InferenceBackend, ModelKind, Precision};
 pub use stage_runtime::cpu::CpuInfo;
+pub use stage_runtime::paths::{model_part, LANDMARK_PARTS};
 
 /// The file names of (palm detector, landmark model) of a model pair.
 pub fn model_files(kind: ModelKind) -> (&'static str, &'static str) {
@@ -161,13 +162,23 @@ fn split_label(backend: InferenceBackend, palm: Precision, landmark: Precision) 
 }
 
 /// The palm detector's and the landmark model's precisions that `precision` asks for:
-/// `bf16-palm` splits them, the others ask the same of both.
+/// `bf16-palm` and `mixed` split them, the others ask the same of both.
 fn per_model(precision: Precision) -> (Precision, Precision) {
     match precision {
         Precision::Bf16Palm => (Precision::Bf16, Precision::F32),
+        Precision::Mixed => (Precision::F32, Precision::Mixed),
         p => (p, p),
     }
 }
+
+/// The parts of a landmark model that `mixed` runs one after the other
+/// ([`stage_runtime::paths::LANDMARK_PARTS`]), with the precision of each: the stem (up to the
+/// first residual block) and the head (from the pooled features) in f32, the body in bf16.
+pub const MIXED_PARTS: [(&str, Precision); 3] = [
+    (LANDMARK_PARTS[0], Precision::F32),
+    (LANDMARK_PARTS[1], Precision::Bf16),
+    (LANDMARK_PARTS[2], Precision::F32),
+];
 
 impl Inference {
     /// The default backend with `threads` threads.
@@ -188,7 +199,12 @@ impl Inference {
             threads: 1,
         }];
         if cfg!(feature = "openvino") {
-            for precision in [Precision::F32, Precision::Bf16, Precision::Bf16Palm] {
+            for precision in [
+                Precision::F32,
+                Precision::Bf16,
+                Precision::Bf16Palm,
+                Precision::Mixed,
+            ] {
                 explicit.push(Self {
                     backend: InferenceBackend::Openvino,
                     precision,
@@ -224,11 +240,11 @@ impl Inference {
 
     /// Decides `auto` on a machine whose CPU is `cpu` and where OpenVINO is `openvino`
     /// ([`openvino_available`]): the backend is OpenVINO where it can run, else ONNX Runtime;
-    /// the precision f32, on every CPU for now: both models in bf16 put the keypoints 0.6-0.8
-    /// px from MediaPipe's (over the 0.5 px bound), and the palm detector alone in bf16
-    /// (`bf16-palm`) 0.44 px for a gain on detection frames only (1.1-1.6x, on an AVX-512 EPYC);
-    /// the reason says when the CPU has bf16, and that `precision = "bf16"` is there to be
-    /// asked for. An explicit choice is kept, or refused if it cannot run.
+    /// the precision `mixed` where the CPU has AVX512-BF16 or AMX (the landmark model's body
+    /// in bf16, the rest in f32: within 0.5 px of MediaPipe), else f32. Both models wholly in
+    /// bf16 put the keypoints 0.6-0.8 px from MediaPipe's (over the 0.5 px bound): the reason
+    /// says that `precision = "bf16"` is there to be asked for. An explicit choice is kept, or
+    /// refused if it cannot run; `mixed` on a CPU without bf16 runs the whole model in f32.
     pub fn choose(&self, cpu: &CpuInfo, openvino: Result<(), String>) -> Result<Chosen, ModelError> {
         self.check()?;
         let mut why = Vec::new();
@@ -254,10 +270,11 @@ impl Inference {
         let (palm, landmark) = match (self.precision, backend, cpu.bf16()) {
             (Precision::Auto, InferenceBackend::Openvino, Some(flag)) => {
                 why.push(format!(
-                    "f32: the CPU has {flag}, but bf16 keypoints are 0.6-0.8 px from MediaPipe's \
-                     (precision = \"bf16\" for the speed)"
+                    "mixed: the CPU has {flag}; the landmark model's body in bf16, its stem and head \
+                     and the palm detector in f32 (wholly bf16 is 0.6-0.8 px from MediaPipe's: \
+                     precision = \"bf16\" for the speed)"
                 ));
-                (Precision::F32, Precision::F32)
+                per_model(Precision::Mixed)
             }
             (Precision::Auto, InferenceBackend::Openvino, None) => {
                 why.push(format!(
@@ -276,24 +293,39 @@ impl Inference {
             (p, _, bf16) => {
                 if p.wants_bf16() && bf16.is_none() {
                     why.push("bf16 asked for, but the CPU has neither AMX nor AVX512-BF16: OpenVINO runs f32".into());
+                    if p == Precision::Mixed {
+                        // (three parts in f32 would only be slower than the whole)
+                        return Ok(self.resolved(backend, Precision::F32, Precision::F32, why));
+                    }
                 }
                 per_model(p)
             }
         };
+        Ok(self.resolved(backend, palm, landmark, why))
+    }
+
+    /// What runs each model on `backend`, with this one's threads.
+    fn resolved(
+        &self,
+        backend: InferenceBackend,
+        palm: Precision,
+        landmark: Precision,
+        why: Vec<String>,
+    ) -> Chosen {
         let with = |precision| Self {
             backend,
             precision,
             threads: self.threads,
         };
-        Ok(Chosen {
+        Chosen {
             palm: with(palm),
             landmark: with(landmark),
             why: why.join("; "),
-        })
+        }
     }
 
-    /// `auto`, `ort`, `openvino`, `openvino-bf16`, `openvino-bf16/f32`: how the bench and the
-    /// logs name it.
+    /// `auto`, `ort`, `openvino`, `openvino-bf16`, `openvino-bf16/f32`, `openvino-f32/mixed`:
+    /// how the bench and the logs name it.
     pub fn label(&self) -> String {
         match per_model(self.precision) {
             (palm, landmark) if palm != landmark => split_label(self.backend, palm, landmark),
@@ -523,12 +555,16 @@ mod tests {
     }
 
     #[test]
-    fn auto_stays_in_f32_where_the_cpu_has_bf16_and_says_bf16_can_be_asked_for() {
+    fn auto_runs_the_landmark_body_in_bf16_where_the_cpu_has_it_and_says_bf16_can_be_asked_for() {
         for (flags, flag) in [(AMX, "amx_bf16"), ("avx2 avx512f avx512_bf16", "avx512_bf16")] {
             let c = Inference::threads(1).choose(&cpu(flags), Ok(())).unwrap();
             assert_eq!(c.palm, ask(InferenceBackend::Openvino, Precision::F32));
-            assert_eq!(c.landmark, c.palm);
-            assert_eq!(c.label(), "openvino");
+            assert_eq!(c.landmark, ask(InferenceBackend::Openvino, Precision::Mixed));
+            assert_eq!(c.label(), "openvino-f32/mixed");
+            assert_eq!(
+                c.label(),
+                ask(InferenceBackend::Openvino, Precision::Mixed).label()
+            );
             assert!(c.why.contains(flag) && c.why.contains("\"bf16\""), "{}", c.why);
         }
         // what a palm detector and landmark model in different precisions are called
@@ -564,6 +600,13 @@ mod tests {
             .unwrap();
         assert_eq!(c.label(), "openvino-bf16");
         assert!(c.why.contains("runs f32"), "{}", c.why);
+        // mixed without bf16 in the CPU: the whole models in f32, not three parts in f32
+        let c = ask(InferenceBackend::Openvino, Precision::Mixed)
+            .choose(&cpu(AVX2), Ok(()))
+            .unwrap();
+        assert_eq!(c.landmark, ask(InferenceBackend::Openvino, Precision::F32));
+        assert_eq!((c.label(), c.palm), ("openvino".to_owned(), c.landmark));
+        assert!(c.why.contains("runs f32"), "{}", c.why);
         // bf16 for the palm detector alone
         let c = ask(InferenceBackend::Openvino, Precision::Bf16Palm)
             .choose(&cpu(AMX), Ok(()))
@@ -580,8 +623,10 @@ mod tests {
         };
         let e = refused(ask(InferenceBackend::Ort, Precision::Bf16), Ok(()));
         assert!(e.contains("f32 only"), "{e}");
-        let e = refused(ask(InferenceBackend::Ort, Precision::Bf16Palm), Ok(()));
-        assert!(e.contains("f32 only"), "{e}");
+        for p in [Precision::Bf16Palm, Precision::Mixed] {
+            let e = refused(ask(InferenceBackend::Ort, p), Ok(()));
+            assert!(e.contains("f32 only"), "{e}");
+        }
         let e = refused(
             ask(InferenceBackend::Auto, Precision::Bf16),
             Err("is not installed".into()),
@@ -597,6 +642,16 @@ mod tests {
                 "{e}"
             );
         }
+    }
+
+    #[test]
+    fn the_parts_of_a_model_lie_next_to_it() {
+        let whole = Path::new("/m/hand_landmark_full.onnx");
+        let parts: Vec<PathBuf> = MIXED_PARTS.iter().map(|(p, _)| model_part(whole, p)).collect();
+        assert_eq!(
+            parts,
+            ["stem", "body", "head"].map(|p| PathBuf::from(format!("/m/hand_landmark_full.{p}.onnx")))
+        );
     }
 
     #[test]

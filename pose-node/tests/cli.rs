@@ -61,6 +61,17 @@ fn bad_input_is_refused_with_a_clear_message_and_a_non_zero_exit() {
     std::fs::write(&garbage, b"not an image").unwrap();
     std::fs::write(dir.join("palm_detection_full.onnx"), b"corrupt").unwrap();
     std::fs::write(dir.join("hand_landmark_full.onnx"), b"corrupt").unwrap();
+    // the whole models without the parts that precision `mixed` runs
+    let no_parts = dir.join("no_parts");
+    std::fs::create_dir_all(&no_parts).unwrap();
+    for f in ["palm_detection_full.onnx", "hand_landmark_full.onnx"] {
+        std::fs::copy(stage_runtime::paths::models_dir().join(f), no_parts.join(f)).unwrap();
+    }
+    for part in stage_runtime::paths::LANDMARK_PARTS {
+        std::fs::write(dir.join(format!("hand_landmark_full.{part}.onnx")), b"corrupt").unwrap();
+    }
+    // `auto` runs `mixed` where OpenVINO runs bf16, and then needs the parts
+    let mixed = cfg!(feature = "openvino") && stage_runtime::cpu::CpuInfo::this_machine().bf16().is_some();
     let small_depth = dir.join("depth_320x240.png");
     {
         use opencv::core::{Mat, Scalar, Vector, CV_16UC1};
@@ -112,6 +123,19 @@ fn bad_input_is_refused_with_a_clear_message_and_a_non_zero_exit() {
             ],
             "run `scripts/setup.sh`",
         ),
+        (
+            vec![
+                "--image".into(),
+                photo("handSrc.jpg"),
+                "--models".into(),
+                no_parts.display().to_string(),
+            ],
+            if mixed {
+                "hand_landmark_full.stem.onnx not found: run `scripts/setup.sh`"
+            } else {
+                "\"keypoints_px\""
+            },
+        ),
     ];
     for (args, expected) in cases {
         let mut full = vec!["infer".to_owned()];
@@ -119,6 +143,15 @@ fn bad_input_is_refused_with_a_clear_message_and_a_non_zero_exit() {
         let refs: Vec<&str> = full.iter().map(String::as_str).collect();
         let out = pose_node(&refs);
         let stderr = String::from_utf8_lossy(&out.stderr);
+        if expected.starts_with('"') {
+            // (without bf16 the whole landmark model runs, and the parts are not needed)
+            let stdout = String::from_utf8_lossy(&out.stdout);
+            assert!(
+                out.status.success() && stdout.contains(expected),
+                "{args:?}: {stdout} {stderr}"
+            );
+            continue;
+        }
         assert_eq!(out.status.code(), Some(1), "{args:?}: {stderr}");
         assert!(stderr.contains(expected), "{args:?}: {stderr}");
         assert!(!stderr.contains("panicked"), "{stderr}");

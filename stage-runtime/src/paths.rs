@@ -42,6 +42,17 @@ pub fn models_dir() -> PathBuf {
     home().join("models")
 }
 
+/// The parts `scripts/setup.sh` cuts each landmark model into, in the order they run (the pose
+/// node's precision `mixed` runs the body in bf16): `hand_landmark_full.stem.onnx`, ...
+pub const LANDMARK_PARTS: [&str; 3] = ["stem", "body", "head"];
+
+/// Where the set-up put `part` of the model at `path` (`hand_landmark_full.onnx` ->
+/// `hand_landmark_full.stem.onnx`).
+pub fn model_part(path: &Path, part: &str) -> PathBuf {
+    let stem = path.file_stem().map(|s| s.to_string_lossy()).unwrap_or_default();
+    path.with_file_name(format!("{stem}.{part}.onnx"))
+}
+
 /// Real photos and recordings used by tests and the synthetic operator.
 pub fn data_dir() -> PathBuf {
     home().join("data")

@@ -71,16 +71,21 @@ pub fn sha256_file(path: &Path) -> std::io::Result<String> {
     Ok(format!("{:x}", h.finalize()))
 }
 
-/// Checks the hand models of the configured pair against the checksums the set-up recorded.
+/// Checks the hand models of the configured pair against the checksums the set-up recorded,
+/// with the parts of the landmark model that precision `mixed` runs.
 fn check_models(model: shared_types::config::ModelKind) -> Result<(), PreflightError> {
     let dir = stage_runtime::paths::models_dir();
     let stamp = stage_runtime::paths::require(dir.join("STAMP"), "the converted hand models (STAMP)")?;
     let text = std::fs::read_to_string(&stamp).unwrap_or_default();
     let kind = value_name(&model);
+    let parts = stage_runtime::paths::LANDMARK_PARTS.map(|part| format!("hand_landmark_{kind}.{part}.onnx"));
     for name in [
         format!("palm_detection_{kind}.onnx"),
         format!("hand_landmark_{kind}.onnx"),
-    ] {
+    ]
+    .into_iter()
+    .chain(parts)
+    {
         let path = stage_runtime::paths::require(dir.join(&name), "a hand model")?;
         let want = text
             .lines()
