@@ -1,7 +1,9 @@
 //! The pose benchmark: per-frame time of the Rust pipeline on real photos, detection frames
 //! (palm detector + landmark model) and tracking frames (landmark model only) apart, for both
 //! model pairs; and, in the same run, MediaPipe's own Python pipeline on the same frames, with
-//! the ratio and the mean landmark difference in pixels.
+//! the ratio and the mean landmark difference in pixels. MediaPipe and the backends take turns
+//! ([`ROUNDS`] rounds, each timing a share of the frames), so that a host busy for a while
+//! slows them all alike.
 
 use crate::estimator::{Estimator, EstimatorConfig};
 use crate::image::OwnedRgb;
@@ -28,6 +30,9 @@ pub struct Row {
     /// MediaPipe Python, ms per frame (when it could run).
     pub mediapipe_ms: Option<Percentiles>,
 }
+
+/// How many turns MediaPipe and each backend take, each timing its share of the frames.
+const ROUNDS: usize = 4;
 
 /// Times `n` frames per image of `estimator`; with tracking, only frames that did not run the
 /// palm detector count.
@@ -259,11 +264,10 @@ pub fn run(paths: &[PathBuf], n: usize, backends: &[Inference]) -> anyhow::Resul
         "vs mp px"
     );
     for model in [ModelKind::Full, ModelKind::Lite] {
-        let mp = time_mediapipe(model, paths, n);
-        if let Err(why) = &mp {
-            println!("(MediaPipe Python not measured: {why})");
-        }
-        for (inference, chosen) in &decided {
+        // Every backend's estimators first, then ROUNDS rounds of MediaPipe and each backend in
+        // turn: a host busy for a while slows all of them alike, not whichever ran then.
+        let mut estimators = Vec::with_capacity(decided.len());
+        for (inference, _) in &decided {
             // One hand per photo, so both pipelines look for one: then tracking frames skip the
             // palm detector (with two wanted and one seen, both would detect on every frame).
             let config = EstimatorConfig {
@@ -272,22 +276,43 @@ pub fn run(paths: &[PathBuf], n: usize, backends: &[Inference]) -> anyhow::Resul
                 inference: *inference,
                 ..Default::default()
             };
-            let mut detect = Estimator::new(
+            let detect = Estimator::new(
                 EstimatorConfig {
                     track: false,
                     ..config
                 },
                 None,
             )?;
-            let det = time_rust(&mut detect, &owned, n, false)?;
-            let mut track = Estimator::new(
+            let track = Estimator::new(
                 EstimatorConfig {
                     track: true,
                     ..config
                 },
                 None,
             )?;
-            let trk = time_rust(&mut track, &owned, n, true)?;
+            estimators.push((detect, track, Vec::new(), Vec::new()));
+        }
+        let per_round = n.div_ceil(ROUNDS).max(1);
+        let mut mp: Result<(Vec<f64>, Vec<f64>), String> = Ok((Vec::new(), Vec::new()));
+        for _ in 0..ROUNDS {
+            if let Ok((trk, det)) = &mut mp {
+                match time_mediapipe(model, paths, per_round) {
+                    Ok((t, d)) => {
+                        trk.extend(t);
+                        det.extend(d);
+                    }
+                    Err(why) => mp = Err(why),
+                }
+            }
+            for (detect, track, det, trk) in &mut estimators {
+                det.extend(time_rust(detect, &owned, per_round, false)?);
+                trk.extend(time_rust(track, &owned, per_round, true)?);
+            }
+        }
+        if let Err(why) = &mp {
+            println!("(MediaPipe Python not measured: {why})");
+        }
+        for ((inference, chosen), (_, _, det, trk)) in decided.iter().zip(estimators) {
             let px = landmark_difference(model, *inference, &images)?;
             let backend = chosen.label();
             for (frames, rust, mp_times) in [
