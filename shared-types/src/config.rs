@@ -145,7 +145,7 @@ pub enum Precision {
     /// 32-bit floats, as the models were trained.
     F32,
     /// bfloat16 for both models where the CPU has it (AVX512-BF16 / AMX; OpenVINO only):
-    /// fastest, keypoints 0.7 px from MediaPipe's.
+    /// fastest, keypoints 0.7-0.8 px from MediaPipe's.
     Bf16,
     /// bfloat16 for the palm detector, f32 for the landmark model (OpenVINO only): detection
     /// frames faster where the CPU has bf16, tracking frames as in f32.

@@ -125,6 +125,18 @@ fn a_corrupt_hand_model_is_refused_against_the_set_up_checksums() {
         ],
         "hand_landmark_full.onnx does not match the set-up's checksum",
     );
+    // a part of the landmark model that precision `mixed` runs, missing
+    std::fs::copy(real.join("models/hand_landmark_full.onnx"), &victim).unwrap();
+    std::fs::remove_file(models.join("hand_landmark_full.body.onnx")).unwrap();
+    refused(
+        "teleop",
+        &["run", "--seconds", "5"],
+        &[
+            ("RGBD_TELEOP_HOME", home.to_str().unwrap()),
+            ("RGBD_TELEOP_DOMAIN", "test_bad_model"),
+        ],
+        "models/hand_landmark_full.body.onnx: run `scripts/setup.sh`",
+    );
 }
 
 #[test]
