@@ -85,20 +85,15 @@ impl OpenvinoModel {
             path: path.to_path_buf(),
             message: format!("OpenVINO: {e}"),
         };
+        // (`auto` and the per-model `bf16-palm` are decided before a model loads: f32 if they
+        // were not)
+        let hint = |p: Precision| if p == Precision::Bf16 { "bf16" } else { "f32" };
         let parts: Vec<(PathBuf, &'static str)> = match inference.precision {
             Precision::Mixed => MIXED_PARTS
                 .iter()
-                .map(|(part, p)| {
-                    (
-                        model_part(path, part),
-                        if *p == Precision::Bf16 { "bf16" } else { "f32" },
-                    )
-                })
+                .map(|(part, p)| (model_part(path, part), hint(*p)))
                 .collect(),
-            Precision::Bf16 => vec![(path.to_path_buf(), "bf16")],
-            // (`auto` and the per-model `bf16-palm` are decided before a model loads: f32 if
-            // they were not)
-            Precision::F32 | Precision::Auto | Precision::Bf16Palm => vec![(path.to_path_buf(), "f32")],
+            p => vec![(path.to_path_buf(), hint(p))],
         };
         let mut core = Core::new().map_err(|e| corrupt(path, &e))?;
         let parts = parts
