@@ -33,6 +33,7 @@ mod tests {
                 "[safety]\nworkspace_min_m = [1.0, 0.0, 0.0]\nworkspace_max_m = [0.5, 1.0, 1.0]",
                 "safety.workspace",
             ),
+            ("[scaling]\nclutch_release_s = -0.1", "scaling.clutch_release_s"),
             ("[strokes]\nmin_samples = 0", "strokes.min_samples"),
             ("[wizard]\nstroke_s = 0.0", "wizard.stroke_s"),
         ] {

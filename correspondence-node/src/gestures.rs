@@ -51,22 +51,31 @@ impl Hysteresis {
 }
 
 /// A [`Hysteresis`] that changes state only once its readings have stayed past the threshold
-/// for `confirm_s`: a keypoint flicker of a frame or two (a tracker crop oscillating on a still
-/// hand reads a held pinch as open every third frame) is not a gesture.
+/// for a confirmation time: a keypoint flicker of a frame or two (a tracker crop oscillating on
+/// a still hand reads a held pinch as open every third frame) is not a gesture. The times to
+/// turn on and to turn off may differ: the clutch holds the arm at the first pinched frame and
+/// lets it go only once the hand has stayed open.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ConfirmedSwitch {
     hysteresis: Hysteresis,
-    confirm_s: f64,
+    /// How long the readings must want on, then off, before the switch follows, seconds.
+    confirm_s: [f64; 2],
     /// When the readings started to want the other state.
     pending_since: Option<f64>,
 }
 
 impl ConfirmedSwitch {
-    /// Off, with the thresholds of [`Hysteresis::new`] and the confirmation time, seconds.
+    /// Off, with the thresholds of [`Hysteresis::new`] and one confirmation time, seconds.
     pub fn new(on_below: f64, off_above: f64, confirm_s: f64) -> Self {
+        Self::asymmetric(on_below, off_above, confirm_s, confirm_s)
+    }
+
+    /// Off, with the thresholds of [`Hysteresis::new`] and the confirmation times to turn on
+    /// and to turn off, seconds.
+    pub fn asymmetric(on_below: f64, off_above: f64, turn_on_s: f64, turn_off_s: f64) -> Self {
         Self {
             hysteresis: Hysteresis::new(on_below, off_above),
-            confirm_s: confirm_s.max(0.0),
+            confirm_s: [turn_on_s.max(0.0), turn_off_s.max(0.0)],
             pending_since: None,
         }
     }
@@ -76,13 +85,13 @@ impl ConfirmedSwitch {
         self.hysteresis.on
     }
 
-    /// Feeds the reading at `t` (seconds); returns the state.
+    /// Feeds the reading at `t` (seconds); returns the state. An infinite reading wants off.
     pub fn update(&mut self, value: f64, t: f64) -> bool {
         if self.hysteresis.wants(value) == self.hysteresis.on {
             self.pending_since = None;
         } else {
             let since = *self.pending_since.get_or_insert(t);
-            if t - since >= self.confirm_s {
+            if t - since >= self.confirm_s[usize::from(self.hysteresis.on)] {
                 self.hysteresis.update(value);
                 self.pending_since = None;
             }
@@ -133,6 +142,33 @@ mod tests {
             assert!(feed(&mut s, 0.9));
         }
         assert!(!feed(&mut s, 0.9), "open for 0.1 s opens");
+    }
+
+    #[test]
+    fn the_clutch_holds_at_the_first_pinched_frame_and_lets_go_only_once_the_hand_stays_open() {
+        // Left thumb-pinky ratios the pose node gave while the scripted operator held the
+        // clutch (a pick-and-place demo's recording): single frames above 0.55 released an
+        // unconfirmed clutch, 78 engagements for 36 clutches.
+        let held = [
+            0.2, 0.49, 0.45, 0.7, 0.02, 0.28, 0.52, 0.64, 0.05, 0.09, 0.47, 0.48, 0.64, 0.44, 0.16, 0.61,
+            0.1, 0.16,
+        ];
+        let mut s = ConfirmedSwitch::asymmetric(0.35, 0.55, 0.0, 0.09);
+        let mut t = 0.0;
+        let mut feed = |s: &mut ConfirmedSwitch, v: f64| {
+            t += 1.0 / 30.0;
+            s.update(v, t)
+        };
+        assert!(!feed(&mut s, 0.74), "open");
+        assert!(feed(&mut s, 0.3), "one pinched frame holds the arm");
+        for v in held {
+            assert!(feed(&mut s, v), "{v} let go");
+        }
+        for _ in 0..3 {
+            assert!(feed(&mut s, f64::INFINITY), "a hand lost for a frame or two");
+        }
+        assert!(!feed(&mut s, f64::INFINITY), "lost or open for 0.1 s lets go");
+        assert!(!feed(&mut s, 0.5), "stays off inside the band");
     }
 
     #[test]

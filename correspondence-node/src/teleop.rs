@@ -177,7 +177,7 @@ pub struct Teleop {
     config: Config,
     frame: Option<OperatorFrame>,
     arms: Vec<ArmTrack>,
-    clutch: Hysteresis,
+    clutch: ConfirmedSwitch,
     low: Hysteresis,
     alpha: f64,
     events: Vec<Event>,
@@ -205,7 +205,12 @@ impl Teleop {
         }
         let s = config.scaling;
         Self {
-            clutch: Hysteresis::new(s.clutch_on_below, s.clutch_off_above),
+            clutch: ConfirmedSwitch::asymmetric(
+                s.clutch_on_below,
+                s.clutch_off_above,
+                0.0,
+                s.clutch_release_s,
+            ),
             // "on" = the left hand is low: value = y - low_y, on above +band/2, off below -band/2
             low: Hysteresis::new(-s.low_band_m / 2.0, s.low_band_m / 2.0),
             alpha: if config.dual_arm.enabled {
@@ -301,10 +306,13 @@ impl Teleop {
             self.alpha = alpha;
             return (alpha, false);
         }
+        // The clutch holds at the first pinched frame and lets go once the hand has stayed
+        // open (or out of sight) for `clutch_release_s`: a flicker does not move the arm.
         let (alpha, reason) = if left.is_present() {
-            let clutch = pinch_ratio(left, kp::THUMB_TIP, kp::PINKY_TIP)
-                .map(|r| self.clutch.update(r))
-                .unwrap_or(self.clutch.on);
+            let clutch = match pinch_ratio(left, kp::THUMB_TIP, kp::PINKY_TIP) {
+                Some(r) => self.clutch.update(r, t),
+                None => self.clutch.on(),
+            };
             if let Some(w) = wrist(left) {
                 // a value in the band keeps the state; far below (hand high) turns it off
                 self.low.update(-(w.y - s.low_y_m));
@@ -316,8 +324,9 @@ impl Teleop {
             } else {
                 (s.alpha_coarse, "left hand high")
             }
+        } else if self.clutch.update(f64::INFINITY, t) {
+            (0.0, "clutch")
         } else {
-            self.clutch.on = false;
             (s.alpha_without_left_hand, "left hand lost")
         };
         if alpha != self.alpha {

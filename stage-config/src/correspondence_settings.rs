@@ -62,6 +62,11 @@ pub struct ScalingConfig {
     pub clutch_on_below: f64,
     /// The clutch releases above this.
     pub clutch_off_above: f64,
+    /// The clutch holds at the first frame below `clutch_on_below` but releases only once the
+    /// ratio has stayed above `clutch_off_above` (or the left hand out of sight) this long,
+    /// seconds: a flicker of the pinched fingertips neither moves the arm nor resets its
+    /// origin. 0 releases at the first such frame.
+    pub clutch_release_s: f64,
     /// Alpha when no left hand is seen.
     pub alpha_without_left_hand: f64,
     /// One alpha whatever the left hand does: no fine mode and no clutch (the paper's
@@ -78,6 +83,8 @@ impl Default for ScalingConfig {
             low_band_m: 0.04,
             clutch_on_below: 0.35,
             clutch_off_above: 0.55,
+            // a pick-and-place demo: 39 engagements for 36 clutches, against 78 without
+            clutch_release_s: 0.09,
             alpha_without_left_hand: 0.3,
             constant_alpha: None,
         }
@@ -295,6 +302,12 @@ impl Config {
             "scaling.clutch_on_below/clutch_off_above",
             (s.clutch_on_below, s.clutch_off_above),
             "hand-size ratios with on_below <= off_above",
+        )?;
+        check(
+            in_range(s.clutch_release_s, 0.0, 1.0),
+            "scaling.clutch_release_s",
+            s.clutch_release_s,
+            "seconds, 0..1",
         )?;
         let g = &self.gripper;
         check(
