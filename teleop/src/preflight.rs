@@ -6,7 +6,7 @@
 use crate::config::TeleopConfig;
 use sha2::{Digest, Sha256};
 use shared_types::calibration::Calibration;
-use shared_types::config::{value_name, CameraSource};
+use shared_types::config::{value_name, CameraSource, Precision};
 use std::path::Path;
 
 /// Why the pipeline cannot start.
@@ -72,21 +72,24 @@ pub fn sha256_file(path: &Path) -> std::io::Result<String> {
 }
 
 /// Checks the hand models of the configured pair against the checksums the set-up recorded,
-/// with the parts of the landmark model that precision `mixed` runs.
-fn check_models(model: shared_types::config::ModelKind) -> Result<(), PreflightError> {
+/// and the three parts of the landmark model when `mixed` is what runs them (they are ~11 MB
+/// to hash, and nothing else reads them).
+fn check_models(model: shared_types::config::ModelKind, precision: Precision) -> Result<(), PreflightError> {
     let dir = stage_runtime::paths::models_dir();
     let stamp = stage_runtime::paths::require(dir.join("STAMP"), "the converted hand models (STAMP)")?;
     let text = std::fs::read_to_string(&stamp).unwrap_or_default();
     let kind = value_name(&model);
-    let parts = stage_runtime::paths::LANDMARK_PARTS.map(|part| format!("hand_landmark_{kind}.{part}.onnx"));
-    for name in [
-        format!("palm_detection_{kind}.onnx"),
-        format!("hand_landmark_{kind}.onnx"),
-    ]
-    .into_iter()
-    .chain(parts)
+    let landmark = dir.join(format!("hand_landmark_{kind}.onnx"));
+    let parts = stage_runtime::paths::LANDMARK_PARTS
+        .iter()
+        .filter(|_| precision == Precision::Mixed)
+        .map(|part| stage_runtime::paths::model_part(&landmark, part));
+    for path in [dir.join(format!("palm_detection_{kind}.onnx")), landmark.clone()]
+        .into_iter()
+        .chain(parts)
     {
-        let path = stage_runtime::paths::require(dir.join(&name), "a hand model")?;
+        let path = stage_runtime::paths::require(path, "a hand model")?;
+        let name = path.file_name().map(|n| n.to_string_lossy()).unwrap_or_default();
         let want = text
             .lines()
             .find(|l| l.ends_with(&format!("./{name}")))
@@ -215,7 +218,7 @@ pub fn check(config: &TeleopConfig) -> Result<(), PreflightError> {
     }
     if crate::link::local_stages(config.link.role).contains(&shared_types::Stage::Pose) {
         stage_runtime::paths::require(stage_runtime::paths::onnxruntime_library(), "ONNX Runtime")?;
-        check_models(config.pose.model)?;
+        check_models(config.pose.model, config.pose.precision)?;
         // Only OpenVINO asked for by name or bf16 can be refused; asking the pose-node binary
         // costs ~0.15 s of every start, so the rest (the default, auto) is not asked.
         use shared_types::config::InferenceBackend;

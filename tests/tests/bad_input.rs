@@ -125,12 +125,15 @@ fn a_corrupt_hand_model_is_refused_against_the_set_up_checksums() {
         ],
         "hand_landmark_full.onnx does not match the set-up's checksum",
     );
-    // a part of the landmark model that precision `mixed` runs, missing
+    // a part of the landmark model that precision `mixed` runs, missing: refused when mixed
+    // is asked for (the default never reads the parts, and does not hash them at each start)
     std::fs::copy(real.join("models/hand_landmark_full.onnx"), &victim).unwrap();
     std::fs::remove_file(models.join("hand_landmark_full.body.onnx")).unwrap();
+    let mixed = home.join("mixed.toml");
+    std::fs::write(&mixed, "[pose]\nprecision = \"mixed\"\n").unwrap();
     refused(
         "teleop",
-        &["run", "--seconds", "5"],
+        &["run", "--seconds", "5", "--config", mixed.to_str().unwrap()],
         &[
             ("RGBD_TELEOP_HOME", home.to_str().unwrap()),
             ("RGBD_TELEOP_DOMAIN", "test_bad_model"),
