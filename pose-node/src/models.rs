@@ -240,13 +240,11 @@ impl Inference {
 
     /// Decides `auto` on a machine whose CPU is `cpu` and where OpenVINO is `openvino`
     /// ([`openvino_available`]): the backend is OpenVINO where it can run, else ONNX Runtime;
-    /// the precision f32 on every CPU for now. `mixed` (the landmark model's body in bf16, the
-    /// rest in f32: 0.2-0.3 px from MediaPipe) is faster where the CPU has AVX512-BF16 or AMX,
-    /// but with it the scripted operator's clutch pinch was read on 92% of its frames against
-    /// 94-95% in f32 (pick-and-place, three runs each way), so it is asked for, not the
-    /// default; both models wholly in bf16 are 0.6-0.8 px off. The reason says when the CPU has
-    /// bf16. An explicit choice is kept, or refused if it cannot run; `mixed` on a CPU without
-    /// bf16 runs the whole models in f32.
+    /// the precision `mixed` where the CPU has AVX512-BF16 or AMX (the landmark model's body
+    /// in bf16, the rest in f32: within 0.5 px of MediaPipe), else f32. Both models wholly in
+    /// bf16 put the keypoints 0.6-0.8 px from MediaPipe's (over the 0.5 px bound): the reason
+    /// says that `precision = "bf16"` is there to be asked for. An explicit choice is kept, or
+    /// refused if it cannot run; `mixed` on a CPU without bf16 runs the whole model in f32.
     pub fn choose(&self, cpu: &CpuInfo, openvino: Result<(), String>) -> Result<Chosen, ModelError> {
         self.check()?;
         let mut why = Vec::new();
@@ -272,11 +270,11 @@ impl Inference {
         let (palm, landmark) = match (self.precision, backend, cpu.bf16()) {
             (Precision::Auto, InferenceBackend::Openvino, Some(flag)) => {
                 why.push(format!(
-                    "f32: the CPU has {flag}, but with precision = \"mixed\" (tracking frames 1.35x \
-                     faster, 0.2-0.3 px from MediaPipe) the clutch pinch was read on fewer frames \
-                     (precision = \"mixed\" or \"bf16\" for the speed)"
+                    "mixed: the CPU has {flag}; the landmark model's body in bf16, its stem and head \
+                     and the palm detector in f32 (wholly bf16 is 0.6-0.8 px from MediaPipe's: \
+                     precision = \"bf16\" for the speed)"
                 ));
-                (Precision::F32, Precision::F32)
+                per_model(Precision::Mixed)
             }
             (Precision::Auto, InferenceBackend::Openvino, None) => {
                 why.push(format!(
@@ -557,28 +555,17 @@ mod tests {
     }
 
     #[test]
-    fn auto_stays_in_f32_where_the_cpu_has_bf16_and_says_mixed_and_bf16_can_be_asked_for() {
+    fn auto_runs_the_landmark_body_in_bf16_where_the_cpu_has_it_and_says_bf16_can_be_asked_for() {
         for (flags, flag) in [(AMX, "amx_bf16"), ("avx2 avx512f avx512_bf16", "avx512_bf16")] {
             let c = Inference::threads(1).choose(&cpu(flags), Ok(())).unwrap();
             assert_eq!(c.palm, ask(InferenceBackend::Openvino, Precision::F32));
-            assert_eq!(c.landmark, c.palm);
-            assert_eq!(c.label(), "openvino");
-            assert!(
-                c.why.contains(flag) && c.why.contains("\"mixed\"") && c.why.contains("\"bf16\""),
-                "{}",
-                c.why
-            );
-            // mixed, asked for: the palm detector in f32, the landmark model in parts
-            let m = ask(InferenceBackend::Openvino, Precision::Mixed)
-                .choose(&cpu(flags), Ok(()))
-                .unwrap();
-            assert_eq!(m.palm, ask(InferenceBackend::Openvino, Precision::F32));
-            assert_eq!(m.landmark, ask(InferenceBackend::Openvino, Precision::Mixed));
-            assert_eq!(m.label(), "openvino-f32/mixed");
+            assert_eq!(c.landmark, ask(InferenceBackend::Openvino, Precision::Mixed));
+            assert_eq!(c.label(), "openvino-f32/mixed");
             assert_eq!(
-                m.label(),
+                c.label(),
                 ask(InferenceBackend::Openvino, Precision::Mixed).label()
             );
+            assert!(c.why.contains(flag) && c.why.contains("\"bf16\""), "{}", c.why);
         }
         // what a palm detector and landmark model in different precisions are called
         let mixed = Chosen {

@@ -70,7 +70,7 @@ fn bad_input_is_refused_with_a_clear_message_and_a_non_zero_exit() {
     for part in stage_runtime::paths::LANDMARK_PARTS {
         std::fs::write(dir.join(format!("hand_landmark_full.{part}.onnx")), b"corrupt").unwrap();
     }
-    // `mixed` needs the parts where OpenVINO runs bf16 (elsewhere it runs the whole in f32)
+    // `auto` runs `mixed` where OpenVINO runs bf16, and then needs the parts
     let mixed = cfg!(feature = "openvino") && stage_runtime::cpu::CpuInfo::this_machine().bf16().is_some();
     let small_depth = dir.join("depth_320x240.png");
     {
@@ -129,8 +129,6 @@ fn bad_input_is_refused_with_a_clear_message_and_a_non_zero_exit() {
                 photo("handSrc.jpg"),
                 "--models".into(),
                 no_parts.display().to_string(),
-                "--precision".into(),
-                "mixed".into(),
             ],
             if mixed {
                 "hand_landmark_full.stem.onnx not found: run `scripts/setup.sh`"

@@ -115,10 +115,10 @@ fn each_photo_has_one_hand_within_two_pixels_of_mediapipe_with_its_label() {
     }
 }
 
-/// What runs by default here (`auto`, decided on this machine: OpenVINO in f32 where it is
-/// installed, else ONNX Runtime) finds the keypoints MediaPipe finds within half a pixel on
-/// average over the photos and their mirrors (and within a pixel on each; f32 is 0.00-0.01 px
-/// off, mixed 0.16-0.34 px, bf16 throughout 0.6-0.8 px).
+/// What runs by default here (`auto`, decided on this machine: OpenVINO where it is installed,
+/// else ONNX Runtime; `mixed` where the CPU has bf16, else f32) finds the keypoints MediaPipe
+/// finds within half a pixel on average over the photos and their mirrors (and within a pixel
+/// on each; f32 is 0.00-0.01 px off, mixed 0.16-0.34 px, bf16 throughout 0.6-0.8 px).
 #[test]
 fn the_default_inference_is_within_half_a_pixel_of_mediapipe() {
     let reference = reference();

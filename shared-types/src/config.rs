@@ -138,8 +138,8 @@ pub enum InferenceBackend {
 #[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "lowercase")]
 pub enum Precision {
-    /// Chosen on the machine (the default): f32 on every CPU for now (within 0.5 px of
-    /// MediaPipe); the pose node says when the CPU could run `mixed` or bf16.
+    /// Chosen on the machine (the default): `mixed` where the CPU has AVX512-BF16 or AMX and
+    /// OpenVINO runs, f32 otherwise (both within 0.5 px of MediaPipe).
     #[default]
     Auto,
     /// 32-bit floats, as the models were trained.
@@ -154,7 +154,7 @@ pub enum Precision {
     Bf16Palm,
     /// The landmark model's body in bfloat16, its first layers and its fully connected head in
     /// f32, the palm detector in f32 (OpenVINO only, where the CPU has bf16): tracking frames
-    /// 1.35x faster than f32, keypoints 0.2-0.3 px from MediaPipe's.
+    /// faster than f32 with the keypoints within 0.5 px of MediaPipe's.
     Mixed,
 }
 

@@ -33,8 +33,8 @@ pub struct PoseConfig {
     /// installed, else ONNX Runtime), ort (ONNX Runtime) or openvino.
     #[arg(long, value_enum, default_value_t = InferenceBackend::Auto)]
     pub backend: InferenceBackend,
-    /// Arithmetic: auto (the default: f32 on every CPU for now, within 0.5 px of MediaPipe),
-    /// f32, mixed (OpenVINO: the landmark model's body in
+    /// Arithmetic: auto (the default: mixed on CPUs with AMX or AVX512-BF16, f32 elsewhere;
+    /// both within 0.5 px of MediaPipe), f32, mixed (OpenVINO: the landmark model's body in
     /// bf16, its first layers, its head and the palm detector in f32), bf16 (OpenVINO, both
     /// models wholly: fastest, keypoints 0.8 px from MediaPipe's) or bf16-palm (the palm
     /// detector alone); `pose-node bench` measures each.

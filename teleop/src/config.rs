@@ -59,9 +59,9 @@ pub struct PoseConfig {
     /// Inference library: `auto` (the default: OpenVINO where the pose-node has it, as the
     /// default build does, and the set-up installed it; else ONNX Runtime), `ort` or `openvino`.
     pub backend: InferenceBackend,
-    /// `auto` (the default: f32 on every CPU for now), `f32`, `mixed` (OpenVINO on AMX or
-    /// AVX512-BF16 CPUs: the landmark model's body in bf16, the rest in f32; 0.2-0.3 px from
-    /// MediaPipe, tracking frames 1.35x faster than f32), `bf16` (OpenVINO, both models wholly: fastest, keypoints 0.8 px from
+    /// `auto` (the default: `mixed` on CPUs with AMX or AVX512-BF16, f32 elsewhere), `f32`,
+    /// `mixed` (OpenVINO: the landmark model's body in bf16, the rest in f32; within 0.5 px of
+    /// MediaPipe), `bf16` (OpenVINO, both models wholly: fastest, keypoints 0.8 px from
     /// MediaPipe's) or `bf16-palm` (the palm detector alone).
     pub precision: Precision,
     /// The monocular variant's hand-size constant C (1 = the model's average hand).

@@ -72,9 +72,16 @@ pub fn sha256_file(path: &Path) -> std::io::Result<String> {
 }
 
 /// Checks the hand models of the configured pair against the checksums the set-up recorded,
-/// and the three parts of the landmark model when `mixed` is what runs them (they are ~11 MB
-/// to hash, and nothing else reads them).
-fn check_models(model: shared_types::config::ModelKind, precision: Precision) -> Result<(), PreflightError> {
+/// and the three parts of the landmark model where `mixed` may run them: asked for, or `auto`
+/// with OpenVINO on a CPU with bf16 (pose-node's `Inference::choose`). Elsewhere nothing reads
+/// them, and they are ~11 MB to hash.
+fn check_models(pose: &crate::config::PoseConfig) -> Result<(), PreflightError> {
+    use shared_types::config::InferenceBackend;
+    let (model, precision) = (pose.model, pose.precision);
+    let mixed = precision == Precision::Mixed
+        || (precision == Precision::Auto
+            && pose.backend != InferenceBackend::Ort
+            && stage_runtime::cpu::CpuInfo::this_machine().bf16().is_some());
     let dir = stage_runtime::paths::models_dir();
     let stamp = stage_runtime::paths::require(dir.join("STAMP"), "the converted hand models (STAMP)")?;
     let text = std::fs::read_to_string(&stamp).unwrap_or_default();
@@ -82,7 +89,7 @@ fn check_models(model: shared_types::config::ModelKind, precision: Precision) ->
     let landmark = dir.join(format!("hand_landmark_{kind}.onnx"));
     let parts = stage_runtime::paths::LANDMARK_PARTS
         .iter()
-        .filter(|_| precision == Precision::Mixed)
+        .filter(|_| mixed)
         .map(|part| stage_runtime::paths::model_part(&landmark, part));
     for path in [dir.join(format!("palm_detection_{kind}.onnx")), landmark.clone()]
         .into_iter()
@@ -218,7 +225,7 @@ pub fn check(config: &TeleopConfig) -> Result<(), PreflightError> {
     }
     if crate::link::local_stages(config.link.role).contains(&shared_types::Stage::Pose) {
         stage_runtime::paths::require(stage_runtime::paths::onnxruntime_library(), "ONNX Runtime")?;
-        check_models(config.pose.model, config.pose.precision)?;
+        check_models(&config.pose)?;
         // Only OpenVINO asked for by name or bf16 can be refused; asking the pose-node binary
         // costs ~0.15 s of every start, so the rest (the default, auto) is not asked.
         use shared_types::config::InferenceBackend;
