@@ -58,12 +58,22 @@ fn the_operator_carries_three_objects_into_their_zones_and_the_clutch_is_read() 
     }
     assert!(task["time_s"].as_f64().unwrap() > 10.0, "{task}");
     // Every carry is longer than one reach of the hand: the clutch re-centred it, and the pose
-    // node read the clutch on at least 90% of the frames where the operator held it.
+    // node read the clutch on at least 97% of the frames where the operator held it, engaged
+    // once per clutch the operator made. (Measured: 0.994-0.998 and one engagement per clutch;
+    // while a single flickering frame released it, 0.92-0.95 and 78-112 engagements for 36-44
+    // clutches.)
     let clutch = s["clutch_engaged_fraction"].as_f64().unwrap();
-    assert!(clutch >= 0.9, "clutch read on {clutch:.2} of its frames");
+    assert!(clutch >= 0.97, "clutch read on {clutch:.3} of its frames");
+    let made = s["phases"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|p| p.as_str() == Some("clutch"))
+        .count() as u64;
+    let engaged = s["clutch_use"]["engagements"].as_u64().unwrap();
     assert!(
-        s["clutch_use"]["engagements"].as_u64().unwrap() >= 6,
-        "{}",
+        made >= 6 && (made..=made + 2).contains(&engaged),
+        "{engaged} engagements for the operator's {made} clutches: {}",
         s["clutch_use"]
     );
     let a = alphas(&s);
