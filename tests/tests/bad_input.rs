@@ -126,7 +126,8 @@ fn a_corrupt_hand_model_is_refused_against_the_set_up_checksums() {
         "hand_landmark_full.onnx does not match the set-up's checksum",
     );
     // a part of the landmark model that precision `mixed` runs, missing: refused when mixed
-    // is asked for (the default never reads the parts, and does not hash them at each start)
+    // is asked for, on any CPU (`auto` checks the parts only where it would run mixed: a CPU
+    // with bf16)
     std::fs::copy(real.join("models/hand_landmark_full.onnx"), &victim).unwrap();
     std::fs::remove_file(models.join("hand_landmark_full.body.onnx")).unwrap();
     let mixed = home.join("mixed.toml");
